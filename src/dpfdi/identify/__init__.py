@@ -1,0 +1,16 @@
+"""Identification of the model functions: filters, least squares, the model file."""
+
+from __future__ import annotations
+
+from dpfdi.identify.derivatives import GaussianSmoother
+from dpfdi.identify.least_squares import LeastSquaresFit, fit_least_squares
+from dpfdi.identify.model import PairCalibration, ThrusterModel, identify
+
+__all__ = [
+    "GaussianSmoother",
+    "LeastSquaresFit",
+    "PairCalibration",
+    "ThrusterModel",
+    "fit_least_squares",
+    "identify",
+]

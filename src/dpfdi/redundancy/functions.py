@@ -1,0 +1,126 @@
+"""The two model functions, both in the power domain (see ``docs/equations.md``).
+
+Active function MVa, from the drive's electrical side (I_a, V_a)::
+
+    MVa = g*(V_a·I_a) - R_a·g*(I_a²)        (mechanical power = electrical power - copper loss)
+
+Reactive function MVr, from the shaft speed n alone (inverse shaft/propeller model,
+eqs. (15), (16), (24) multiplied by omega = 2·pi·n)::
+
+    MVr = th1·g'*(n²/2) + th2·g*(n²) + th3·g*(n²|n|·[n >= 0]) + th4·g*(n²|n|·[n < 0])
+
+with ``th1 = 4·pi²·I_s``, ``th2 = 4·pi²·K_omega``, ``th3 = 2·pi·K_Q0·rho·D⁵`` (ahead)
+and ``th4`` the same with the astern K_Q0. ``g`` is the Gaussian smoothing kernel,
+``g'`` its derivative, so that ``n·dn/dt = d(n²/2)/dt`` is differentiated without
+amplifying noise. Both are linear in their parameters, which are identified
+together by least squares from ``g*(V_a·I_a) = R_a·g*(I_a²) + MVr``.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from numpy.typing import NDArray
+
+from dpfdi.identify.derivatives import GaussianSmoother
+
+__all__ = [
+    "PARAMETER_NAMES",
+    "active_power",
+    "active_power_variance",
+    "active_terms",
+    "reactive_power",
+    "reactive_power_variance",
+    "reactive_regressors",
+]
+
+FloatArray = NDArray[np.float64]
+
+#: Names of the identified parameters, in the order of ``theta``.
+PARAMETER_NAMES = (
+    "armature_resistance",
+    "inertia_term",
+    "friction_term",
+    "load_ahead",
+    "load_astern",
+)
+
+
+def active_terms(
+    current: FloatArray, voltage: FloatArray, smoother: GaussianSmoother
+) -> tuple[FloatArray, FloatArray]:
+    """Filtered electrical power ``g*(V_a·I_a)`` and filtered ``g*(I_a²)``."""
+    current = np.asarray(current, dtype=float)
+    voltage = np.asarray(voltage, dtype=float)
+    return smoother.smooth(voltage * current), smoother.smooth(current**2)
+
+
+def active_power(
+    current: FloatArray, voltage: FloatArray, theta: FloatArray, smoother: GaussianSmoother
+) -> FloatArray:
+    """MVa: mechanical power from the electrical side [W].
+
+    >>> s = GaussianSmoother()
+    >>> float(active_power(np.full(20, 100.0), np.full(20, 10.0), np.array([0.01]), s)[10])
+    900.0
+    """
+    power, copper = active_terms(current, voltage, smoother)
+    return power - theta[0] * copper
+
+
+def reactive_regressors(speed: FloatArray, smoother: GaussianSmoother) -> FloatArray:
+    """Regressor matrix of MVr, one row per sample, four columns."""
+    n = np.asarray(speed, dtype=float)
+    cubic = n**2 * np.abs(n)
+    return np.column_stack(
+        [
+            smoother.derivative(n**2 / 2.0),
+            smoother.smooth(n**2),
+            smoother.smooth(np.where(n >= 0, cubic, 0.0)),
+            smoother.smooth(np.where(n < 0, cubic, 0.0)),
+        ]
+    )
+
+
+def reactive_power(speed: FloatArray, theta: FloatArray, smoother: GaussianSmoother) -> FloatArray:
+    """MVr: power the shaft and propeller absorb at the measured speed [W].
+
+    ``theta`` is the full parameter vector (see :data:`PARAMETER_NAMES`).
+    """
+    return reactive_regressors(speed, smoother) @ np.asarray(theta, dtype=float)[1:]
+
+
+def active_power_variance(
+    current: FloatArray,
+    voltage: FloatArray,
+    theta: FloatArray,
+    current_noise: float,
+    voltage_noise: float,
+    smoother: GaussianSmoother,
+) -> FloatArray:
+    """Predicted variance of MVa from the instruments' white noise, at each sample.
+
+    Linearised: ``d(MVa) = g*((V_a - 2·R_a·I_a)·dI_a) + g*(I_a·dV_a)``.
+    """
+    i = np.asarray(current, dtype=float)
+    v = np.asarray(voltage, dtype=float)
+    current_part = smoother.propagate((v - 2.0 * theta[0] * i) * current_noise)
+    voltage_part = smoother.propagate(i * voltage_noise)
+    return current_part + voltage_part
+
+
+def reactive_power_variance(
+    speed: FloatArray, theta: FloatArray, speed_noise: float, smoother: GaussianSmoother
+) -> FloatArray:
+    """Predicted variance of MVr from the speed instrument's white noise, at each sample.
+
+    Linearised: ``d(MVr) = g*(s·dn) + g'*(th1·n·dn)`` with ``s`` the slope of the
+    static terms, plus the second-order term that dominates near ``n = 0``.
+    """
+    n = smoother.smooth(np.asarray(speed, dtype=float))
+    load = np.where(n >= 0, theta[3], theta[4])
+    static = 2.0 * theta[2] * n + 3.0 * load * n * np.abs(n)
+    first_order = smoother.propagate(static, theta[1] * n) * speed_noise**2
+    second_order = (
+        theta[1] ** 2 * smoother.derivative_gain / 2.0 + 2.0 * theta[2] ** 2 * smoother.smoothing_gain
+    ) * speed_noise**4
+    return first_order + second_order

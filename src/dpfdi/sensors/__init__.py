@@ -1,0 +1,30 @@
+"""Instruments with noise and quantisation, and the sensor faults applied to their readings."""
+
+from __future__ import annotations
+
+from dpfdi.sensors.faults import (
+    FAULT_TYPES,
+    Bias,
+    Drift,
+    Fault,
+    Gain,
+    Precision,
+    Stuck,
+    parse_fault,
+)
+from dpfdi.sensors.instruments import COLUMNS, DEFAULT_INSTRUMENTS, Instrument, measure
+
+__all__ = [
+    "COLUMNS",
+    "DEFAULT_INSTRUMENTS",
+    "FAULT_TYPES",
+    "Bias",
+    "Drift",
+    "Fault",
+    "Gain",
+    "Instrument",
+    "Precision",
+    "Stuck",
+    "measure",
+    "parse_fault",
+]

@@ -10,13 +10,14 @@ import numpy as np
 import pandas as pd
 
 from dpfdi.detect.tolerance import WindowTest
+from dpfdi.errors import InputDataError
 from dpfdi.identify.model import ThrusterModel
 from dpfdi.redundancy.groups import DEFAULT_GROUPS, DEFAULT_TWINS, Group, evaluate_groups
 from dpfdi.rules.devices import compare_twins
 from dpfdi.rules.isolate import faulty_group, is_healthy
 from dpfdi.rules.matrix import consistency_matrices
 
-__all__ = ["Diagnosis", "diagnose"]
+__all__ = ["Diagnosis", "check_sampling", "diagnose"]
 
 #: How long after the first inconsistency the matrix may take to settle on a pattern [s].
 DEFAULT_HORIZON = 30.0
@@ -148,3 +149,25 @@ def _evidence(trace: Any, index: int, comparisons: Sequence[Any]) -> dict[str, A
             for c in comparisons
         },
     }
+
+
+def check_sampling(table: pd.DataFrame, model: ThrusterModel, source: str) -> None:
+    """Check that the recording is sampled uniformly at the model's sample rate.
+
+    Raises :class:`~dpfdi.errors.InputDataError` naming the first offending row.
+    """
+    time = table["time"].to_numpy(float)
+    if len(time) < 2:
+        raise InputDataError(source, f"only {len(time)} sample; a diagnosis needs a time series")
+    period = 1.0 / model.sample_rate
+    steps = np.diff(time)
+    off = np.abs(steps - period) > 0.1 * period
+    if off.any():
+        index = int(np.argmax(off)) + 1
+        raise InputDataError(
+            source,
+            f"time step {steps[index - 1]:g} s; expected uniform sampling every {period:g} s "
+            f"({model.sample_rate:g} Hz, the model's rate)",
+            row=index + 2,
+            column="time",
+        )

@@ -1,0 +1,148 @@
+"""The ``dpfdi`` command-line tool: simulate, identify, diagnose, demo.
+
+Every user error (bad data, bad model file, bad option) prints one line on
+standard error and exits with status 2.
+"""
+
+from __future__ import annotations
+
+import json
+import sys
+from collections.abc import Callable
+from functools import wraps
+from pathlib import Path
+from typing import Annotated, Any, TypeVar
+
+import typer
+from rich.console import Console
+
+from dpfdi.errors import ConfigError, DpfdiError
+
+__all__ = ["app", "main"]
+
+app = typer.Typer(
+    add_completion=False,
+    no_args_is_help=True,
+    help="Sensor fault detection and isolation for DP thrusters (Ferreiro, Haro & Calvo).",
+)
+console = Console()
+errors = Console(stderr=True)
+
+F = TypeVar("F", bound=Callable[..., Any])
+
+
+def _user_errors(command: F) -> F:
+    """Turn dpfdi's input errors into one line on stderr and exit status 2."""
+
+    @wraps(command)
+    def wrapper(*args: Any, **kwargs: Any) -> Any:
+        try:
+            return command(*args, **kwargs)
+        except DpfdiError as error:
+            errors.print(f"error: {error}", markup=False, highlight=False, soft_wrap=True)
+            raise typer.Exit(2) from None
+
+    return wrapper  # type: ignore[return-value]
+
+
+@app.command()
+@_user_errors
+def simulate(
+    out: Annotated[Path, typer.Option(help="CSV file to write.")],
+    profile: Annotated[str, typer.Option(help="Set-point profile: step, ramp or station.")] = "step",
+    duration: Annotated[float, typer.Option(help="Length of the run [s].")] = 600.0,
+    seed: Annotated[int, typer.Option(help="Seed of the noise and of the station profile.")] = 0,
+    fault: Annotated[
+        list[str] | None,
+        typer.Option(help="Sensor fault SENSOR:TYPE[=VALUE]@START[-END], repeatable."),
+    ] = None,
+    rate: Annotated[float, typer.Option(help="Sample rate [Hz].")] = 10.0,
+) -> None:
+    """Simulate the thruster with duplicated instruments and write a CSV recording."""
+    from dpfdi.plant import make_profile
+    from dpfdi.plant import simulate as simulate_plant
+    from dpfdi.sensors import COLUMNS, measure, parse_fault
+    from dpfdi.sources import write_recording
+
+    if duration <= 0 or rate <= 0:
+        raise ConfigError("--duration and --rate must be positive")
+    try:
+        chosen = make_profile(profile, seed=seed)
+    except ValueError as error:
+        raise ConfigError(f"--profile: {error}") from None
+    faults = [parse_fault(spec, COLUMNS[1:]) for spec in fault or []]
+    run = simulate_plant(chosen, duration, sample_rate=rate)
+    table = measure(run, faults, seed=seed)
+    try:
+        write_recording(table, out)
+    except OSError as error:
+        raise ConfigError(f"{out}: cannot write: {error.strerror}") from None
+    console.print(f"wrote {len(table)} samples ({duration:g} s at {rate:g} Hz) to {out}")
+
+
+@app.command()
+@_user_errors
+def identify(
+    data: Annotated[Path, typer.Argument(help="Fault-free step-test recording (CSV).")],
+    out: Annotated[Path, typer.Option(help="Model file to write (JSON).")],
+) -> None:
+    """Identify both model functions by least squares from a fault-free step test."""
+    from dpfdi.identify import identify as identify_model
+    from dpfdi.sources import read_recording
+
+    table = read_recording(data)
+    model = identify_model(table, source=str(data))
+    try:
+        model.save(out)
+    except OSError as error:
+        raise ConfigError(f"{out}: cannot write: {error.strerror}") from None
+    from dpfdi.report import print_model
+
+    print_model(console, model)
+    console.print(f"model written to {out}")
+
+
+@app.command()
+@_user_errors
+def diagnose(
+    data: Annotated[Path, typer.Argument(help="Recording to diagnose (CSV).")],
+    model: Annotated[Path, typer.Option(help="Identified model (JSON).")],
+    as_json: Annotated[bool, typer.Option("--json", help="Print one JSON object.")] = False,
+) -> None:
+    """Diagnose a recording: rule matrix, faulty group, faulty device, detection time."""
+    from dpfdi.diagnosis import diagnose as run_diagnosis
+    from dpfdi.identify import ThrusterModel
+    from dpfdi.diagnosis import check_sampling
+    from dpfdi.report import print_diagnosis
+    from dpfdi.sources import read_recording
+
+    thruster_model = ThrusterModel.load(model)
+    table = read_recording(data)
+    check_sampling(table, thruster_model, str(data))
+    verdict = run_diagnosis(table, thruster_model)
+    if as_json:
+        sys.stdout.write(json.dumps(verdict.to_dict()) + "\n")
+    else:
+        print_diagnosis(console, verdict)
+
+
+@app.command()
+@_user_errors
+def demo(
+    as_json: Annotated[bool, typer.Option("--json", help="Print one JSON object.")] = False,
+    seed: Annotated[int, typer.Option(help="Noise seed.")] = 0,
+) -> None:
+    """The paper's scenario: step test, identification, a shift on I'a, Table II."""
+    from dpfdi.report import print_demo
+    from dpfdi.scenario import run_scenario
+
+    result = run_scenario(seed=seed)
+    if as_json:
+        sys.stdout.write(json.dumps(result.diagnosis.to_dict()) + "\n")
+    else:
+        print_demo(console, result)
+
+
+def main() -> None:
+    """Entry point of the ``dpfdi`` script."""
+    app()

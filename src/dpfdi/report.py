@@ -1,0 +1,124 @@
+"""Human-readable rendering of models and verdicts for the terminal (rich)."""
+
+from __future__ import annotations
+
+import numpy as np
+from rich.console import Console
+from rich.table import Table
+
+from dpfdi.diagnosis import Diagnosis
+from dpfdi.identify.model import ThrusterModel
+from dpfdi.redundancy.functions import PARAMETER_NAMES
+from dpfdi.scenario import Scenario
+
+__all__ = ["matrix_table", "print_demo", "print_diagnosis", "print_model"]
+
+_UNITS = {
+    "armature_resistance": "ohm",
+    "inertia_term": "W·s²",
+    "friction_term": "W·s²",
+    "load_ahead": "W·s³",
+    "load_astern": "W·s³",
+}
+
+
+def print_model(console: Console, model: ThrusterModel) -> None:
+    """Identified parameters with standard errors and 95 % intervals."""
+    low, high = model.interval(0.95)
+    table = Table(title="Identified model (least squares, eqs. 8–10)")
+    for column in ("parameter", "estimate", "std. error", "95 % interval", "unit"):
+        table.add_column(column, justify="right" if column != "parameter" else "left")
+    errors = np.sqrt(np.diag(model.covariance))
+    for k, name in enumerate(PARAMETER_NAMES):
+        table.add_row(
+            name, f"{model.theta[k]:.5g}", f"{errors[k]:.2g}",
+            f"[{low[k]:.5g}, {high[k]:.5g}]", _UNITS[name],
+        )
+    console.print(table)
+    console.print(
+        f"s² = {model.residual_variance:.4g} W², {model.samples} equations at "
+        f"{model.sample_rate:g} Hz; instrument noise σ: "
+        + ", ".join(f"{k} {v:.3g}" for k, v in model.noise.items())
+    )
+
+
+def matrix_table(diagnosis: Diagnosis, title: str = "Rule-base matrix") -> Table:
+    """The matrix as a table with the groups as row and column headers."""
+    table = Table(title=title, show_lines=False)
+    table.add_column("")
+    for name in diagnosis.groups:
+        table.add_column(name, justify="center")
+    for name, row in zip(diagnosis.groups, diagnosis.matrix, strict=True):
+        faulty = name == diagnosis.faulty_group
+        cells = [f"[bold red]{v}[/]" if v == 0 else str(v) for v in row]
+        table.add_row(f"[bold red]{name}[/]" if faulty else name, *cells)
+    return table
+
+
+def print_diagnosis(console: Console, diagnosis: Diagnosis) -> None:
+    """The verdict: matrix, faulty group and device, detection time."""
+    console.print(matrix_table(diagnosis))
+    if diagnosis.status == "healthy":
+        console.print("[green]status: healthy[/] — " + diagnosis.explanation)
+        return
+    console.print(f"detected at t = {diagnosis.detected_at:.1f} s")
+    if diagnosis.status == "isolated":
+        console.print(
+            f"[bold red]status: isolated[/] — faulty group {diagnosis.faulty_group}, "
+            f"faulty device [bold]{diagnosis.faulty_device}[/] (isolated at t = "
+            f"{diagnosis.isolated_at:.1f} s)"
+        )
+    else:
+        candidates = ", ".join(diagnosis.candidates) or "none"
+        console.print(
+            f"[bold yellow]status: ambiguous[/] — candidates: {candidates}"
+        )
+    console.print(diagnosis.explanation)
+
+
+def print_demo(console: Console, scenario: Scenario) -> None:
+    """The paper's scenario, explained for a DP engineer."""
+    fault = scenario.faults[0] if scenario.faults else None
+    console.rule("dpfdi demo — sensor FDI by functional and physical redundancy")
+    console.print(
+        "1. Step test: the thruster follows 14 torque set-point steps ahead and astern "
+        f"({len(scenario.identification_data) / scenario.model.sample_rate:.0f} s, "
+        f"{scenario.model.sample_rate:g} Hz), instruments I_a, I'_a, V_a, V'_a, n, n'."
+    )
+    console.print(
+        "2. Identification: the active function MVa (power from the drive's electrical "
+        "side, I_a·V_a − R_a·I_a²) and the reactive function MVr (power absorbed by shaft "
+        "and propeller at speed n) are fitted at once by least squares:"
+    )
+    print_model(console, scenario.model)
+    if fault is not None:
+        console.print(
+            f"3. Supervision: at t = {fault.start:g} s the redundant current sensor "
+            f"{fault.sensor} develops a {fault.kind} fault ({_fault_size(fault)})."
+        )
+    diagnosis = scenario.diagnosis
+    console.print(matrix_table(diagnosis, title="Rule-base matrix at isolation (Table II)"))
+    console.print(
+        "Entry (i, j) is 1 when groups i and j agree over a 10 s window within the "
+        "tolerance the identification gives (noise propagated through the models, "
+        "parameter covariance, correlation of the filtered residuals)."
+    )
+    if diagnosis.status == "isolated":
+        console.print(
+            f"[bold red]Faulty group: {diagnosis.faulty_group}[/] — its row and column are 0: it "
+            "disagrees with every other group, which all agree with each other."
+        )
+        console.print(
+            f"[bold red]Faulty device: {diagnosis.faulty_device}[/] — of the group's devices only "
+            f"it disagrees with its twin. Detected at t = {diagnosis.detected_at:.1f} s, "
+            f"isolated at t = {diagnosis.isolated_at:.1f} s."
+        )
+    else:
+        print_diagnosis(console, diagnosis)
+
+
+def _fault_size(fault: object) -> str:
+    for attribute, unit in (("size", "A"), ("rate", "A/s"), ("sigma", "A"), ("factor", "×")):
+        if hasattr(fault, attribute):
+            return f"{attribute} {getattr(fault, attribute):g} {unit}"
+    return "stuck"

@@ -49,7 +49,7 @@ def _user_errors(command: F) -> F:
 @_user_errors
 def simulate(
     out: Annotated[Path, typer.Option(help="CSV file to write.")],
-    profile: Annotated[str, typer.Option(help="Set-point profile: step, ramp or station.")] = "step",
+    profile: Annotated[str, typer.Option(help="Profile: step, ramp or station.")] = "step",
     duration: Annotated[float, typer.Option(help="Length of the run [s].")] = 600.0,
     seed: Annotated[int, typer.Option(help="Seed of the noise and of the station profile.")] = 0,
     fault: Annotated[
@@ -110,9 +110,9 @@ def diagnose(
     as_json: Annotated[bool, typer.Option("--json", help="Print one JSON object.")] = False,
 ) -> None:
     """Diagnose a recording: rule matrix, faulty group, faulty device, detection time."""
+    from dpfdi.diagnosis import check_sampling
     from dpfdi.diagnosis import diagnose as run_diagnosis
     from dpfdi.identify import ThrusterModel
-    from dpfdi.diagnosis import check_sampling
     from dpfdi.report import print_diagnosis
     from dpfdi.sources import read_recording
 

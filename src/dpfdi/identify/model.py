@@ -16,6 +16,7 @@ from typing import Any
 import numpy as np
 import pandas as pd
 from numpy.typing import NDArray
+from scipy.special import ndtri
 
 from dpfdi.errors import InputDataError, ModelFileError
 from dpfdi.identify.derivatives import GaussianSmoother
@@ -80,9 +81,7 @@ class ThrusterModel:
 
     def interval(self, level: float = 0.95) -> tuple[FloatArray, FloatArray]:
         """Two-sided confidence interval of each parameter, normal approximation."""
-        from scipy.stats import norm
-
-        half = norm.ppf(0.5 + level / 2) * np.sqrt(np.diag(self.covariance))
+        half = ndtri(0.5 + level / 2) * np.sqrt(np.diag(self.covariance))
         return self.theta - half, self.theta + half
 
     def pair(self, first: str, second: str) -> PairCalibration:
@@ -114,7 +113,9 @@ class ThrusterModel:
     def from_dict(cls, data: dict[str, Any], source: str = "<model>") -> ThrusterModel:
         """Rebuild a model from :meth:`to_dict` output, checking every field."""
         if not isinstance(data, dict) or data.get("format") != MODEL_FORMAT:
-            raise ModelFileError(f"{source}: not a dpfdi model file (expected format {MODEL_FORMAT!r})")
+            raise ModelFileError(
+                f"{source}: not a dpfdi model file (expected format {MODEL_FORMAT!r})"
+            )
         try:
             parameters = data["parameters"]
             theta = np.array([float(parameters[name]) for name in PARAMETER_NAMES])
@@ -166,16 +167,19 @@ def identify(
     """Identify the model functions from a fault-free step test.
 
     Both functions are fitted at once from the power balance
-    ``g*(V_a·I_a) = R_a·g*(I_a²) + MVr(n)`` on the average of each instrument and
-    its twin. The residual of filtered data is correlated in time, so the
-    covariance (10) uses the long-run residual variance ``s²·tau`` (``tau``: the
-    integrated autocorrelation time) instead of ``s²``.
+    ``g*(V_a·I_a) = R_a·g*(I_a²) + MVr(n)``, with the regressors built from the
+    primary instruments and the same regressors built from their twins as
+    instrumental variables (noise in a regressor biases plain least squares; the
+    twins' noise is independent of it). The residual of filtered data is
+    correlated in time and its spread depends on the operating point, so the
+    covariance (10) is computed in its Newey–West form.
 
     >>> from dpfdi.plant import StepTest, simulate
     >>> from dpfdi.sensors import measure
-    >>> model = identify(measure(simulate(StepTest(), 300.0), seed=3))
-    >>> round(model.parameters["armature_resistance"], 3)
-    0.005
+    >>> model = identify(measure(simulate(StepTest(), 600.0), seed=3))
+    >>> shaft_inertia = model.parameters["inertia_term"] / (4 * np.pi**2)
+    >>> bool(abs(shaft_inertia - 25_000.0) < 500.0)
+    True
     """
     time = table["time"].to_numpy(float)
     if len(time) < 100:
@@ -197,14 +201,12 @@ def identify(
         )
     except (ValueError, np.linalg.LinAlgError) as error:
         raise InputDataError(source, f"cannot identify: {error}") from None
-    residual = power[inside] - regressors[inside] @ fit.theta
-    tau = integrated_correlation_time(residual)
-    noise = {
-        name: float(np.std(table[name].to_numpy(float) - table[twin].to_numpy(float)) / np.sqrt(2))
-        for name, twin in (
-            ("ia", "ia_r"), ("ia_r", "ia"), ("va", "va_r"), ("va_r", "va"), ("n", "n_r"), ("n_r", "n")
-        )
-    }
+    # Two instruments of one variable cannot tell whose noise is whose: each is
+    # given half the variance of their difference.
+    noise = {}
+    for name in ("ia", "va", "n"):
+        spread = float(np.std(column(name) - column(name + "_r")) / np.sqrt(2.0))
+        noise[name] = noise[name + "_r"] = spread
     model = ThrusterModel(
         theta=fit.theta,
         covariance=fit.covariance,
@@ -240,9 +242,8 @@ def integrated_correlation_time(series: FloatArray, max_lag: int | None = None) 
 
 
 def _calibrated(model: ThrusterModel, table: pd.DataFrame) -> ThrusterModel:
-    from dpfdi.rules.residuals import pair_residuals
-
     from dpfdi.redundancy.groups import DEFAULT_GROUPS, evaluate_groups
+    from dpfdi.rules.residuals import pair_residuals
 
     outputs = evaluate_groups(table, model)
     calibration: dict[str, PairCalibration] = {}
@@ -251,9 +252,11 @@ def _calibrated(model: ThrusterModel, table: pd.DataFrame) -> ThrusterModel:
         normalised = residual[outputs.valid] / np.sqrt(variance[outputs.valid])
         scale = float(np.sqrt(np.mean(normalised**2)))
         tau = integrated_correlation_time(normalised / scale)
-        calibration[f"{outputs.names[i]}|{outputs.names[j]}"] = PairCalibration(max(scale, 1.0), tau)
+        key = f"{outputs.names[i]}|{outputs.names[j]}"
+        calibration[key] = PairCalibration(max(scale, 1.0), tau)
     for device, twin in (("ia", "ia_r"), ("va", "va_r"), ("n", "n_r")):
         spread = np.hypot(model.noise[device], model.noise[twin])
         difference = (table[device].to_numpy(float) - table[twin].to_numpy(float)) / spread
-        calibration[f"{device}|{twin}"] = PairCalibration(1.0, integrated_correlation_time(difference))
+        tau = integrated_correlation_time(difference)
+        calibration[f"{device}|{twin}"] = PairCalibration(1.0, tau)
     return ThrusterModel(**{**model.__dict__, "calibration": calibration})

@@ -29,7 +29,9 @@ class ThrusterParameters:
     kt0_astern, kq0_astern : float
         The same for astern (reverse) rotation.
     kt_slope, kq_slope : float
-        dK_T/dJ and dK_Q/dJ of the linear open-water curves (ahead quadrant).
+        Relative slopes (dK/dJ)/K0 of the linear open-water curves: the
+        reference curves fall from K_T = 0.4566, K_Q = 0.0700 at J = 0 to 0.1798,
+        0.0312 at J = 0.6632.
     shaft_inertia : float
         Inertia of shaft, gear, motor and entrained water referred to the
         propeller shaft I_s [kg·m²].
@@ -79,8 +81,8 @@ class ThrusterParameters:
     kq0_ahead: float = 0.0666
     kt0_astern: float = 0.347
     kq0_astern: float = 0.0628
-    kt_slope: float = -0.4174
-    kq_slope: float = -0.0585
+    kt_slope: float = -0.9141
+    kq_slope: float = -0.8358
     shaft_inertia: float = 25_000.0
     friction: float = 720.0
     gear_ratio: float = 4.0

@@ -53,10 +53,8 @@ def open_water_coefficients(
         kt0, kq0 = parameters.kt0_ahead, parameters.kq0_ahead
     else:
         kt0, kq0 = parameters.kt0_astern, parameters.kq0_astern
-    scale_t = kt0 / parameters.kt0_ahead
-    scale_q = kq0 / parameters.kq0_ahead
-    kt = kt0 + scale_t * parameters.kt_slope * advance
-    kq = kq0 + scale_q * parameters.kq_slope * advance
+    kt = kt0 * (1.0 + parameters.kt_slope * advance)
+    kq = kq0 * (1.0 + parameters.kq_slope * advance)
     return kt, kq
 
 

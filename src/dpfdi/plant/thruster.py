@@ -27,7 +27,7 @@ def state_derivative(
     >>> p = ThrusterParameters()
     >>> dq, dn, dv = state_derivative((0.0, 0.0, 0.0), 100e3, p)
     >>> round(dq), dn, dv
-    (500000, 0.0, 0.0)
+    (200000, 0.0, 0.0)
     """
     torque, speed, surge = state
     p = parameters

@@ -60,7 +60,8 @@ def active_power(
     """MVa: mechanical power from the electrical side [W].
 
     >>> s = GaussianSmoother()
-    >>> float(active_power(np.full(20, 100.0), np.full(20, 10.0), np.array([0.01]), s)[10])
+    >>> power = active_power(np.full(40, 100.0), np.full(40, 10.0), np.array([0.01]), s)
+    >>> round(float(power[20]), 6)
     900.0
     """
     power, copper = active_terms(current, voltage, smoother)
@@ -121,6 +122,7 @@ def reactive_power_variance(
     static = 2.0 * theta[2] * n + 3.0 * load * n * np.abs(n)
     first_order = smoother.propagate(static, theta[1] * n) * speed_noise**2
     second_order = (
-        theta[1] ** 2 * smoother.derivative_gain / 2.0 + 2.0 * theta[2] ** 2 * smoother.smoothing_gain
+        theta[1] ** 2 * smoother.derivative_gain / 2.0
+        + 2.0 * theta[2] ** 2 * smoother.smoothing_gain
     ) * speed_noise**4
     return first_order + second_order

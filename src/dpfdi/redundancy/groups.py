@@ -17,8 +17,8 @@ from numpy.typing import NDArray
 
 from dpfdi.redundancy.functions import (
     active_power,
-    active_terms,
     active_power_variance,
+    active_terms,
     reactive_power,
     reactive_power_variance,
     reactive_regressors,
@@ -127,7 +127,8 @@ def evaluate_groups(
             gradient = np.zeros((len(speed), len(theta)))
             gradient[:, 1:] = reactive_regressors(speed, smoother)
             gradients.append(gradient)
-            variances.append(reactive_power_variance(speed, theta, model.noise[s["speed"]], smoother))
+            noise = model.noise[s["speed"]]
+            variances.append(reactive_power_variance(speed, theta, noise, smoother))
         else:
             raise ValueError(f"group {group.name!r}: unknown function {group.function!r}")
     time = table["time"].to_numpy(float)

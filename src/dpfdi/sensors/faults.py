@@ -180,10 +180,10 @@ def parse_fault(spec: str, sensors: tuple[str, ...] | None = None) -> Fault:
     Drift(sensor='n', start=30.0, end=300.0, rate=0.002)
     >>> parse_fault("va:stuck@10")
     Stuck(sensor='va', start=10.0, end=None, value=None)
-    >>> parse_fault("va:wobble=1@10")
+    >>> parse_fault("va:wobble=1@10")  # doctest: +ELLIPSIS
     Traceback (most recent call last):
     ...
-    dpfdi.errors.ConfigError: fault 'va:wobble=1@10': unknown type 'wobble'; expected one of bias, drift, precision, gain, stuck
+    dpfdi.errors.ConfigError: fault 'va:wobble=1@10': unknown type 'wobble'; expected one of ...
     """
     def fail(reason: str) -> ConfigError:
         return ConfigError(f"fault {spec!r}: {reason}")

@@ -66,7 +66,7 @@ def read_recording(path: str | Path, required: Sequence[str] = COLUMNS) -> pd.Da
             raise InputDataError(
                 name, f"has {len(row)} fields, expected {width} as in the header", row=offset + 2
             )
-    columns = {}
+    columns: dict[str, object] = {}
     for position, column in enumerate(header):
         cells = [row[position].strip() for row in body]
         values = pd.to_numeric(pd.Series(cells), errors="coerce").to_numpy(float)

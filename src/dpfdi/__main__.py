@@ -1,0 +1,5 @@
+"""``python -m dpfdi`` runs the command-line tool."""
+
+from dpfdi.cli import main
+
+main()

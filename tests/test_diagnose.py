@@ -1,0 +1,77 @@
+"""Diagnosis isolates every single sensor fault of every type and stays quiet without one."""
+
+from __future__ import annotations
+
+import pytest
+
+from dpfdi.diagnosis import diagnose
+from dpfdi.identify import ThrusterModel
+from dpfdi.plant import PlantRun, StationKeeping, StepTest, simulate
+from dpfdi.sensors import measure, parse_fault
+
+#: Clearly detectable sizes: bias 4-5 % of range, drift reaching that in ~1 min,
+#: precision 6-10 times the noise, gain ±5 %, stuck at the last reading.
+SIZES = {
+    "ia": {"bias": "150", "drift": "3", "precision": "60", "gain": "1.06"},
+    "va": {"bias": "30", "drift": "0.6", "precision": "25", "gain": "1.04"},
+    "n": {"bias": "0.05", "drift": "0.001", "precision": "0.05", "gain": "1.04"},
+}
+SENSORS = ("ia", "ia_r", "va", "va_r", "n", "n_r")
+TYPES = ("bias", "drift", "precision", "gain", "stuck")
+GROUP_OF = {"ia": "MVa", "va": "MVa", "n": "MVr", "ia_r": "MVa'", "va_r": "MVa'", "n_r": "MVr'"}
+
+
+def spec(sensor: str, kind: str, start: float = 100.0) -> str:
+    if kind == "stuck":
+        return f"{sensor}:stuck@{start:g}"
+    return f"{sensor}:{kind}={SIZES[sensor.removesuffix('_r')][kind]}@{start:g}"
+
+
+@pytest.mark.parametrize("kind", TYPES)
+@pytest.mark.parametrize("sensor", SENSORS)
+def test_each_fault_type_on_each_sensor_is_isolated_exactly(
+    model: ThrusterModel, supervision_run: PlantRun, sensor: str, kind: str
+) -> None:
+    table = measure(supervision_run, [parse_fault(spec(sensor, kind))], seed=7)
+    verdict = diagnose(table, model)
+    assert verdict.status == "isolated", verdict.explanation
+    assert verdict.faulty_device == sensor
+    assert verdict.faulty_group == GROUP_OF[sensor]
+    assert verdict.detected_at is not None and 100.0 <= verdict.detected_at < 130.0
+
+
+def test_the_paper_fault_gives_table_ii(model: ThrusterModel, supervision_run: PlantRun) -> None:
+    table = measure(supervision_run, [parse_fault("ia_r:bias=200@120")], seed=2)
+    verdict = diagnose(table, model)
+    assert verdict.groups == ("MVa", "MVr", "MVa'", "MVr'")
+    assert verdict.matrix == [[1, 1, 0, 1], [1, 1, 0, 1], [0, 0, 1, 0], [1, 1, 0, 1]]
+    assert (verdict.faulty_group, verdict.faulty_device) == ("MVa'", "ia_r")
+
+
+@pytest.mark.parametrize("seed", [21, 22, 23])
+def test_ten_minutes_of_steps_without_fault_are_healthy(model: ThrusterModel, seed: int) -> None:
+    run = simulate(StepTest(levels=(0.4, 0.8, -0.5, 0.1, 0.95, 0.6, -0.2), dwell=30.0), 600.0)
+    verdict = diagnose(measure(run, seed=seed), model)
+    assert verdict.status == "healthy", verdict.explanation
+    assert verdict.detected_at is None and verdict.faulty_device is None
+
+
+def test_ten_minutes_of_station_keeping_without_fault_are_healthy(model: ThrusterModel) -> None:
+    run = simulate(StationKeeping(seed=5), 600.0)
+    assert diagnose(measure(run, seed=5), model).status == "healthy"
+
+
+def test_faults_in_two_groups_are_not_forced_onto_one_device(
+    model: ThrusterModel, supervision_run: PlantRun
+) -> None:
+    faults = [parse_fault("ia:bias=150@100"), parse_fault("n_r:bias=0.05@100")]
+    verdict = diagnose(measure(supervision_run, faults, seed=3), model)
+    assert verdict.status == "ambiguous"
+    assert verdict.faulty_device is None
+
+
+def test_a_fault_before_the_window_fills_is_still_isolated(
+    model: ThrusterModel, supervision_run: PlantRun
+) -> None:
+    verdict = diagnose(measure(supervision_run, [parse_fault("n:bias=0.05@0")], seed=3), model)
+    assert (verdict.status, verdict.faulty_device) == ("isolated", "n")

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import pytest
 
-from dpfdi.identify import ThrusterModel, identify
+from dpfdi.identify import IdentifiedModel, identify
 from dpfdi.plant import PlantRun, StepTest, simulate
 from dpfdi.scenario import SUPERVISION_PROFILE
 from dpfdi.sensors import measure
@@ -16,7 +16,7 @@ def step_run() -> PlantRun:
 
 
 @pytest.fixture(scope="session")
-def model(step_run: PlantRun) -> ThrusterModel:
+def model(step_run: PlantRun) -> IdentifiedModel:
     return identify(measure(step_run, seed=1))
 
 

@@ -5,7 +5,7 @@ from __future__ import annotations
 import pytest
 
 from dpfdi.diagnosis import diagnose
-from dpfdi.identify import ThrusterModel
+from dpfdi.identify import IdentifiedModel
 from dpfdi.plant import PlantRun, StationKeeping, StepTest, simulate
 from dpfdi.sensors import measure, parse_fault
 
@@ -30,7 +30,7 @@ def spec(sensor: str, kind: str, start: float = 100.0) -> str:
 @pytest.mark.parametrize("kind", TYPES)
 @pytest.mark.parametrize("sensor", SENSORS)
 def test_each_fault_type_on_each_sensor_is_isolated_exactly(
-    model: ThrusterModel, supervision_run: PlantRun, sensor: str, kind: str
+    model: IdentifiedModel, supervision_run: PlantRun, sensor: str, kind: str
 ) -> None:
     table = measure(supervision_run, [parse_fault(spec(sensor, kind))], seed=7)
     verdict = diagnose(table, model)
@@ -40,7 +40,7 @@ def test_each_fault_type_on_each_sensor_is_isolated_exactly(
     assert verdict.detected_at is not None and 100.0 <= verdict.detected_at < 130.0
 
 
-def test_the_paper_fault_gives_table_ii(model: ThrusterModel, supervision_run: PlantRun) -> None:
+def test_the_paper_fault_gives_table_ii(model: IdentifiedModel, supervision_run: PlantRun) -> None:
     table = measure(supervision_run, [parse_fault("ia_r:bias=200@120")], seed=2)
     verdict = diagnose(table, model)
     assert verdict.groups == ("MVa", "MVr", "MVa'", "MVr'")
@@ -49,20 +49,20 @@ def test_the_paper_fault_gives_table_ii(model: ThrusterModel, supervision_run: P
 
 
 @pytest.mark.parametrize("seed", [21, 22, 23])
-def test_ten_minutes_of_steps_without_fault_are_healthy(model: ThrusterModel, seed: int) -> None:
+def test_ten_minutes_of_steps_without_fault_are_healthy(model: IdentifiedModel, seed: int) -> None:
     run = simulate(StepTest(levels=(0.4, 0.8, -0.5, 0.1, 0.95, 0.6, -0.2), dwell=30.0), 600.0)
     verdict = diagnose(measure(run, seed=seed), model)
     assert verdict.status == "healthy", verdict.explanation
     assert verdict.detected_at is None and verdict.faulty_device is None
 
 
-def test_ten_minutes_of_station_keeping_without_fault_are_healthy(model: ThrusterModel) -> None:
+def test_ten_minutes_of_station_keeping_without_fault_are_healthy(model: IdentifiedModel) -> None:
     run = simulate(StationKeeping(seed=5), 600.0)
     assert diagnose(measure(run, seed=5), model).status == "healthy"
 
 
 def test_faults_in_two_groups_are_not_forced_onto_one_device(
-    model: ThrusterModel, supervision_run: PlantRun
+    model: IdentifiedModel, supervision_run: PlantRun
 ) -> None:
     faults = [parse_fault("ia:bias=150@100"), parse_fault("n_r:bias=0.05@100")]
     verdict = diagnose(measure(supervision_run, faults, seed=3), model)
@@ -71,7 +71,7 @@ def test_faults_in_two_groups_are_not_forced_onto_one_device(
 
 
 def test_a_fault_before_the_window_fills_is_still_isolated(
-    model: ThrusterModel, supervision_run: PlantRun
+    model: IdentifiedModel, supervision_run: PlantRun
 ) -> None:
     verdict = diagnose(measure(supervision_run, [parse_fault("n:bias=0.05@0")], seed=3), model)
     assert (verdict.status, verdict.faulty_device) == ("isolated", "n")

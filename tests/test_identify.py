@@ -11,7 +11,7 @@ import pytest
 from scipy.stats import binom
 
 from dpfdi.errors import ModelFileError
-from dpfdi.identify import GaussianSmoother, ThrusterModel, fit_least_squares, identify
+from dpfdi.identify import GaussianSmoother, IdentifiedModel, fit_least_squares, identify
 from dpfdi.plant import PlantRun, ThrusterParameters
 from dpfdi.sensors import measure
 
@@ -67,10 +67,10 @@ def test_plain_least_squares_on_noisy_regressors_is_biased_but_ours_is_not(
     assert abs(model.theta[1] - truth[1]) < abs(plain.theta[1] - truth[1])
 
 
-def test_model_round_trips_through_json(model: ThrusterModel, tmp_path: Path) -> None:
+def test_model_round_trips_through_json(model: IdentifiedModel, tmp_path: Path) -> None:
     path = tmp_path / "model.json"
     model.save(path)
-    again = ThrusterModel.load(path)
+    again = IdentifiedModel.load(path)
     assert np.array_equal(again.theta, model.theta)
     assert np.array_equal(again.covariance, model.covariance)
     assert again.noise == model.noise
@@ -83,7 +83,7 @@ def test_model_round_trips_through_json(model: ThrusterModel, tmp_path: Path) ->
         ("", "invalid JSON"),
         ("{not json", "invalid JSON at line 1"),
         ('{"format": "other"}', "not a dpfdi model file"),
-        ('{"format": "dpfdi-thruster-model/1"}', "missing field"),
+        ('{"format": "dpfdi-model/1"}', "missing field"),
         ("[1, 2]", "not a dpfdi model file"),
     ],
 )
@@ -93,27 +93,27 @@ def test_unreadable_model_files_are_refused_with_the_file_name(
     path = tmp_path / "model.json"
     path.write_text(content)
     with pytest.raises(ModelFileError, match=message) as error:
-        ThrusterModel.load(path)
+        IdentifiedModel.load(path)
     assert str(path) in str(error.value)
 
 
 def test_a_truncated_model_file_names_the_missing_field(
-    model: ThrusterModel, tmp_path: Path
+    model: IdentifiedModel, tmp_path: Path
 ) -> None:
     data = model.to_dict()
     del data["noise"]
     path = tmp_path / "model.json"
     path.write_text(json.dumps(data))
     with pytest.raises(ModelFileError, match="'noise'"):
-        ThrusterModel.load(path)
+        IdentifiedModel.load(path)
 
 
 def test_missing_model_file(tmp_path: Path) -> None:
     with pytest.raises(ModelFileError, match="cannot read"):
-        ThrusterModel.load(tmp_path / "absent.json")
+        IdentifiedModel.load(tmp_path / "absent.json")
 
 
-def test_noise_levels_are_estimated_from_the_twins(model: ThrusterModel) -> None:
+def test_noise_levels_are_estimated_from_the_twins(model: IdentifiedModel) -> None:
     assert model.noise["ia"] == pytest.approx(10.0, rel=0.1)
     assert model.noise["va"] == pytest.approx(2.5, rel=0.1)
     assert model.noise["n"] == pytest.approx(0.005, rel=0.1)

@@ -112,11 +112,11 @@ def diagnose(
     """Diagnose a recording: rule matrix, faulty group, faulty device, detection time."""
     from dpfdi.diagnosis import check_sampling
     from dpfdi.diagnosis import diagnose as run_diagnosis
-    from dpfdi.identify import ThrusterModel
+    from dpfdi.identify import IdentifiedModel
     from dpfdi.report import print_diagnosis
     from dpfdi.sources import read_recording
 
-    thruster_model = ThrusterModel.load(model)
+    thruster_model = IdentifiedModel.load(model)
     table = read_recording(data)
     check_sampling(table, thruster_model, str(data))
     verdict = run_diagnosis(table, thruster_model)

@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from collections.abc import Mapping, Sequence
+from collections.abc import Sequence
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -10,9 +10,10 @@ import numpy as np
 import pandas as pd
 
 from dpfdi.detect.tolerance import WindowTest
-from dpfdi.errors import InputDataError
-from dpfdi.identify.model import ThrusterModel
-from dpfdi.redundancy.groups import DEFAULT_GROUPS, DEFAULT_TWINS, Group, evaluate_groups
+from dpfdi.errors import InputDataError, ModelFileError
+from dpfdi.identify.model import IdentifiedModel
+from dpfdi.redundancy.groups import evaluate_groups
+from dpfdi.redundancy.system import THRUSTER, System
 from dpfdi.rules.devices import compare_twins
 from dpfdi.rules.isolate import faulty_group, is_healthy
 from dpfdi.rules.matrix import consistency_matrices
@@ -62,10 +63,9 @@ class Diagnosis:
 
 def diagnose(
     table: pd.DataFrame,
-    model: ThrusterModel,
+    model: IdentifiedModel,
     *,
-    groups: Sequence[Group] = DEFAULT_GROUPS,
-    twins: Mapping[str, str] = DEFAULT_TWINS,
+    system: System = THRUSTER,
     test: WindowTest | None = None,
     horizon: float = DEFAULT_HORIZON,
 ) -> Diagnosis:
@@ -78,7 +78,14 @@ def diagnose(
     faulty device.
     """
     test = test or WindowTest()
-    outputs = evaluate_groups(table, model, groups)
+    if model.parameter_names != system.parameter_names:
+        raise ModelFileError(
+            f"the model (system {model.system!r}, parameters {', '.join(model.parameter_names)}) "
+            f"does not belong to the system {system.name!r}"
+        )
+    groups = system.groups
+    twins = system.twins
+    outputs = evaluate_groups(table, model, system)
     trace = consistency_matrices(outputs, model, test)
     names = trace.names
     time = trace.time
@@ -151,7 +158,7 @@ def _evidence(trace: Any, index: int, comparisons: Sequence[Any]) -> dict[str, A
     }
 
 
-def check_sampling(table: pd.DataFrame, model: ThrusterModel, source: str) -> None:
+def check_sampling(table: pd.DataFrame, model: IdentifiedModel, source: str) -> None:
     """Check that the recording is sampled uniformly at the model's sample rate.
 
     Raises :class:`~dpfdi.errors.InputDataError` naming the first offending row.

@@ -7,32 +7,31 @@ from rich.console import Console
 from rich.table import Table
 
 from dpfdi.diagnosis import Diagnosis
-from dpfdi.identify.model import ThrusterModel
-from dpfdi.redundancy.functions import PARAMETER_NAMES
+from dpfdi.identify.model import IdentifiedModel
 from dpfdi.scenario import Scenario
 
 __all__ = ["matrix_table", "print_demo", "print_diagnosis", "print_model"]
 
 _UNITS = {
-    "armature_resistance": "ohm",
-    "inertia_term": "W·s²",
-    "friction_term": "W·s²",
-    "load_ahead": "W·s³",
-    "load_astern": "W·s³",
+    "active.armature_resistance": "ohm",
+    "reactive.inertia_term": "W·s²",
+    "reactive.friction_term": "W·s²",
+    "reactive.load_ahead": "W·s³",
+    "reactive.load_astern": "W·s³",
 }
 
 
-def print_model(console: Console, model: ThrusterModel) -> None:
+def print_model(console: Console, model: IdentifiedModel) -> None:
     """Identified parameters with standard errors and 95 % intervals."""
     low, high = model.interval(0.95)
     table = Table(title="Identified model (least squares, eqs. 8–10)")
     for column in ("parameter", "estimate", "std. error", "95 % interval", "unit"):
         table.add_column(column, justify="right" if column != "parameter" else "left")
     errors = np.sqrt(np.diag(model.covariance))
-    for k, name in enumerate(PARAMETER_NAMES):
+    for k, name in enumerate(model.parameter_names):
         table.add_row(
             name, f"{model.theta[k]:.5g}", f"{errors[k]:.2g}",
-            f"[{low[k]:.5g}, {high[k]:.5g}]", _UNITS[name],
+            f"{low[k]:.4g} … {high[k]:.4g}", _UNITS.get(name, ""),
         )
     console.print(table)
     console.print(

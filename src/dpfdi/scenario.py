@@ -8,7 +8,7 @@ from dataclasses import dataclass
 import pandas as pd
 
 from dpfdi.diagnosis import Diagnosis, diagnose
-from dpfdi.identify.model import ThrusterModel, identify
+from dpfdi.identify.model import IdentifiedModel, identify
 from dpfdi.plant.parameters import ThrusterParameters
 from dpfdi.plant.profiles import StepTest
 from dpfdi.plant.simulate import simulate
@@ -29,7 +29,7 @@ class Scenario:
     """Everything the scenario produced."""
 
     identification_data: pd.DataFrame
-    model: ThrusterModel
+    model: IdentifiedModel
     supervision_data: pd.DataFrame
     faults: tuple[Fault, ...]
     diagnosis: Diagnosis

@@ -4,13 +4,13 @@ from __future__ import annotations
 
 from dpfdi.identify.derivatives import GaussianSmoother
 from dpfdi.identify.least_squares import LeastSquaresFit, fit_least_squares
-from dpfdi.identify.model import PairCalibration, ThrusterModel, identify
+from dpfdi.identify.model import IdentifiedModel, PairCalibration, identify
 
 __all__ = [
     "GaussianSmoother",
     "LeastSquaresFit",
     "PairCalibration",
-    "ThrusterModel",
+    "IdentifiedModel",
     "fit_least_squares",
     "identify",
 ]

@@ -1,14 +1,15 @@
-"""The identified thruster model: parameters, covariance, noise levels; JSON file I/O.
+"""The identified model: parameters, covariance, noise levels; JSON file I/O.
 
-:func:`identify` fits both model functions at once by least squares on a
-fault-free step test (eqs. (8)–(10)), estimates each instrument's noise from the
-difference with its twin, and calibrates each pair of groups' residual spread.
+:func:`identify` fits every model function at once by least squares on
+fault-free data such as a step test (eqs. (8)–(10)), estimates each instrument's
+noise from the difference with its twin, and calibrates each pair of groups'
+residual spread.
 """
 
 from __future__ import annotations
 
 import json
-from dataclasses import asdict, dataclass, field
+from dataclasses import asdict, dataclass, field, replace
 from itertools import combinations
 from pathlib import Path
 from typing import Any
@@ -21,14 +22,14 @@ from scipy.special import ndtri
 from dpfdi.errors import InputDataError, ModelFileError
 from dpfdi.identify.derivatives import GaussianSmoother
 from dpfdi.identify.least_squares import fit_least_squares
-from dpfdi.redundancy.functions import PARAMETER_NAMES, active_terms, reactive_regressors
+from dpfdi.redundancy.system import THRUSTER, Group, System
 
-__all__ = ["MODEL_FORMAT", "PairCalibration", "ThrusterModel", "identify"]
+__all__ = ["MODEL_FORMAT", "IdentifiedModel", "PairCalibration", "identify"]
 
 FloatArray = NDArray[np.float64]
 
 #: Identifier and version written into every model file.
-MODEL_FORMAT = "dpfdi-thruster-model/1"
+MODEL_FORMAT = "dpfdi-model/1"
 
 
 @dataclass(frozen=True)
@@ -45,21 +46,24 @@ class PairCalibration:
 
 
 @dataclass(frozen=True)
-class ThrusterModel:
+class IdentifiedModel:
     """Identified model functions of one thruster.
 
     Attributes
     ----------
-    theta : parameters, named by :data:`~dpfdi.redundancy.functions.PARAMETER_NAMES`.
+    parameter_names : qualified ``function.parameter`` names, in the order of ``theta``.
+    theta : parameter estimates.
     covariance : parameter covariance, eq. (10), with the long-run residual variance.
     residual_variance : s² of the least-squares fit [W²].
     samples : equations used in the fit.
     sample_rate : of the identification data [Hz].
     smoother_width : Gaussian kernel width [s].
     noise : standard deviation of each instrument's noise, from the twin differences.
-    calibration : per pair of groups ``"A|B"``, its :class:`PairCalibration`.
+    calibration : per pair of groups (and of twins) ``"A|B"``, its :class:`PairCalibration`.
+    system : name of the system the model belongs to.
     """
 
+    parameter_names: tuple[str, ...]
     theta: FloatArray
     covariance: FloatArray
     residual_variance: float
@@ -68,6 +72,7 @@ class ThrusterModel:
     smoother_width: float
     noise: dict[str, float]
     calibration: dict[str, PairCalibration] = field(default_factory=dict)
+    system: str = THRUSTER.name
 
     @property
     def smoother(self) -> GaussianSmoother:
@@ -77,7 +82,7 @@ class ThrusterModel:
     @property
     def parameters(self) -> dict[str, float]:
         """Parameters by name."""
-        return dict(zip(PARAMETER_NAMES, map(float, self.theta), strict=True))
+        return dict(zip(self.parameter_names, map(float, self.theta), strict=True))
 
     def interval(self, level: float = 0.95) -> tuple[FloatArray, FloatArray]:
         """Two-sided confidence interval of each parameter, normal approximation."""
@@ -95,6 +100,7 @@ class ThrusterModel:
         """JSON-ready representation."""
         return {
             "format": MODEL_FORMAT,
+            "system": self.system,
             "parameters": self.parameters,
             "covariance": self.covariance.tolist(),
             "residual_variance": self.residual_variance,
@@ -110,7 +116,7 @@ class ThrusterModel:
         Path(path).write_text(json.dumps(self.to_dict(), indent=2) + "\n", encoding="utf-8")
 
     @classmethod
-    def from_dict(cls, data: dict[str, Any], source: str = "<model>") -> ThrusterModel:
+    def from_dict(cls, data: dict[str, Any], source: str = "<model>") -> IdentifiedModel:
         """Rebuild a model from :meth:`to_dict` output, checking every field."""
         if not isinstance(data, dict) or data.get("format") != MODEL_FORMAT:
             raise ModelFileError(
@@ -118,7 +124,10 @@ class ThrusterModel:
             )
         try:
             parameters = data["parameters"]
-            theta = np.array([float(parameters[name]) for name in PARAMETER_NAMES])
+            if not isinstance(parameters, dict) or not parameters:
+                raise ValueError("'parameters' must be a non-empty mapping")
+            names = tuple(str(name) for name in parameters)
+            theta = np.array([float(value) for value in parameters.values()])
             covariance = np.array(data["covariance"], dtype=float)
             if covariance.shape != (len(theta), len(theta)):
                 raise ValueError(f"covariance must be {len(theta)}×{len(theta)}")
@@ -127,6 +136,7 @@ class ThrusterModel:
                 for key, v in data.get("calibration", {}).items()
             }
             model = cls(
+                parameter_names=names,
                 theta=theta,
                 covariance=covariance,
                 residual_variance=float(data["residual_variance"]),
@@ -135,6 +145,7 @@ class ThrusterModel:
                 smoother_width=float(data["smoother_width"]),
                 noise={str(k): float(v) for k, v in data["noise"].items()},
                 calibration=calibration,
+                system=str(data.get("system", THRUSTER.name)),
             )
         except (KeyError, TypeError, ValueError) as error:
             detail = f"missing field {error}" if isinstance(error, KeyError) else str(error)
@@ -144,7 +155,7 @@ class ThrusterModel:
         return model
 
     @classmethod
-    def load(cls, path: str | Path) -> ThrusterModel:
+    def load(cls, path: str | Path) -> IdentifiedModel:
         """Read a model written by :meth:`save`."""
         try:
             text = Path(path).read_text(encoding="utf-8")
@@ -162,22 +173,27 @@ class ThrusterModel:
 
 
 def identify(
-    table: pd.DataFrame, *, smoother_width: float = 0.3, source: str = "<data>"
-) -> ThrusterModel:
-    """Identify the model functions from a fault-free step test.
+    table: pd.DataFrame,
+    system: System = THRUSTER,
+    *,
+    smoother_width: float = 0.3,
+    source: str = "<data>",
+) -> IdentifiedModel:
+    """Identify every model function of ``system`` at once from fault-free data.
 
-    Both functions are fitted at once from the power balance
-    ``g*(V_a·I_a) = R_a·g*(I_a²) + MVr(n)``, with the regressors built from the
-    primary instruments and the same regressors built from their twins as
-    instrumental variables (noise in a regressor biases plain least squares; the
-    twins' noise is independent of it). The residual of filtered data is
-    correlated in time and its spread depends on the operating point, so the
-    covariance (10) is computed in its Newey–West form.
+    Each function's first group is equated with the first function's:
+    ``f_ref(x_ref; theta_ref) = f_k(x_k; theta_k)`` — for the thruster the power
+    balance ``g*(V_a·I_a) - R_a·g*(I_a²) = MVr(n)`` — and the stacked equations are
+    solved by least squares. Where each group has a twin group, the same
+    regressors built from the twins serve as instrumental variables (noise in a
+    regressor biases plain least squares; the twins' noise is independent of it).
+    The residual of filtered data is correlated in time and its spread depends on
+    the operating point, so the covariance (10) is computed in its Newey–West form.
 
     >>> from dpfdi.plant import StepTest, simulate
     >>> from dpfdi.sensors import measure
     >>> model = identify(measure(simulate(StepTest(), 600.0), seed=3))
-    >>> shaft_inertia = model.parameters["inertia_term"] / (4 * np.pi**2)
+    >>> shaft_inertia = model.parameters["reactive.inertia_term"] / (4 * np.pi**2)
     >>> bool(abs(shaft_inertia - 25_000.0) < 500.0)
     True
     """
@@ -186,37 +202,88 @@ def identify(
         raise InputDataError(source, f"identification needs at least 100 samples, got {len(time)}")
     sample_rate = float(1.0 / np.median(np.diff(time)))
     smoother = GaussianSmoother(width=smoother_width, sample_rate=sample_rate)
-
-    def column(name: str) -> FloatArray:
-        return table[name].to_numpy(float)
-
-    power, copper = active_terms(column("ia"), column("va"), smoother)
-    regressors = np.column_stack([copper, reactive_regressors(column("n"), smoother)])
-    twin_copper = active_terms(column("ia_r"), column("va_r"), smoother)[1]
-    twins = np.column_stack([twin_copper, reactive_regressors(column("n_r"), smoother)])
-    inside = slice(smoother.margin, len(time) - smoother.margin)
+    first_groups = _first_group_of_each_function(system)
+    if len(first_groups) < 2:
+        raise InputDataError(source, "identification needs at least two different model functions")
+    regressors, target, instruments = _stacked_equations(table, system, first_groups, smoother)
     try:
         fit = fit_least_squares(
-            regressors[inside], power[inside], twins[inside], correlation_lags=4 * smoother.margin
+            regressors, target, instruments, correlation_lags=4 * smoother.margin
         )
     except (ValueError, np.linalg.LinAlgError) as error:
         raise InputDataError(source, f"cannot identify: {error}") from None
-    # Two instruments of one variable cannot tell whose noise is whose: each is
-    # given half the variance of their difference.
-    noise = {}
-    for name in ("ia", "va", "n"):
-        spread = float(np.std(column(name) - column(name + "_r")) / np.sqrt(2.0))
-        noise[name] = noise[name + "_r"] = spread
-    model = ThrusterModel(
+    model = IdentifiedModel(
+        parameter_names=system.parameter_names,
         theta=fit.theta,
         covariance=fit.covariance,
         residual_variance=fit.residual_variance,
         samples=fit.samples,
         sample_rate=sample_rate,
         smoother_width=smoother_width,
-        noise=noise,
+        noise=_instrument_noise(table, system, source),
+        system=system.name,
     )
-    return _calibrated(model, table)
+    return _calibrated(model, table, system)
+
+
+def _first_group_of_each_function(system: System) -> list[Group]:
+    seen: dict[str, Group] = {}
+    for group in system.groups:
+        seen.setdefault(group.function, group)
+    return list(seen.values())
+
+
+def _stacked_equations(
+    table: pd.DataFrame, system: System, groups: list[Group], smoother: GaussianSmoother
+) -> tuple[FloatArray, FloatArray, FloatArray | None]:
+    """``X·theta = y`` with one block of rows per function compared with the first."""
+    from dpfdi.redundancy.groups import group_inputs
+
+    samples = len(table)
+    inside = slice(smoother.margin, samples - smoother.margin)
+    count = len(system.parameter_names)
+
+    def block(group: Group) -> tuple[FloatArray, FloatArray]:
+        function = system.functions[group.function]
+        constant, regressors = function.terms(group_inputs(table, dict(group.sensors)), smoother)
+        full = np.zeros((samples, count))
+        full[:, system.parameter_slice(group.function)] = regressors
+        return constant[inside], full[inside]
+
+    twins = [t for t in (system.twin_group(g) for g in groups) if t is not None]
+    use_twins = len(twins) == len(groups)
+    reference_constant, reference = block(groups[0])
+    twin_reference = block(twins[0])[1] if use_twins else reference
+    rows, targets, instrument_rows = [], [], []
+    for k, group in enumerate(groups[1:], start=1):
+        constant, regressors = block(group)
+        rows.append(reference - regressors)
+        targets.append(constant - reference_constant)
+        if use_twins:
+            instrument_rows.append(twin_reference - block(twins[k])[1])
+    instruments = np.vstack(instrument_rows) if use_twins else None
+    return np.vstack(rows), np.concatenate(targets), instruments
+
+
+def _instrument_noise(table: pd.DataFrame, system: System, source: str) -> dict[str, float]:
+    """Noise of each instrument: half the variance of its difference with its twin, or declared.
+
+    Two instruments of one variable cannot tell whose noise is whose, so each
+    gets half the variance of their difference.
+    """
+    noise: dict[str, float] = {}
+    for device in system.instruments:
+        twin = system.twins.get(device)
+        if twin is not None and twin in table.columns:
+            difference = table[device].to_numpy(float) - table[twin].to_numpy(float)
+            noise[device] = float(np.std(difference) / np.sqrt(2.0))
+        elif device in system.noise:
+            noise[device] = float(system.noise[device])
+        else:
+            raise InputDataError(
+                source, f"instrument {device!r} has no twin and no declared noise level"
+            )
+    return noise
 
 
 def integrated_correlation_time(series: FloatArray, max_lag: int | None = None) -> float:
@@ -241,22 +308,25 @@ def integrated_correlation_time(series: FloatArray, max_lag: int | None = None) 
     return max(tau, 1.0)
 
 
-def _calibrated(model: ThrusterModel, table: pd.DataFrame) -> ThrusterModel:
-    from dpfdi.redundancy.groups import DEFAULT_GROUPS, evaluate_groups
+def _calibrated(model: IdentifiedModel, table: pd.DataFrame, system: System) -> IdentifiedModel:
+    from dpfdi.redundancy.groups import evaluate_groups
     from dpfdi.rules.residuals import pair_residuals
 
-    outputs = evaluate_groups(table, model)
+    outputs = evaluate_groups(table, model, system)
     calibration: dict[str, PairCalibration] = {}
-    for i, j in combinations(range(len(DEFAULT_GROUPS)), 2):
+    for i, j in combinations(range(len(system.groups)), 2):
         residual, variance, _ = pair_residuals(outputs, model, i, j)
         normalised = residual[outputs.valid] / np.sqrt(variance[outputs.valid])
         scale = float(np.sqrt(np.mean(normalised**2)))
         tau = integrated_correlation_time(normalised / scale)
         key = f"{outputs.names[i]}|{outputs.names[j]}"
         calibration[key] = PairCalibration(max(scale, 1.0), tau)
-    for device, twin in (("ia", "ia_r"), ("va", "va_r"), ("n", "n_r")):
+    for device in system.instruments:
+        twin = system.twins.get(device)
+        if twin is None or f"{twin}|{device}" in calibration:
+            continue
         spread = np.hypot(model.noise[device], model.noise[twin])
         difference = (table[device].to_numpy(float) - table[twin].to_numpy(float)) / spread
         tau = integrated_correlation_time(difference)
         calibration[f"{device}|{twin}"] = PairCalibration(1.0, tau)
-    return ThrusterModel(**{**model.__dict__, "calibration": calibration})
+    return replace(model, calibration=calibration)

@@ -1,23 +1,20 @@
-"""Functional (model) and physical (twin) redundancy of the thruster's instruments."""
+"""Functional (model) and physical (twin) redundancy of a system's instruments."""
 
 from __future__ import annotations
 
-from dpfdi.redundancy.functions import PARAMETER_NAMES, active_power, reactive_power
-from dpfdi.redundancy.groups import (
-    DEFAULT_GROUPS,
-    DEFAULT_TWINS,
-    Group,
-    GroupOutputs,
-    evaluate_groups,
-)
+from dpfdi.redundancy.functions import PARAMETER_NAMES, ThrusterActive, ThrusterReactive
+from dpfdi.redundancy.groups import GroupOutputs, evaluate_groups
+from dpfdi.redundancy.model_function import ModelFunction
+from dpfdi.redundancy.system import THRUSTER, Group, System
 
 __all__ = [
-    "DEFAULT_GROUPS",
-    "DEFAULT_TWINS",
     "PARAMETER_NAMES",
+    "THRUSTER",
     "Group",
     "GroupOutputs",
-    "active_power",
+    "ModelFunction",
+    "System",
+    "ThrusterActive",
+    "ThrusterReactive",
     "evaluate_groups",
-    "reactive_power",
 ]

@@ -1,4 +1,4 @@
-"""The two model functions, both in the power domain (see ``docs/equations.md``).
+"""The thruster's two model functions, both in the power domain (``docs/equations.md``).
 
 Active function MVa, from the drive's electrical side (I_a, V_a)::
 
@@ -18,13 +18,18 @@ together by least squares from ``g*(V_a·I_a) = R_a·g*(I_a²) + MVr``.
 
 from __future__ import annotations
 
+from collections.abc import Mapping
+
 import numpy as np
 from numpy.typing import NDArray
 
 from dpfdi.identify.derivatives import GaussianSmoother
+from dpfdi.redundancy.model_function import ModelFunction
 
 __all__ = [
     "PARAMETER_NAMES",
+    "ThrusterActive",
+    "ThrusterReactive",
     "active_power",
     "active_power_variance",
     "active_terms",
@@ -35,13 +40,13 @@ __all__ = [
 
 FloatArray = NDArray[np.float64]
 
-#: Names of the identified parameters, in the order of ``theta``.
+#: Names of the identified parameters of the thruster, in the order of ``theta``.
 PARAMETER_NAMES = (
-    "armature_resistance",
-    "inertia_term",
-    "friction_term",
-    "load_ahead",
-    "load_astern",
+    "active.armature_resistance",
+    "reactive.inertia_term",
+    "reactive.friction_term",
+    "reactive.load_ahead",
+    "reactive.load_astern",
 )
 
 
@@ -126,3 +131,51 @@ def reactive_power_variance(
         + 2.0 * theta[2] ** 2 * smoother.smoothing_gain
     ) * speed_noise**4
     return first_order + second_order
+
+
+class ThrusterActive(ModelFunction):
+    """MVa: mechanical power from the drive's electrical side, ``g*(V_a·I_a) - R_a·g*(I_a²)``."""
+
+    roles = ("current", "voltage")
+    parameters = ("armature_resistance",)
+
+    def terms(
+        self, inputs: Mapping[str, FloatArray], smoother: GaussianSmoother
+    ) -> tuple[FloatArray, FloatArray]:
+        power, copper = active_terms(inputs["current"], inputs["voltage"], smoother)
+        return power, -copper[:, None]
+
+    def variance(
+        self,
+        inputs: Mapping[str, FloatArray],
+        theta: FloatArray,
+        noise: Mapping[str, float],
+        smoother: GaussianSmoother,
+    ) -> FloatArray:
+        full = np.concatenate([theta, np.zeros(4)])
+        return active_power_variance(
+            inputs["current"], inputs["voltage"], full, noise["current"], noise["voltage"], smoother
+        )
+
+
+class ThrusterReactive(ModelFunction):
+    """MVr: power the shaft and propeller absorb at the measured speed n."""
+
+    roles = ("speed",)
+    parameters = ("inertia_term", "friction_term", "load_ahead", "load_astern")
+
+    def terms(
+        self, inputs: Mapping[str, FloatArray], smoother: GaussianSmoother
+    ) -> tuple[FloatArray, FloatArray]:
+        regressors = reactive_regressors(inputs["speed"], smoother)
+        return np.zeros(len(regressors)), regressors
+
+    def variance(
+        self,
+        inputs: Mapping[str, FloatArray],
+        theta: FloatArray,
+        noise: Mapping[str, float],
+        smoother: GaussianSmoother,
+    ) -> FloatArray:
+        full = np.concatenate([[0.0], theta])
+        return reactive_power_variance(inputs["speed"], full, noise["speed"], smoother)

@@ -12,7 +12,7 @@ import pandas as pd
 from dpfdi.detect.tolerance import WindowTest, WindowVerdict
 
 if TYPE_CHECKING:
-    from dpfdi.identify.model import ThrusterModel
+    from dpfdi.identify.model import IdentifiedModel
 
 __all__ = ["TwinComparison", "compare_twins"]
 
@@ -28,7 +28,7 @@ class TwinComparison:
 
 def compare_twins(
     table: pd.DataFrame,
-    model: ThrusterModel,
+    model: IdentifiedModel,
     devices: Sequence[str],
     twins: Mapping[str, str],
     test: WindowTest | None = None,

@@ -19,7 +19,7 @@ from dpfdi.redundancy.groups import GroupOutputs
 from dpfdi.rules.residuals import pair_residuals
 
 if TYPE_CHECKING:
-    from dpfdi.identify.model import ThrusterModel
+    from dpfdi.identify.model import IdentifiedModel
 
 __all__ = ["MatrixTrace", "consistency_matrices"]
 
@@ -53,7 +53,7 @@ class MatrixTrace:
 
 
 def consistency_matrices(
-    outputs: GroupOutputs, model: ThrusterModel, test: WindowTest | None = None
+    outputs: GroupOutputs, model: IdentifiedModel, test: WindowTest | None = None
 ) -> MatrixTrace:
     """Evaluate every pairwise check and assemble the matrix at each sample."""
     test = test or WindowTest()

@@ -10,7 +10,7 @@ from numpy.typing import NDArray
 from dpfdi.redundancy.groups import GroupOutputs
 
 if TYPE_CHECKING:
-    from dpfdi.identify.model import ThrusterModel
+    from dpfdi.identify.model import IdentifiedModel
 
 __all__ = ["pair_residuals"]
 
@@ -18,7 +18,7 @@ FloatArray = NDArray[np.float64]
 
 
 def pair_residuals(
-    outputs: GroupOutputs, model: ThrusterModel, first: int, second: int
+    outputs: GroupOutputs, model: IdentifiedModel, first: int, second: int
 ) -> tuple[FloatArray, FloatArray, FloatArray]:
     """Residual ``MV_first - MV_second`` with its predicted variances.
 

@@ -1,0 +1,81 @@
+"""The interface of a model function: linear in its parameters, with a predicted spread.
+
+A model function estimates one physical quantity (for the thruster: the shaft
+power) from the instruments of one group::
+
+    f(inputs; theta) = constant(inputs) + regressors(inputs) @ theta
+
+Linearity in ``theta`` is what lets least squares identify every function at once.
+"""
+
+from __future__ import annotations
+
+from abc import ABC, abstractmethod
+from collections.abc import Mapping
+
+import numpy as np
+from numpy.typing import NDArray
+
+from dpfdi.identify.derivatives import GaussianSmoother
+
+__all__ = ["ModelFunction"]
+
+FloatArray = NDArray[np.float64]
+
+#: Noise realisations used by the numerical variance propagation.
+_REALISATIONS = 4
+
+
+class ModelFunction(ABC):
+    """A function of named inputs (roles), linear in named parameters."""
+
+    #: Input roles, e.g. ``("current", "voltage")``; a group maps each to an instrument.
+    roles: tuple[str, ...] = ()
+    #: Parameter names, in the order of ``theta``.
+    parameters: tuple[str, ...] = ()
+
+    @abstractmethod
+    def terms(
+        self, inputs: Mapping[str, FloatArray], smoother: GaussianSmoother
+    ) -> tuple[FloatArray, FloatArray]:
+        """The parameter-free part (samples,) and the regressors (samples, parameters)."""
+
+    def evaluate(
+        self, inputs: Mapping[str, FloatArray], theta: FloatArray, smoother: GaussianSmoother
+    ) -> FloatArray:
+        """The function's value at each sample."""
+        constant, regressors = self.terms(inputs, smoother)
+        if not self.parameters:
+            return constant
+        return constant + regressors @ np.asarray(theta, dtype=float)
+
+    def variance(
+        self,
+        inputs: Mapping[str, FloatArray],
+        theta: FloatArray,
+        noise: Mapping[str, float],
+        smoother: GaussianSmoother,
+    ) -> FloatArray:
+        """Predicted variance of the value from white noise ``noise[role]`` on each input.
+
+        The default propagates the noise numerically: the function is evaluated on
+        inputs perturbed by a few seeded noise realisations and the squared change
+        is averaged over the filter's length. Functions with a closed form override it.
+        """
+        base = self.evaluate(inputs, theta, smoother)
+        rng = np.random.default_rng(20240611)
+        total = np.zeros_like(base)
+        for role in self.roles:
+            sigma = float(noise.get(role, 0.0))
+            if sigma <= 0.0:
+                continue
+            for _ in range(_REALISATIONS):
+                perturbed = dict(inputs)
+                values = np.asarray(inputs[role], dtype=float)
+                perturbed[role] = values + sigma * rng.standard_normal(values.shape)
+                change = self.evaluate(perturbed, theta, smoother) - base
+                total += change**2 / _REALISATIONS
+        width = 2 * smoother.margin + 1
+        kernel = np.ones(width) / width
+        padded = np.pad(total, smoother.margin, mode="edge")
+        return np.convolve(padded, kernel, mode="valid")

@@ -1,0 +1,123 @@
+"""A supervised system: its model functions, the groups that evaluate them, the twins.
+
+A group evaluates one model function on its own instruments (eq. (26)); each
+instrument may have a twin, its redundant instrument. The DP thruster of the
+paper is :data:`THRUSTER`; other plants are described by configuration files.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+from dataclasses import dataclass, field
+
+from dpfdi.redundancy.functions import ThrusterActive, ThrusterReactive
+from dpfdi.redundancy.model_function import ModelFunction
+
+__all__ = ["THRUSTER", "Group", "System"]
+
+
+@dataclass(frozen=True)
+class Group:
+    """A model function evaluated on a set of instruments.
+
+    Attributes
+    ----------
+    name : str
+        Display name, e.g. ``"MVa'"``.
+    function : str
+        Name of the model function in :attr:`System.functions`.
+    sensors : Mapping[str, str]
+        Role of each input → the instrument (column) that provides it.
+    """
+
+    name: str
+    function: str
+    sensors: Mapping[str, str]
+
+    @property
+    def devices(self) -> tuple[str, ...]:
+        """The instruments this group reads."""
+        return tuple(self.sensors.values())
+
+
+@dataclass(frozen=True)
+class System:
+    """Model functions, groups and twins of one supervised system.
+
+    ``noise`` gives the noise of instruments that have no twin to estimate it from.
+
+    >>> THRUSTER.parameter_names[0]
+    'active.armature_resistance'
+    >>> [g.name for g in THRUSTER.groups]
+    ['MVa', 'MVr', "MVa'", "MVr'"]
+    """
+
+    name: str
+    functions: Mapping[str, ModelFunction]
+    groups: tuple[Group, ...]
+    twins: Mapping[str, str] = field(default_factory=dict)
+    noise: Mapping[str, float] = field(default_factory=dict)
+
+    def __post_init__(self) -> None:
+        names = [g.name for g in self.groups]
+        if len(set(names)) != len(names):
+            raise ValueError("group names must be unique")
+        for group in self.groups:
+            if group.function not in self.functions:
+                raise ValueError(f"group {group.name!r}: unknown function {group.function!r}")
+            roles = set(self.functions[group.function].roles)
+            if set(group.sensors) != roles:
+                raise ValueError(
+                    f"group {group.name!r}: function {group.function!r} needs the inputs "
+                    f"{', '.join(sorted(roles))}, got {', '.join(sorted(group.sensors))}"
+                )
+
+    @property
+    def parameter_names(self) -> tuple[str, ...]:
+        """Qualified ``function.parameter`` names, in the order of the full ``theta``."""
+        return tuple(
+            f"{name}.{parameter}"
+            for name, function in self.functions.items()
+            for parameter in function.parameters
+        )
+
+    def parameter_slice(self, function: str) -> slice:
+        """Where a function's parameters sit in the full ``theta``."""
+        start = 0
+        for name, candidate in self.functions.items():
+            if name == function:
+                return slice(start, start + len(candidate.parameters))
+            start += len(candidate.parameters)
+        raise KeyError(function)
+
+    @property
+    def instruments(self) -> tuple[str, ...]:
+        """Every instrument a group reads, in order of first use."""
+        seen: dict[str, None] = {}
+        for group in self.groups:
+            for device in group.devices:
+                seen.setdefault(device, None)
+        return tuple(seen)
+
+    def twin_group(self, group: Group) -> Group | None:
+        """The group of the same function whose instruments are the twins of ``group``'s."""
+        wanted = {role: self.twins.get(device) for role, device in group.sensors.items()}
+        for other in self.groups:
+            if other is not group and other.function == group.function:
+                if dict(other.sensors) == wanted:
+                    return other
+        return None
+
+
+#: The DP thruster of the paper: MVa, MVr on the primary instruments, MVa', MVr' on the twins.
+THRUSTER = System(
+    name="DP thruster",
+    functions={"active": ThrusterActive(), "reactive": ThrusterReactive()},
+    groups=(
+        Group("MVa", "active", {"current": "ia", "voltage": "va"}),
+        Group("MVr", "reactive", {"speed": "n"}),
+        Group("MVa'", "active", {"current": "ia_r", "voltage": "va_r"}),
+        Group("MVr'", "reactive", {"speed": "n_r"}),
+    ),
+    twins={"ia": "ia_r", "ia_r": "ia", "va": "va_r", "va_r": "va", "n": "n_r", "n_r": "n"},
+)

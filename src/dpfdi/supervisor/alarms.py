@@ -1,0 +1,440 @@
+"""ISA-18.2 alarm management: alarm states, priorities and the alarm list.
+
+An alarm is a configured tag named by its key (``"T1/ia_r/sensor-fault"``) whose
+record follows the ISA-18.2 / IEC 62682 state machine. The presence of the
+condition (``active``) is tracked apart from the state, so an alarm that is
+shelved, suppressed or out of service while its condition persists comes back
+unacknowledged, and one whose condition went away meanwhile comes back normal.
+Shelving, suppression and out of service are one exclusive state each: the one
+applied last holds, except that nothing but a return to service ends out of service.
+
+Every time is a float in seconds handed in by the caller; this module never
+reads a clock, so a replay of the same calls gives the same records.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from collections.abc import Mapping
+from dataclasses import dataclass
+from enum import StrEnum
+from operator import attrgetter
+from typing import Any
+
+from dpfdi.errors import DpfdiError
+
+__all__ = ["Alarm", "AlarmError", "AlarmManager", "AlarmState", "AlarmTransition", "Priority"]
+
+#: Version of the dictionary written by :meth:`AlarmManager.snapshot`.
+SNAPSHOT_VERSION = 1
+
+
+class AlarmError(DpfdiError, ValueError):
+    """An alarm operation is invalid: unknown alarm, wrong state or missing operator."""
+
+
+class AlarmState(StrEnum):
+    """ISA-18.2 alarm state.
+
+    ``SUPPRESSED`` is suppression by design (the source is stopped, or a
+    higher alarm explains this one); ``SHELVED`` is the operator's temporary
+    hiding of a nuisance alarm; ``OUT_OF_SERVICE`` is removal for maintenance.
+    """
+
+    NORMAL = "normal"
+    UNACKNOWLEDGED = "active-unacknowledged"
+    ACKNOWLEDGED = "active-acknowledged"
+    RETURNED_UNACKNOWLEDGED = "returned-unacknowledged"
+    SHELVED = "shelved"
+    SUPPRESSED = "suppressed"
+    OUT_OF_SERVICE = "out-of-service"
+
+
+#: States in which the alarm needs the operator's attention.
+STANDING_STATES = frozenset(
+    {AlarmState.UNACKNOWLEDGED, AlarmState.ACKNOWLEDGED, AlarmState.RETURNED_UNACKNOWLEDGED}
+)
+_HIDDEN_STATES = frozenset({AlarmState.SHELVED, AlarmState.SUPPRESSED, AlarmState.OUT_OF_SERVICE})
+
+
+class Priority(StrEnum):
+    """ISA-18.2 alarm priority.
+
+    The target distribution of annunciated alarms is about 5 % high, 15 %
+    medium and 80 % low. Diagnostic alarms report the health of the
+    instrumentation itself and are not counted in that distribution.
+    """
+
+    HIGH = "high"
+    MEDIUM = "medium"
+    LOW = "low"
+    DIAGNOSTIC = "diagnostic"
+
+
+_ENUM_FIELDS: dict[str, type[StrEnum]] = {
+    "priority": Priority,
+    "state": AlarmState,
+    "from_state": AlarmState,
+    "to_state": AlarmState,
+}
+
+
+def _member(enum: type[StrEnum], value: Any, what: str) -> Any:
+    """The member of ``enum`` with this value; :class:`AlarmError` naming ``what`` if none."""
+    try:
+        return enum(value)
+    except ValueError:
+        allowed = ", ".join(member.value for member in enum)
+        raise AlarmError(f"{what} {value!r} is not one of {allowed}") from None
+
+
+def _decode(record: Mapping[str, Any], names: list[str], what: str) -> dict[str, Any]:
+    """Field values of a record dictionary, with enum values turned back into members."""
+    missing = [name for name in names if name not in record]
+    if missing:
+        raise AlarmError(f"{what} record lacks the field(s) {', '.join(missing)}")
+    values = {name: record[name] for name in names}
+    for name, enum in _ENUM_FIELDS.items():
+        if name in values:
+            values[name] = _member(enum, values[name], f"{what} record: {name}")
+    return values
+
+
+def _encode(record: Any) -> dict[str, Any]:
+    """JSON-ready dictionary of a record dataclass, enums as their values."""
+    return {
+        name: value.value if isinstance(value, StrEnum) else value
+        for name, value in dataclasses.asdict(record).items()
+    }
+
+
+@dataclass(frozen=True)
+class Alarm:
+    """One alarm tag and its current ISA-18.2 state.
+
+    ``active`` says whether the condition is present now, in every state.
+    ``raised_at`` is when the condition last appeared; ``acknowledged_by`` and
+    ``acknowledged_at`` the last acknowledgement; ``shelved_until`` the end of
+    the shelf while the alarm is shelved.
+
+    Examples
+    --------
+    >>> alarm = Alarm(1, "T1/ia_r/sensor-fault", "T1", "ia_r", "sensor-fault", Priority.HIGH,
+    ...               AlarmState.UNACKNOWLEDGED, True, "ia_r disagrees with its twin",
+    ...               12.0, None, None, None, 12.0)
+    >>> alarm.to_dict()["state"]
+    'active-unacknowledged'
+    >>> Alarm.from_dict(alarm.to_dict()) == alarm
+    True
+    """
+
+    id: int
+    key: str
+    source: str
+    sensor: str | None
+    kind: str
+    priority: Priority
+    state: AlarmState
+    active: bool
+    message: str
+    raised_at: float | None
+    acknowledged_by: str | None
+    acknowledged_at: float | None
+    shelved_until: float | None
+    updated_at: float
+
+    def to_dict(self) -> dict[str, Any]:
+        """JSON-ready dictionary, enums as their values."""
+        return _encode(self)
+
+    @classmethod
+    def from_dict(cls, record: Mapping[str, Any]) -> Alarm:
+        """Alarm from a dictionary written by :meth:`to_dict`."""
+        return cls(**_decode(record, [field.name for field in dataclasses.fields(cls)], "alarm"))
+
+
+@dataclass(frozen=True)
+class AlarmTransition:
+    """A change of an alarm's state, with why and by whom (``None``: the system).
+
+    Examples
+    --------
+    >>> transition = AlarmTransition(1, "T1/ia_r/sensor-fault", 15.0, AlarmState.UNACKNOWLEDGED,
+    ...                              AlarmState.ACKNOWLEDGED, "acknowledged", "dpo")
+    >>> AlarmTransition.from_dict(transition.to_dict()) == transition
+    True
+    """
+
+    alarm_id: int
+    key: str
+    time: float
+    from_state: AlarmState
+    to_state: AlarmState
+    reason: str
+    operator: str | None
+
+    def to_dict(self) -> dict[str, Any]:
+        """JSON-ready dictionary, enums as their values."""
+        return _encode(self)
+
+    @classmethod
+    def from_dict(cls, record: Mapping[str, Any]) -> AlarmTransition:
+        """Transition from a dictionary written by :meth:`to_dict`."""
+        names = [field.name for field in dataclasses.fields(cls)]
+        return cls(**_decode(record, names, "alarm transition"))
+
+
+#: What every alarm operation returns: the transitions it caused, in order.
+Transitions = list[AlarmTransition]
+
+
+def _operator_name(operator: str) -> str:
+    name = operator.strip()
+    if not name:
+        raise AlarmError("an operator action needs the operator's name; got an empty name")
+    return name
+
+
+class AlarmManager:
+    """The alarm list: one record per key and every change of state.
+
+    Ids are 1, 2, 3, … in order of first activation; a key keeps its id for
+    life. Condition and design calls (``activate``, ``clear``, ``suppress``,
+    ``unsuppress``) take the key and are idempotent, so the supervisor may
+    repeat them every cycle; operator calls take the id and raise
+    :class:`AlarmError` when the alarm's state does not allow them. Every call
+    returns the transitions it caused, empty when the state did not change.
+
+    Examples
+    --------
+    >>> manager = AlarmManager()
+    >>> raised = manager.activate("T1/ia_r/sensor-fault", time=10.0, source="T1", sensor="ia_r",
+    ...                           kind="sensor-fault", priority=Priority.HIGH,
+    ...                           message="ia_r disagrees with its twin")
+    >>> [(t.alarm_id, t.to_state.value) for t in raised]
+    [(1, 'active-unacknowledged')]
+    >>> manager.acknowledge(1, operator="dpo", time=12.0)[0].to_state.value
+    'active-acknowledged'
+    >>> manager.clear("T1/ia_r/sensor-fault", time=20.0, reason="ia_r agrees again")[0].to_state
+    <AlarmState.NORMAL: 'normal'>
+    >>> manager.standing()
+    []
+    """
+
+    def __init__(self) -> None:
+        self._alarms: dict[str, Alarm] = {}
+        self._keys: dict[int, str] = {}
+        self._next_id = 1
+
+    def get(self, alarm_id: int) -> Alarm:
+        """The alarm with this id; :class:`AlarmError` if there is none."""
+        key = self._keys.get(alarm_id)
+        if key is None:
+            raise AlarmError(f"no alarm with id {alarm_id}")
+        return self._alarms[key]
+
+    def by_key(self, key: str) -> Alarm | None:
+        """The alarm with this key, or ``None`` if it was never activated."""
+        return self._alarms.get(key)
+
+    def alarms(self) -> list[Alarm]:
+        """Every alarm, sorted by id."""
+        return sorted(self._alarms.values(), key=attrgetter("id"))
+
+    def standing(self) -> list[Alarm]:
+        """Alarms that need the operator (active or unacknowledged), sorted by id."""
+        return [alarm for alarm in self.alarms() if alarm.state in STANDING_STATES]
+
+    def activate(
+        self, key: str, *, time: float, source: str, sensor: str | None, kind: str,
+        priority: Priority, message: str,
+    ) -> Transitions:
+        """The condition is present: annunciate the alarm unless it is hidden.
+
+        The description (source, sensor, kind, priority, message) is refreshed
+        from every call; the key is the alarm's identity.
+        """
+        if not key:
+            raise AlarmError("an alarm key must not be empty")
+        priority = _member(Priority, priority, f"alarm {key}: priority")
+        alarm = self._alarms.get(key)
+        if alarm is None:
+            alarm = Alarm(self._next_id, key, source, sensor, kind, priority, AlarmState.NORMAL,
+                          False, message, None, None, None, None, time)
+            self._alarms[key] = alarm
+            self._keys[alarm.id] = key
+            self._next_id += 1
+        described = dataclasses.replace(
+            alarm, source=source, sensor=sensor, kind=kind, priority=priority, message=message
+        )
+        if not alarm.active:
+            described = dataclasses.replace(described, active=True, raised_at=time)
+        if alarm.state in (AlarmState.NORMAL, AlarmState.RETURNED_UNACKNOWLEDGED):
+            return self._move(described, AlarmState.UNACKNOWLEDGED, time=time, reason=message,
+                              acknowledged_by=None, acknowledged_at=None)
+        self._update(described, time)
+        return []
+
+    def clear(self, key: str, *, time: float, reason: str) -> Transitions:
+        """The condition is gone; a key that was never activated has nothing to clear."""
+        alarm = self._alarms.get(key)
+        if alarm is None or not alarm.active:
+            return []
+        cleared = dataclasses.replace(alarm, active=False)
+        if alarm.state is AlarmState.UNACKNOWLEDGED:
+            return self._move(cleared, AlarmState.RETURNED_UNACKNOWLEDGED, time=time, reason=reason)
+        if alarm.state is AlarmState.ACKNOWLEDGED:
+            return self._move(cleared, AlarmState.NORMAL, time=time, reason=reason)
+        self._update(cleared, time)
+        return []
+
+    def acknowledge(self, alarm_id: int, *, operator: str, time: float, comment: str = "") -> Transitions:
+        """The operator acknowledges an unacknowledged alarm."""
+        name = _operator_name(operator)
+        alarm = self.get(alarm_id)
+        targets = {
+            AlarmState.UNACKNOWLEDGED: AlarmState.ACKNOWLEDGED,
+            AlarmState.RETURNED_UNACKNOWLEDGED: AlarmState.NORMAL,
+        }
+        if alarm.state not in targets:
+            problem = {
+                AlarmState.NORMAL: "is not in alarm",
+                AlarmState.ACKNOWLEDGED: "is already acknowledged",
+            }.get(alarm.state, f"is {alarm.state.value} and cannot be acknowledged")
+            raise AlarmError(f"alarm {alarm_id} ({alarm.key}) {problem}")
+        return self._move(alarm, targets[alarm.state], time=time, reason=comment or "acknowledged",
+                          operator=name, acknowledged_by=name, acknowledged_at=time)
+
+    def shelve(self, alarm_id: int, *, operator: str, time: float, until: float) -> Transitions:
+        """The operator hides the alarm until ``until`` (see :meth:`tick`)."""
+        name = _operator_name(operator)
+        alarm = self.get(alarm_id)
+        if not until > time:
+            raise AlarmError(
+                f"alarm {alarm_id}: shelve until {until:g} s must be later than the time {time:g} s"
+            )
+        if alarm.state is AlarmState.OUT_OF_SERVICE:
+            raise AlarmError(f"alarm {alarm_id} ({alarm.key}) is out of service and cannot be "
+                             "shelved; return it to service first")
+        if alarm.state is AlarmState.SHELVED:
+            raise AlarmError(f"alarm {alarm_id} ({alarm.key}) is already shelved until "
+                             f"{alarm.shelved_until:g} s; unshelve it first")
+        return self._move(alarm, AlarmState.SHELVED, time=time, reason=f"shelved until {until:g} s",
+                          operator=name, shelved_until=until)
+
+    def unshelve(self, alarm_id: int, *, operator: str, time: float) -> Transitions:
+        """The operator ends a shelf before it expires."""
+        name = _operator_name(operator)
+        alarm = self._require(alarm_id, AlarmState.SHELVED, "is not shelved")
+        return self._return(alarm, time=time, reason="unshelved", operator=name)
+
+    def tick(self, time: float) -> Transitions:
+        """Return every alarm whose shelf has expired by ``time``, in order of id."""
+        transitions: Transitions = []
+        for alarm in self.alarms():
+            expiry = alarm.shelved_until
+            if alarm.state is AlarmState.SHELVED and expiry is not None and expiry <= time:
+                reason = f"shelf expired at {expiry:g} s"
+                transitions += self._return(alarm, time=time, reason=reason, operator=None)
+        return transitions
+
+    def suppress(self, key: str, *, time: float, reason: str) -> Transitions:
+        """Suppress the alarm by design; it overrides a shelf, not out of service."""
+        alarm = self._require_key(key)
+        if alarm.state in (AlarmState.SUPPRESSED, AlarmState.OUT_OF_SERVICE):
+            return []
+        return self._move(alarm, AlarmState.SUPPRESSED, time=time, reason=reason,
+                          shelved_until=None)
+
+    def unsuppress(self, key: str, *, time: float, reason: str) -> Transitions:
+        """End a suppression by design; nothing happens if the alarm is not suppressed."""
+        alarm = self._require_key(key)
+        if alarm.state is not AlarmState.SUPPRESSED:
+            return []
+        return self._return(alarm, time=time, reason=reason, operator=None)
+
+    def remove_from_service(self, alarm_id: int, *, operator: str, time: float) -> Transitions:
+        """The operator takes the alarm out of service (e.g. for maintenance)."""
+        name = _operator_name(operator)
+        alarm = self.get(alarm_id)
+        if alarm.state is AlarmState.OUT_OF_SERVICE:
+            raise AlarmError(f"alarm {alarm_id} ({alarm.key}) is already out of service")
+        return self._move(alarm, AlarmState.OUT_OF_SERVICE, time=time,
+                          reason="removed from service", operator=name, shelved_until=None)
+
+    def return_to_service(self, alarm_id: int, *, operator: str, time: float) -> Transitions:
+        """The operator puts an out-of-service alarm back in service."""
+        name = _operator_name(operator)
+        alarm = self._require(alarm_id, AlarmState.OUT_OF_SERVICE, "is not out of service")
+        return self._return(alarm, time=time, reason="returned to service", operator=name)
+
+    def snapshot(self) -> dict[str, Any]:
+        """JSON-ready state of the whole list, for :meth:`restore` after a restart."""
+        return {
+            "version": SNAPSHOT_VERSION,
+            "next_id": self._next_id,
+            "alarms": [alarm.to_dict() for alarm in self.alarms()],
+        }
+
+    @classmethod
+    def restore(cls, snapshot: Mapping[str, Any]) -> AlarmManager:
+        """Alarm list exactly as :meth:`snapshot` saw it, id counter included.
+
+        >>> manager = AlarmManager()
+        >>> _ = manager.activate("T1/comms", time=1.0, source="T1", sensor=None,
+        ...                      kind="communication-loss", priority=Priority.MEDIUM,
+        ...                      message="no data from T1")
+        >>> AlarmManager.restore(manager.snapshot()).snapshot() == manager.snapshot()
+        True
+        """
+        if snapshot.get("version") != SNAPSHOT_VERSION:
+            raise AlarmError(f"alarm snapshot version {snapshot.get('version')!r}; "
+                             f"expected {SNAPSHOT_VERSION}")
+        manager = cls()
+        for record in snapshot.get("alarms", []):
+            alarm = Alarm.from_dict(record)
+            if alarm.id in manager._keys or alarm.key in manager._alarms:
+                raise AlarmError(f"alarm snapshot holds alarm {alarm.id} ({alarm.key}) twice")
+            manager._alarms[alarm.key] = alarm
+            manager._keys[alarm.id] = alarm.key
+        next_id = snapshot.get("next_id")
+        if not isinstance(next_id, int) or next_id <= max(manager._keys, default=0):
+            raise AlarmError(f"alarm snapshot next_id {next_id!r} must be an integer above "
+                             "every alarm id")
+        manager._next_id = next_id
+        return manager
+
+    def _require(self, alarm_id: int, state: AlarmState, problem: str) -> Alarm:
+        alarm = self.get(alarm_id)
+        if alarm.state is not state:
+            raise AlarmError(f"alarm {alarm_id} ({alarm.key}) {problem}: it is {alarm.state.value}")
+        return alarm
+
+    def _require_key(self, key: str) -> Alarm:
+        alarm = self._alarms.get(key)
+        if alarm is None:
+            raise AlarmError(f"no alarm with key {key!r}")
+        return alarm
+
+    def _update(self, alarm: Alarm, time: float) -> None:
+        """Store a changed record without a change of state."""
+        if alarm != self._alarms[alarm.key]:
+            self._alarms[alarm.key] = dataclasses.replace(alarm, updated_at=time)
+
+    def _move(
+        self, alarm: Alarm, state: AlarmState, *, time: float, reason: str,
+        operator: str | None = None, **changes: Any,
+    ) -> Transitions:
+        """Store ``alarm`` in ``state`` and return the transition from its current state."""
+        moved = dataclasses.replace(alarm, state=state, updated_at=time, **changes)
+        self._alarms[alarm.key] = moved
+        return [AlarmTransition(alarm.id, alarm.key, time, alarm.state, state, reason, operator)]
+
+    def _return(self, alarm: Alarm, *, time: float, reason: str, operator: str | None) -> Transitions:
+        """Bring a hidden alarm back: unacknowledged if its condition is present, else normal."""
+        if alarm.active:
+            return self._move(alarm, AlarmState.UNACKNOWLEDGED, time=time, reason=reason,
+                              operator=operator, shelved_until=None, acknowledged_by=None,
+                              acknowledged_at=None)
+        return self._move(alarm, AlarmState.NORMAL, time=time, reason=reason, operator=operator,
+                          shelved_until=None)

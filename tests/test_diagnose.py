@@ -37,7 +37,8 @@ def test_each_fault_type_on_each_sensor_is_isolated_exactly(
     assert verdict.status == "isolated", verdict.explanation
     assert verdict.faulty_device == sensor
     assert verdict.faulty_group == GROUP_OF[sensor]
-    assert verdict.detected_at is not None and 100.0 <= verdict.detected_at < 130.0
+    # The filters are centred (±1.05 s), so a batch diagnosis may see the onset that early.
+    assert verdict.detected_at is not None and 98.9 <= verdict.detected_at < 130.0
 
 
 def test_the_paper_fault_gives_table_ii(model: IdentifiedModel, supervision_run: PlantRun) -> None:

@@ -1,37 +1,36 @@
-"""Diagnose one recording: detect, find the faulty group, isolate the faulty device."""
+"""Diagnose one recording: detect, find the faulty group, isolate and identify the fault."""
 
 from __future__ import annotations
 
-from collections.abc import Sequence
 from dataclasses import dataclass, field
+from itertools import combinations
 from typing import Any
 
 import numpy as np
 import pandas as pd
 
-from dpfdi.detect.tolerance import WindowTest
+from dpfdi.detect.settings import DetectionSettings
 from dpfdi.errors import InputDataError, ModelFileError
 from dpfdi.identify.model import IdentifiedModel
 from dpfdi.redundancy.groups import evaluate_groups
 from dpfdi.redundancy.system import THRUSTER, System
-from dpfdi.rules.devices import compare_twins
-from dpfdi.rules.isolate import faulty_group, is_healthy
-from dpfdi.rules.matrix import consistency_matrices
+from dpfdi.rules.devices import compare_twins, freeze_alarms
+from dpfdi.rules.fault_identification import FaultEstimate, identify_fault
+from dpfdi.rules.isolate import faulty_group
+from dpfdi.rules.residuals import pair_residuals
+from dpfdi.rules.sequential import RESIDUAL_TESTS, ResidualVerdict, test_residual
 
 __all__ = ["Diagnosis", "check_sampling", "diagnose"]
-
-#: How long after the first inconsistency the matrix may take to settle on a pattern [s].
-DEFAULT_HORIZON = 30.0
 
 
 @dataclass(frozen=True)
 class Diagnosis:
     """Verdict on one recording.
 
-    ``status`` is ``"healthy"`` (no check ever failed), ``"isolated"`` (one group's
-    pattern and one device of it disagreeing with its twin) or ``"ambiguous"``
-    (a fault is present but no single device explains it; ``candidates`` lists
-    the devices that may be at fault).
+    ``status`` is ``"healthy"`` (no test alarmed), ``"isolated"`` (one group's
+    pattern and one device of it disagreeing with its twin, or frozen) or
+    ``"ambiguous"`` (a fault is present but no single device explains it;
+    ``candidates`` lists the devices that may be at fault).
     """
 
     status: str
@@ -42,8 +41,9 @@ class Diagnosis:
     detected_at: float | None = None
     isolated_at: float | None = None
     candidates: tuple[str, ...] = ()
+    fault: FaultEstimate | None = None
     explanation: str = ""
-    evidence: dict[str, Any] = field(default_factory=dict)
+    statistics: dict[str, Any] = field(default_factory=dict)
 
     def to_dict(self) -> dict[str, Any]:
         """JSON-ready representation (the keys of ``dpfdi diagnose --json``)."""
@@ -56,9 +56,51 @@ class Diagnosis:
             "detected_at": self.detected_at,
             "isolated_at": self.isolated_at,
             "candidates": list(self.candidates),
+            "fault_type": self.fault.kind if self.fault else None,
+            "fault_since": self.fault.since if self.fault else None,
+            "fault_parameters": self.fault.to_dict() if self.fault else {},
             "explanation": self.explanation,
-            "evidence": self.evidence,
+            "statistics": self.statistics,
         }
+
+
+@dataclass(frozen=True)
+class _Evidence:
+    """Every test's outcome on one recording, at raw-sample resolution."""
+
+    time: np.ndarray
+    pairs: dict[tuple[int, int], ResidualVerdict]
+    twins: dict[str, ResidualVerdict]
+    frozen: dict[str, int]
+
+    def matrix(self, groups: int, index: int) -> np.ndarray:
+        m = np.ones((groups, groups), dtype=np.int8)
+        for (i, j), verdict in self.pairs.items():
+            if not verdict.consistent_at(index):
+                m[i, j] = m[j, i] = 0
+        return m
+
+    def disagreeing(self, index: int) -> set[str]:
+        """Devices of twin pairs that disagree (both members), and frozen devices."""
+        moved = {d for d, v in self.twins.items() if not v.consistent_at(index)}
+        return moved | self.frozen_by(index)
+
+    def frozen_by(self, index: int) -> set[str]:
+        return {d for d, at in self.frozen.items() if at <= index}
+
+    def explained_by(self, devices: tuple[str, ...], twins: dict[str, str], index: int) -> bool:
+        """Whether every disagreeing twin pair and every frozen device involves ``devices``."""
+        inside = set(devices)
+        for device, verdict in self.twins.items():
+            if not verdict.consistent_at(index) and not ({device, twins[device]} & inside):
+                return False
+        return self.frozen_by(index) <= inside
+
+    def events(self) -> list[int]:
+        indices = {v.alarm_index for v in self.pairs.values() if v.alarm_index is not None}
+        indices |= {v.alarm_index for v in self.twins.values() if v.alarm_index is not None}
+        indices |= set(self.frozen.values())
+        return sorted(int(i) for i in indices)
 
 
 def diagnose(
@@ -66,95 +108,138 @@ def diagnose(
     model: IdentifiedModel,
     *,
     system: System = THRUSTER,
-    test: WindowTest | None = None,
-    horizon: float = DEFAULT_HORIZON,
+    settings: DetectionSettings | None = None,
 ) -> Diagnosis:
-    """Run the paper's FDI on a recording.
+    """Run the FDI on a recording.
 
-    The rule matrix is evaluated at every sample. At the first inconsistency
-    (``detected_at``) the matrix is watched for up to ``horizon`` seconds until it
-    shows a single group's pattern; the devices of that group are then compared
-    with their twins over the same window, and the one that disagrees is the
-    faulty device.
+    Every pair of groups is checked by sequential tests (mean, variance, drift)
+    on its whitened residual; each device is compared with its twin by the same
+    tests and watched by a freeze test. At the first alarm (``detected_at``) the
+    latched rule matrix is followed for up to ``settings.horizon`` seconds until
+    it shows a single group's pattern and exactly one device of that group
+    disagrees with its twin (or froze): that device is isolated and its fault
+    identified. Anything else is "ambiguous", with the candidates.
     """
-    test = test or WindowTest()
+    settings = settings or DetectionSettings()
     if model.parameter_names != system.parameter_names:
         raise ModelFileError(
             f"the model (system {model.system!r}, parameters {', '.join(model.parameter_names)}) "
             f"does not belong to the system {system.name!r}"
         )
-    groups = system.groups
-    twins = system.twins
-    outputs = evaluate_groups(table, model, system)
-    trace = consistency_matrices(outputs, model, test)
-    names = trace.names
-    time = trace.time
-    unhealthy = np.array([not is_healthy(m) for m in trace.matrix]) & trace.ready
-    if not unhealthy.any():
-        last = int(np.flatnonzero(trace.ready)[-1]) if trace.ready.any() else len(time) - 1
+    evidence = _gather(table, model, system, settings)
+    names = tuple(g.name for g in system.groups)
+    time = evidence.time
+    events = evidence.events()
+    if not events:
         return Diagnosis(
-            "healthy", names, trace.at(last),
-            explanation="every pair of groups agreed over every window",
+            "healthy", names, evidence.matrix(len(names), len(time) - 1).tolist(),
+            explanation="no test alarmed: every pair of groups and every pair of twins agreed",
+            statistics=_statistics(evidence, names, len(time) - 1),
         )
-    first = int(np.argmax(unhealthy))
+    first = events[0]
     detected_at = float(time[first])
-    end = int(np.searchsorted(time, detected_at + horizon, side="right"))
-    for index in range(first, min(end, len(time))):
-        g = faulty_group(trace.matrix[index])
+    horizon = int(np.searchsorted(time, detected_at + settings.horizon, side="right")) - 1
+    for index in [e for e in events if e <= horizon]:
+        matrix = evidence.matrix(len(names), index)
+        moved = evidence.disagreeing(index)
+        g = faulty_group(matrix) if not np.all(matrix == 1) else None
         if g is None:
-            continue
-        group = groups[g]
-        comparisons = compare_twins(table, model, group.devices, twins, test)
-        disagreeing = [c.device for c in comparisons if not c.verdict.consistent[index]]
-        evidence = _evidence(trace, index, comparisons)
-        if len(disagreeing) == 1:
-            device = disagreeing[0]
+            frozen = sorted(evidence.frozen_by(index))
+            if len(frozen) == 1 and np.all(matrix == 1):
+                g = next(k for k, grp in enumerate(system.groups) if frozen[0] in grp.devices)
+            else:
+                continue
+        group = system.groups[g]
+        candidates = [d for d in group.devices if d in moved]
+        explained = evidence.explained_by(group.devices, dict(system.twins), index)
+        if len(candidates) == 1 and explained:
+            return _isolated(table, model, system, evidence, index, g, candidates[0], detected_at)
+        if len(candidates) > 1:
             return Diagnosis(
-                "isolated", names, trace.at(index), group.name, device, detected_at,
-                float(time[index]), (device,),
-                explanation=(
-                    f"{group.name} disagrees with every other group while the others agree, "
-                    f"and {device} disagrees with its twin {twins[device]}"
-                ),
-                evidence=evidence,
+                "ambiguous", names, matrix.tolist(), group.name, None, detected_at,
+                float(time[index]), tuple(candidates),
+                explanation=f"{group.name} is inconsistent and several of its devices disagree "
+                f"with their twins: {', '.join(candidates)}",
+                statistics=_statistics(evidence, names, index),
             )
-        reason = (
-            "several of its devices disagree with their twins"
-            if disagreeing else "none of its devices disagrees with its twin yet"
-        )
-        if disagreeing:
-            return Diagnosis(
-                "ambiguous", names, trace.at(index), group.name, None, detected_at,
-                float(time[index]), tuple(disagreeing),
-                explanation=f"{group.name} is inconsistent but {reason}",
-                evidence=evidence,
-            )
-    index = min(end, len(time)) - 1
-    matrix = trace.matrix[index]
-    involved = sorted(
-        {d for g, grp in enumerate(groups) if (matrix[g] == 0).any() for d in grp.devices}
-    )
+    index = min(horizon, len(time) - 1)
+    matrix = evidence.matrix(len(names), index)
+    involved = {d for k, grp in enumerate(system.groups) if (matrix[k] == 0).any()
+                for d in grp.devices}
+    involved |= evidence.disagreeing(index)
     return Diagnosis(
-        "ambiguous", names, trace.at(index), None, None, detected_at, None, tuple(involved),
-        explanation="the rule matrix matches no single faulty group",
-        evidence=_evidence(trace, index, []),
+        "ambiguous", names, matrix.tolist(), None, None, detected_at, None,
+        tuple(sorted(involved)),
+        explanation="no single device explains the evidence: the rule matrix matches no single "
+        "faulty group, or the devices that disagree with their twins are not in it",
+        statistics=_statistics(evidence, names, index),
     )
 
 
-def _evidence(trace: Any, index: int, comparisons: Sequence[Any]) -> dict[str, Any]:
+def _gather(
+    table: pd.DataFrame, model: IdentifiedModel, system: System, settings: DetectionSettings
+) -> _Evidence:
+    outputs = evaluate_groups(table, model, system)
+    pairs = list(combinations(range(len(system.groups)), 2))
+    devices = system.instruments
+    tests = len(pairs) * len(RESIDUAL_TESTS) + len(devices)
+    run_length = settings.test_run_length(tests, model.sample_rate)
+    verdicts = {}
+    for i, j in pairs:
+        residual, noise_variance, _ = pair_residuals(outputs, model, i, j)
+        calibration = model.pair(outputs.names[i], outputs.names[j])
+        normalised = residual / (calibration.scale * np.sqrt(noise_variance))
+        verdicts[(i, j)] = test_residual(
+            normalised, outputs.valid, calibration.whitener, run_length
+        )
+    twins = compare_twins(table, model, devices, system.twins, run_length)
+    frozen = freeze_alarms(table, model, devices, run_length)
+    return _Evidence(outputs.time, verdicts, twins, frozen)
+
+
+def _isolated(
+    table: pd.DataFrame, model: IdentifiedModel, system: System, evidence: _Evidence,
+    index: int, g: int, device: str, detected_at: float,
+) -> Diagnosis:
+    names = tuple(grp.name for grp in system.groups)
+    group = system.groups[g]
+    twin = system.twins.get(device)
+    fault = None
+    if twin is not None:
+        verdict = evidence.twins.get(device)
+        start = verdict.change_index if verdict and verdict.change_index is not None else index
+        fault = identify_fault(
+            evidence.time, table[device].to_numpy(float), table[twin].to_numpy(float),
+            model.noise[device], model.noise[twin], start,
+            frozen_index=evidence.frozen.get(device),
+        )
+    how = "froze" if device in evidence.frozen and evidence.frozen[device] <= index else (
+        f"disagrees with its twin {twin}")
+    return Diagnosis(
+        "isolated", names, evidence.matrix(len(names), index).tolist(), group.name, device,
+        detected_at, float(evidence.time[index]), (device,), fault,
+        explanation=f"{group.name} disagrees with every other group while the others agree, "
+        f"and of its devices only {device} {how}",
+        statistics=_statistics(evidence, names, index),
+    )
+
+
+def _statistics(evidence: _Evidence, names: tuple[str, ...], index: int) -> dict[str, Any]:
+    """The test statistics behind each matrix entry and each twin comparison at ``index``."""
+
+    def describe(verdict: ResidualVerdict) -> dict[str, Any]:
+        alarm = verdict.alarm_index
+        return {
+            "alarm_at": None if alarm is None else float(evidence.time[alarm]),
+            "test": verdict.test,
+            **{f"{name}_ratio": round(float(verdict.ratios[name][index]), 3)
+               for name in RESIDUAL_TESTS},
+        }
+
     return {
-        "time": float(trace.time[index]),
-        "mean_statistic": np.round(trace.mean_statistic[index], 3).tolist(),
-        "variance_statistic": np.round(trace.variance_statistic[index], 3).tolist(),
-        "twins": {
-            c.device: {
-                "twin": c.twin,
-                "consistent": bool(c.verdict.consistent[index]),
-                "mean_statistic": round(float(c.verdict.mean_statistic[index]), 3),
-                "variance_statistic": round(float(c.verdict.variance_statistic[index]), 3),
-            }
-            for c in comparisons
-        },
+        "pairs": {f"{names[i]}|{names[j]}": describe(v) for (i, j), v in evidence.pairs.items()},
+        "twins": {device: describe(v) for device, v in evidence.twins.items()},
+        "frozen": {d: float(evidence.time[i]) for d, i in evidence.frozen.items()},
     }
 
 

@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from dpfdi.identify.derivatives import GaussianSmoother
+from dpfdi.filters import GaussianSmoother
 from dpfdi.identify.least_squares import LeastSquaresFit, fit_least_squares
 from dpfdi.identify.model import IdentifiedModel, PairCalibration, identify
 

@@ -9,7 +9,7 @@ residual spread.
 from __future__ import annotations
 
 import json
-from dataclasses import asdict, dataclass, field, replace
+from dataclasses import dataclass, field, replace
 from itertools import combinations
 from pathlib import Path
 from typing import Any
@@ -19,8 +19,9 @@ import pandas as pd
 from numpy.typing import NDArray
 from scipy.special import ndtri
 
+from dpfdi.detect.decorrelate import Whitener
 from dpfdi.errors import InputDataError, ModelFileError
-from dpfdi.identify.derivatives import GaussianSmoother
+from dpfdi.filters import GaussianSmoother
 from dpfdi.identify.least_squares import fit_least_squares
 from dpfdi.redundancy.system import THRUSTER, Group, System
 
@@ -38,11 +39,33 @@ class PairCalibration:
 
     ``scale`` multiplies the predicted standard deviation (it absorbs model error,
     1.0 when the residual is pure instrument noise); ``correlation_time`` is the
-    integrated autocorrelation time of the normalised residual, in samples.
+    integrated autocorrelation time of the normalised residual, in samples;
+    ``whitener`` turns the normalised residual into white innovations.
     """
 
     scale: float
     correlation_time: float
+    whitener: Whitener
+
+    def to_dict(self) -> dict[str, Any]:
+        """JSON-ready representation."""
+        return {
+            "scale": self.scale,
+            "correlation_time": self.correlation_time,
+            "block": self.whitener.block,
+            "coefficients": list(self.whitener.coefficients),
+            "innovation": self.whitener.innovation,
+        }
+
+    @classmethod
+    def from_dict(cls, data: dict[str, Any]) -> PairCalibration:
+        """Inverse of :meth:`to_dict`."""
+        whitener = Whitener(
+            int(data["block"]),
+            tuple(float(c) for c in data["coefficients"]),
+            float(data["innovation"]),
+        )
+        return cls(float(data["scale"]), float(data["correlation_time"]), whitener)
 
 
 @dataclass(frozen=True)
@@ -61,6 +84,8 @@ class IdentifiedModel:
     noise : standard deviation of each instrument's noise, from the twin differences.
     calibration : per pair of groups (and of twins) ``"A|B"``, its :class:`PairCalibration`.
     system : name of the system the model belongs to.
+    repeat_probability : per instrument, how often a live reading repeated the
+        previous one in the identification data (upper bound when it never did).
     """
 
     parameter_names: tuple[str, ...]
@@ -73,6 +98,7 @@ class IdentifiedModel:
     noise: dict[str, float]
     calibration: dict[str, PairCalibration] = field(default_factory=dict)
     system: str = THRUSTER.name
+    repeat_probability: dict[str, float] = field(default_factory=dict)
 
     @property
     def smoother(self) -> GaussianSmoother:
@@ -94,7 +120,9 @@ class IdentifiedModel:
         key = f"{first}|{second}"
         if key not in self.calibration:
             key = f"{second}|{first}"
-        return self.calibration.get(key, PairCalibration(1.0, 1.0))
+        if key not in self.calibration:
+            raise KeyError(f"the model has no calibration of the pair {first}|{second}")
+        return self.calibration[key]
 
     def to_dict(self) -> dict[str, Any]:
         """JSON-ready representation."""
@@ -108,7 +136,8 @@ class IdentifiedModel:
             "sample_rate": self.sample_rate,
             "smoother_width": self.smoother_width,
             "noise": self.noise,
-            "calibration": {key: asdict(value) for key, value in self.calibration.items()},
+            "calibration": {key: value.to_dict() for key, value in self.calibration.items()},
+            "repeat_probability": self.repeat_probability,
         }
 
     def save(self, path: str | Path) -> None:
@@ -132,9 +161,10 @@ class IdentifiedModel:
             if covariance.shape != (len(theta), len(theta)):
                 raise ValueError(f"covariance must be {len(theta)}×{len(theta)}")
             calibration = {
-                str(key): PairCalibration(float(v["scale"]), float(v["correlation_time"]))
-                for key, v in data.get("calibration", {}).items()
+                str(key): PairCalibration.from_dict(value)
+                for key, value in data["calibration"].items()
             }
+            repeats = {str(k): float(v) for k, v in data.get("repeat_probability", {}).items()}
             model = cls(
                 parameter_names=names,
                 theta=theta,
@@ -146,6 +176,7 @@ class IdentifiedModel:
                 noise={str(k): float(v) for k, v in data["noise"].items()},
                 calibration=calibration,
                 system=str(data.get("system", THRUSTER.name)),
+                repeat_probability=repeats,
             )
         except (KeyError, TypeError, ValueError) as error:
             detail = f"missing field {error}" if isinstance(error, KeyError) else str(error)
@@ -316,11 +347,12 @@ def _calibrated(model: IdentifiedModel, table: pd.DataFrame, system: System) -> 
     calibration: dict[str, PairCalibration] = {}
     for i, j in combinations(range(len(system.groups)), 2):
         residual, variance, _ = pair_residuals(outputs, model, i, j)
-        normalised = residual[outputs.valid] / np.sqrt(variance[outputs.valid])
-        scale = float(np.sqrt(np.mean(normalised**2)))
-        tau = integrated_correlation_time(normalised / scale)
+        normalised = residual / np.sqrt(variance)
+        scale = max(float(np.sqrt(np.mean(normalised[outputs.valid] ** 2))), 1.0)
+        tau = integrated_correlation_time(normalised[outputs.valid] / scale)
+        whitener = Whitener.fit(normalised / scale, tau, outputs.valid)
         key = f"{outputs.names[i]}|{outputs.names[j]}"
-        calibration[key] = PairCalibration(max(scale, 1.0), tau)
+        calibration[key] = PairCalibration(scale, tau, whitener)
     for device in system.instruments:
         twin = system.twins.get(device)
         if twin is None or f"{twin}|{device}" in calibration:
@@ -328,5 +360,11 @@ def _calibrated(model: IdentifiedModel, table: pd.DataFrame, system: System) -> 
         spread = np.hypot(model.noise[device], model.noise[twin])
         difference = (table[device].to_numpy(float) - table[twin].to_numpy(float)) / spread
         tau = integrated_correlation_time(difference)
-        calibration[f"{device}|{twin}"] = PairCalibration(1.0, tau)
-    return replace(model, calibration=calibration)
+        calibration[f"{device}|{twin}"] = PairCalibration(1.0, tau, Whitener.fit(difference, tau))
+    repeats = {}
+    for device in system.instruments:
+        values = table[device].to_numpy(float)
+        repeated = int(np.sum(np.diff(values) == 0.0))
+        # With no repeat seen in N steps, 3/N bounds the probability at 95 % (rule of three).
+        repeats[device] = max(repeated, 3) / max(len(values) - 1, 1)
+    return replace(model, calibration=calibration, repeat_probability=repeats)

@@ -23,7 +23,7 @@ from collections.abc import Mapping
 import numpy as np
 from numpy.typing import NDArray
 
-from dpfdi.identify.derivatives import GaussianSmoother
+from dpfdi.filters import GaussianSmoother
 from dpfdi.redundancy.model_function import ModelFunction
 
 __all__ = [

@@ -16,7 +16,7 @@ from collections.abc import Mapping
 import numpy as np
 from numpy.typing import NDArray
 
-from dpfdi.identify.derivatives import GaussianSmoother
+from dpfdi.filters import GaussianSmoother
 
 __all__ = ["ModelFunction"]
 

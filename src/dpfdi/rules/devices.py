@@ -1,29 +1,29 @@
-"""Physical redundancy: compare each device of the faulty group with its twin."""
+"""Device-level evidence: each device against its twin, and the freeze test."""
 
 from __future__ import annotations
 
 from collections.abc import Mapping, Sequence
-from dataclasses import dataclass
 from typing import TYPE_CHECKING
 
 import numpy as np
 import pandas as pd
 
-from dpfdi.detect.tolerance import WindowTest, WindowVerdict
+from dpfdi.detect.base import first_alarm
+from dpfdi.detect.freeze import MINIMUM_REPEATS, FreezeTest
+from dpfdi.rules.sequential import ResidualVerdict, test_residual
 
 if TYPE_CHECKING:
     from dpfdi.identify.model import IdentifiedModel
 
-__all__ = ["TwinComparison", "compare_twins"]
+__all__ = ["compare_twins", "freeze_alarms", "twin_difference"]
 
 
-@dataclass(frozen=True)
-class TwinComparison:
-    """Window test of one device against its twin at every sample."""
-
-    device: str
-    twin: str
-    verdict: WindowVerdict
+def twin_difference(
+    table: pd.DataFrame, model: IdentifiedModel, device: str, twin: str
+) -> np.ndarray:
+    """``(x_device - x_twin) / sqrt(sigma_device² + sigma_twin²)``: unit variance when live."""
+    spread = max(float(np.hypot(model.noise[device], model.noise[twin])), 1e-12)
+    return (table[device].to_numpy(float) - table[twin].to_numpy(float)) / spread
 
 
 def compare_twins(
@@ -31,20 +31,33 @@ def compare_twins(
     model: IdentifiedModel,
     devices: Sequence[str],
     twins: Mapping[str, str],
-    test: WindowTest | None = None,
-) -> list[TwinComparison]:
-    """Test ``device - twin`` (normalised by their noise) for each device."""
-    test = test or WindowTest()
-    comparisons = []
+    run_length: float,
+) -> dict[str, ResidualVerdict]:
+    """Sequential tests of each device's difference with its twin."""
+    verdicts = {}
+    valid = np.ones(len(table), dtype=bool)
     for device in devices:
-        twin = twins[device]
-        spread = np.hypot(model.noise[device], model.noise[twin])
-        difference = (table[device].to_numpy(float) - table[twin].to_numpy(float)) / max(
-            spread, 1e-12
-        )
-        calibration = model.pair(device, twin)
-        verdict = test.evaluate(
-            difference, model.sample_rate, correlation_time=calibration.correlation_time
-        )
-        comparisons.append(TwinComparison(device, twin, verdict))
-    return comparisons
+        twin = twins.get(device)
+        if twin is None:
+            continue
+        difference = twin_difference(table, model, device, twin)
+        whitener = model.pair(device, twin).whitener
+        verdicts[device] = test_residual(difference, valid, whitener, run_length)
+    return verdicts
+
+
+def freeze_alarms(
+    table: pd.DataFrame, model: IdentifiedModel, devices: Sequence[str], run_length: float
+) -> dict[str, int]:
+    """Index of the first freeze alarm of each device that froze."""
+    alarms = {}
+    for device in devices:
+        probability = model.repeat_probability.get(device, 0.0)
+        repeats = MINIMUM_REPEATS
+        if 0.0 < probability < 1.0:
+            repeats = max(MINIMUM_REPEATS, int(np.ceil(np.log(run_length) / -np.log(probability))))
+        test = FreezeTest(repeats)
+        index = first_alarm(test.run(table[device].to_numpy(float)), test.threshold)
+        if index is not None:
+            alarms[device] = index
+    return alarms

@@ -1,15 +1,12 @@
 """ISA-18.2 alarm management: alarm states, priorities and the alarm list.
 
-An alarm is a configured tag named by its key (``"T1/ia_r/sensor-fault"``) whose
-record follows the ISA-18.2 / IEC 62682 state machine. The presence of the
-condition (``active``) is tracked apart from the state, so an alarm that is
-shelved, suppressed or out of service while its condition persists comes back
-unacknowledged, and one whose condition went away meanwhile comes back normal.
-Shelving, suppression and out of service are one exclusive state each: the one
-applied last holds, except that nothing but a return to service ends out of service.
-
-Every time is a float in seconds handed in by the caller; this module never
-reads a clock, so a replay of the same calls gives the same records.
+An alarm is a configured tag named by its key (``"T1/ia_r/sensor-fault"``) whose record follows
+the ISA-18.2 / IEC 62682 state machine. The presence of the condition (``active``) is tracked
+apart from the state, so an alarm shelved, suppressed or out of service while its condition
+persists comes back unacknowledged, and one whose condition went away meanwhile comes back
+normal. Shelved, suppressed and out of service exclude each other: the one applied last holds,
+except that only a return to service ends out of service. Times are seconds handed in by the
+caller; no clock is read, so replaying the same calls gives the same records.
 """
 
 from __future__ import annotations
@@ -19,7 +16,7 @@ from collections.abc import Mapping
 from dataclasses import dataclass
 from enum import StrEnum
 from operator import attrgetter
-from typing import Any
+from typing import Any, ClassVar, Self
 
 from dpfdi.errors import DpfdiError
 
@@ -36,9 +33,9 @@ class AlarmError(DpfdiError, ValueError):
 class AlarmState(StrEnum):
     """ISA-18.2 alarm state.
 
-    ``SUPPRESSED`` is suppression by design (the source is stopped, or a
-    higher alarm explains this one); ``SHELVED`` is the operator's temporary
-    hiding of a nuisance alarm; ``OUT_OF_SERVICE`` is removal for maintenance.
+    ``SHELVED`` is the operator's temporary hiding of a nuisance alarm; ``SUPPRESSED`` is
+    suppression by design (the source is stopped, or a higher alarm explains this one);
+    ``OUT_OF_SERVICE`` is removal for maintenance.
     """
 
     NORMAL = "normal"
@@ -54,7 +51,6 @@ class AlarmState(StrEnum):
 STANDING_STATES = frozenset(
     {AlarmState.UNACKNOWLEDGED, AlarmState.ACKNOWLEDGED, AlarmState.RETURNED_UNACKNOWLEDGED}
 )
-_HIDDEN_STATES = frozenset({AlarmState.SHELVED, AlarmState.SUPPRESSED, AlarmState.OUT_OF_SERVICE})
 
 
 class Priority(StrEnum):
@@ -72,10 +68,7 @@ class Priority(StrEnum):
 
 
 _ENUM_FIELDS: dict[str, type[StrEnum]] = {
-    "priority": Priority,
-    "state": AlarmState,
-    "from_state": AlarmState,
-    "to_state": AlarmState,
+    "priority": Priority, "state": AlarmState, "from_state": AlarmState, "to_state": AlarmState
 }
 
 
@@ -88,28 +81,34 @@ def _member(enum: type[StrEnum], value: Any, what: str) -> Any:
         raise AlarmError(f"{what} {value!r} is not one of {allowed}") from None
 
 
-def _decode(record: Mapping[str, Any], names: list[str], what: str) -> dict[str, Any]:
-    """Field values of a record dictionary, with enum values turned back into members."""
-    missing = [name for name in names if name not in record]
-    if missing:
-        raise AlarmError(f"{what} record lacks the field(s) {', '.join(missing)}")
-    values = {name: record[name] for name in names}
-    for name, enum in _ENUM_FIELDS.items():
-        if name in values:
-            values[name] = _member(enum, values[name], f"{what} record: {name}")
-    return values
+class _Record:
+    """Conversion of a frozen record dataclass to and from a JSON-ready dictionary."""
 
+    __dataclass_fields__: ClassVar[dict[str, Any]]
 
-def _encode(record: Any) -> dict[str, Any]:
-    """JSON-ready dictionary of a record dataclass, enums as their values."""
-    return {
-        name: value.value if isinstance(value, StrEnum) else value
-        for name, value in dataclasses.asdict(record).items()
-    }
+    def to_dict(self) -> dict[str, Any]:
+        """JSON-ready dictionary, enums as their values."""
+        return {
+            name: value.value if isinstance(value, StrEnum) else value
+            for name, value in dataclasses.asdict(self).items()
+        }
+
+    @classmethod
+    def from_dict(cls, record: Mapping[str, Any]) -> Self:
+        """Record from a dictionary written by :meth:`to_dict`."""
+        names = [field.name for field in dataclasses.fields(cls)]
+        missing = [name for name in names if name not in record]
+        if missing:
+            raise AlarmError(f"{cls.__name__} record lacks the field(s) {', '.join(missing)}")
+        values = {name: record[name] for name in names}
+        for name, enum in _ENUM_FIELDS.items():
+            if name in values:
+                values[name] = _member(enum, values[name], f"{cls.__name__} record: {name}")
+        return cls(**values)
 
 
 @dataclass(frozen=True)
-class Alarm:
+class Alarm(_Record):
     """One alarm tag and its current ISA-18.2 state.
 
     ``active`` says whether the condition is present now, in every state.
@@ -143,27 +142,10 @@ class Alarm:
     shelved_until: float | None
     updated_at: float
 
-    def to_dict(self) -> dict[str, Any]:
-        """JSON-ready dictionary, enums as their values."""
-        return _encode(self)
-
-    @classmethod
-    def from_dict(cls, record: Mapping[str, Any]) -> Alarm:
-        """Alarm from a dictionary written by :meth:`to_dict`."""
-        return cls(**_decode(record, [field.name for field in dataclasses.fields(cls)], "alarm"))
-
 
 @dataclass(frozen=True)
-class AlarmTransition:
-    """A change of an alarm's state, with why and by whom (``None``: the system).
-
-    Examples
-    --------
-    >>> transition = AlarmTransition(1, "T1/ia_r/sensor-fault", 15.0, AlarmState.UNACKNOWLEDGED,
-    ...                              AlarmState.ACKNOWLEDGED, "acknowledged", "dpo")
-    >>> AlarmTransition.from_dict(transition.to_dict()) == transition
-    True
-    """
+class AlarmTransition(_Record):
+    """A change of an alarm's state, with why and by whom (``None``: the system)."""
 
     alarm_id: int
     key: str
@@ -173,26 +155,13 @@ class AlarmTransition:
     reason: str
     operator: str | None
 
-    def to_dict(self) -> dict[str, Any]:
-        """JSON-ready dictionary, enums as their values."""
-        return _encode(self)
-
-    @classmethod
-    def from_dict(cls, record: Mapping[str, Any]) -> AlarmTransition:
-        """Transition from a dictionary written by :meth:`to_dict`."""
-        names = [field.name for field in dataclasses.fields(cls)]
-        return cls(**_decode(record, names, "alarm transition"))
-
 
 #: What every alarm operation returns: the transitions it caused, in order.
 Transitions = list[AlarmTransition]
 
 
-def _operator_name(operator: str) -> str:
-    name = operator.strip()
-    if not name:
-        raise AlarmError("an operator action needs the operator's name; got an empty name")
-    return name
+def _label(alarm: Alarm) -> str:
+    return f"alarm {alarm.id} ({alarm.key})"
 
 
 class AlarmManager:
@@ -219,6 +188,8 @@ class AlarmManager:
     <AlarmState.NORMAL: 'normal'>
     >>> manager.standing()
     []
+    >>> AlarmManager.restore(manager.snapshot()).alarms() == manager.alarms()
+    True
     """
 
     def __init__(self) -> None:
@@ -264,11 +235,10 @@ class AlarmManager:
             self._alarms[key] = alarm
             self._keys[alarm.id] = key
             self._next_id += 1
-        described = dataclasses.replace(
-            alarm, source=source, sensor=sensor, kind=kind, priority=priority, message=message
-        )
-        if not alarm.active:
-            described = dataclasses.replace(described, active=True, raised_at=time)
+        raised_at = alarm.raised_at if alarm.active else time
+        described = dataclasses.replace(alarm, source=source, sensor=sensor, kind=kind,
+                                        priority=priority, message=message, active=True,
+                                        raised_at=raised_at)
         if alarm.state in (AlarmState.NORMAL, AlarmState.RETURNED_UNACKNOWLEDGED):
             return self._move(described, AlarmState.UNACKNOWLEDGED, time=time, reason=message,
                               acknowledged_by=None, acknowledged_at=None)
@@ -288,10 +258,11 @@ class AlarmManager:
         self._update(cleared, time)
         return []
 
-    def acknowledge(self, alarm_id: int, *, operator: str, time: float, comment: str = "") -> Transitions:
+    def acknowledge(
+        self, alarm_id: int, *, operator: str, time: float, comment: str = ""
+    ) -> Transitions:
         """The operator acknowledges an unacknowledged alarm."""
-        name = _operator_name(operator)
-        alarm = self.get(alarm_id)
+        alarm, name = self._operated(alarm_id, operator)
         targets = {
             AlarmState.UNACKNOWLEDGED: AlarmState.ACKNOWLEDGED,
             AlarmState.RETURNED_UNACKNOWLEDGED: AlarmState.NORMAL,
@@ -301,32 +272,26 @@ class AlarmManager:
                 AlarmState.NORMAL: "is not in alarm",
                 AlarmState.ACKNOWLEDGED: "is already acknowledged",
             }.get(alarm.state, f"is {alarm.state.value} and cannot be acknowledged")
-            raise AlarmError(f"alarm {alarm_id} ({alarm.key}) {problem}")
+            raise AlarmError(f"{_label(alarm)} {problem}")
         return self._move(alarm, targets[alarm.state], time=time, reason=comment or "acknowledged",
                           operator=name, acknowledged_by=name, acknowledged_at=time)
 
     def shelve(self, alarm_id: int, *, operator: str, time: float, until: float) -> Transitions:
         """The operator hides the alarm until ``until`` (see :meth:`tick`)."""
-        name = _operator_name(operator)
-        alarm = self.get(alarm_id)
+        alarm, name = self._operated(alarm_id, operator)
         if not until > time:
-            raise AlarmError(
-                f"alarm {alarm_id}: shelve until {until:g} s must be later than the time {time:g} s"
-            )
+            raise AlarmError(f"{_label(alarm)}: a shelf until {until:g} s ends before {time:g} s")
         if alarm.state is AlarmState.OUT_OF_SERVICE:
-            raise AlarmError(f"alarm {alarm_id} ({alarm.key}) is out of service and cannot be "
-                             "shelved; return it to service first")
+            raise AlarmError(f"{_label(alarm)} is out of service; return it to service first")
         if alarm.state is AlarmState.SHELVED:
-            raise AlarmError(f"alarm {alarm_id} ({alarm.key}) is already shelved until "
-                             f"{alarm.shelved_until:g} s; unshelve it first")
+            raise AlarmError(f"{_label(alarm)} is already shelved until {alarm.shelved_until:g} s")
         return self._move(alarm, AlarmState.SHELVED, time=time, reason=f"shelved until {until:g} s",
                           operator=name, shelved_until=until)
 
     def unshelve(self, alarm_id: int, *, operator: str, time: float) -> Transitions:
         """The operator ends a shelf before it expires."""
-        name = _operator_name(operator)
-        alarm = self._require(alarm_id, AlarmState.SHELVED, "is not shelved")
-        return self._return(alarm, time=time, reason="unshelved", operator=name)
+        alarm, name = self._require(alarm_id, operator, AlarmState.SHELVED)
+        return self._return(alarm, time, "unshelved", name)
 
     def tick(self, time: float) -> Transitions:
         """Return every alarm whose shelf has expired by ``time``, in order of id."""
@@ -335,7 +300,7 @@ class AlarmManager:
             expiry = alarm.shelved_until
             if alarm.state is AlarmState.SHELVED and expiry is not None and expiry <= time:
                 reason = f"shelf expired at {expiry:g} s"
-                transitions += self._return(alarm, time=time, reason=reason, operator=None)
+                transitions += self._return(alarm, time, reason, None)
         return transitions
 
     def suppress(self, key: str, *, time: float, reason: str) -> Transitions:
@@ -343,53 +308,39 @@ class AlarmManager:
         alarm = self._require_key(key)
         if alarm.state in (AlarmState.SUPPRESSED, AlarmState.OUT_OF_SERVICE):
             return []
-        return self._move(alarm, AlarmState.SUPPRESSED, time=time, reason=reason,
-                          shelved_until=None)
+        return self._move(alarm, AlarmState.SUPPRESSED, time=time, reason=reason)
 
     def unsuppress(self, key: str, *, time: float, reason: str) -> Transitions:
         """End a suppression by design; nothing happens if the alarm is not suppressed."""
         alarm = self._require_key(key)
         if alarm.state is not AlarmState.SUPPRESSED:
             return []
-        return self._return(alarm, time=time, reason=reason, operator=None)
+        return self._return(alarm, time, reason, None)
 
     def remove_from_service(self, alarm_id: int, *, operator: str, time: float) -> Transitions:
         """The operator takes the alarm out of service (e.g. for maintenance)."""
-        name = _operator_name(operator)
-        alarm = self.get(alarm_id)
+        alarm, name = self._operated(alarm_id, operator)
         if alarm.state is AlarmState.OUT_OF_SERVICE:
-            raise AlarmError(f"alarm {alarm_id} ({alarm.key}) is already out of service")
-        return self._move(alarm, AlarmState.OUT_OF_SERVICE, time=time,
-                          reason="removed from service", operator=name, shelved_until=None)
+            raise AlarmError(f"{_label(alarm)} is already out of service")
+        reason = "removed from service"
+        return self._move(alarm, AlarmState.OUT_OF_SERVICE, time=time, reason=reason, operator=name)
 
     def return_to_service(self, alarm_id: int, *, operator: str, time: float) -> Transitions:
         """The operator puts an out-of-service alarm back in service."""
-        name = _operator_name(operator)
-        alarm = self._require(alarm_id, AlarmState.OUT_OF_SERVICE, "is not out of service")
-        return self._return(alarm, time=time, reason="returned to service", operator=name)
+        alarm, name = self._require(alarm_id, operator, AlarmState.OUT_OF_SERVICE)
+        return self._return(alarm, time, "returned to service", name)
 
     def snapshot(self) -> dict[str, Any]:
         """JSON-ready state of the whole list, for :meth:`restore` after a restart."""
-        return {
-            "version": SNAPSHOT_VERSION,
-            "next_id": self._next_id,
-            "alarms": [alarm.to_dict() for alarm in self.alarms()],
-        }
+        alarms = [alarm.to_dict() for alarm in self.alarms()]
+        return {"version": SNAPSHOT_VERSION, "next_id": self._next_id, "alarms": alarms}
 
     @classmethod
     def restore(cls, snapshot: Mapping[str, Any]) -> AlarmManager:
-        """Alarm list exactly as :meth:`snapshot` saw it, id counter included.
-
-        >>> manager = AlarmManager()
-        >>> _ = manager.activate("T1/comms", time=1.0, source="T1", sensor=None,
-        ...                      kind="communication-loss", priority=Priority.MEDIUM,
-        ...                      message="no data from T1")
-        >>> AlarmManager.restore(manager.snapshot()).snapshot() == manager.snapshot()
-        True
-        """
+        """Alarm list exactly as :meth:`snapshot` saw it, id counter included."""
         if snapshot.get("version") != SNAPSHOT_VERSION:
-            raise AlarmError(f"alarm snapshot version {snapshot.get('version')!r}; "
-                             f"expected {SNAPSHOT_VERSION}")
+            version = snapshot.get("version")
+            raise AlarmError(f"alarm snapshot version {version!r}; expected {SNAPSHOT_VERSION}")
         manager = cls()
         for record in snapshot.get("alarms", []):
             alarm = Alarm.from_dict(record)
@@ -399,16 +350,23 @@ class AlarmManager:
             manager._keys[alarm.id] = alarm.key
         next_id = snapshot.get("next_id")
         if not isinstance(next_id, int) or next_id <= max(manager._keys, default=0):
-            raise AlarmError(f"alarm snapshot next_id {next_id!r} must be an integer above "
-                             "every alarm id")
+            raise AlarmError(f"alarm snapshot next_id {next_id!r} is not above every alarm id")
         manager._next_id = next_id
         return manager
 
-    def _require(self, alarm_id: int, state: AlarmState, problem: str) -> Alarm:
-        alarm = self.get(alarm_id)
+    def _operated(self, alarm_id: int, operator: str) -> tuple[Alarm, str]:
+        """The alarm an operator acts on, and the operator's name (which must not be empty)."""
+        name = operator.strip()
+        if not name:
+            raise AlarmError("an operator action needs the operator's name; got an empty name")
+        return self.get(alarm_id), name
+
+    def _require(self, alarm_id: int, operator: str, state: AlarmState) -> tuple[Alarm, str]:
+        """Like :meth:`_operated`, for an alarm that must be in ``state``."""
+        alarm, name = self._operated(alarm_id, operator)
         if alarm.state is not state:
-            raise AlarmError(f"alarm {alarm_id} ({alarm.key}) {problem}: it is {alarm.state.value}")
-        return alarm
+            raise AlarmError(f"{_label(alarm)} is not {state.value}: it is {alarm.state.value}")
+        return alarm, name
 
     def _require_key(self, key: str) -> Alarm:
         alarm = self._alarms.get(key)
@@ -423,18 +381,17 @@ class AlarmManager:
 
     def _move(
         self, alarm: Alarm, state: AlarmState, *, time: float, reason: str,
-        operator: str | None = None, **changes: Any,
+        operator: str | None = None, shelved_until: float | None = None, **changes: Any,
     ) -> Transitions:
-        """Store ``alarm`` in ``state`` and return the transition from its current state."""
-        moved = dataclasses.replace(alarm, state=state, updated_at=time, **changes)
+        """Store ``alarm`` in ``state`` (a shelf end only if given); return the transition."""
+        moved = dataclasses.replace(
+            alarm, state=state, updated_at=time, shelved_until=shelved_until, **changes
+        )
         self._alarms[alarm.key] = moved
         return [AlarmTransition(alarm.id, alarm.key, time, alarm.state, state, reason, operator)]
 
-    def _return(self, alarm: Alarm, *, time: float, reason: str, operator: str | None) -> Transitions:
+    def _return(self, alarm: Alarm, time: float, reason: str, operator: str | None) -> Transitions:
         """Bring a hidden alarm back: unacknowledged if its condition is present, else normal."""
-        if alarm.active:
-            return self._move(alarm, AlarmState.UNACKNOWLEDGED, time=time, reason=reason,
-                              operator=operator, shelved_until=None, acknowledged_by=None,
-                              acknowledged_at=None)
-        return self._move(alarm, AlarmState.NORMAL, time=time, reason=reason, operator=operator,
-                          shelved_until=None)
+        state = AlarmState.UNACKNOWLEDGED if alarm.active else AlarmState.NORMAL
+        fresh = {"acknowledged_by": None, "acknowledged_at": None} if alarm.active else {}
+        return self._move(alarm, state, time=time, reason=reason, operator=operator, **fresh)

@@ -1,0 +1,139 @@
+"""Two-sided CUSUM for a shift of the mean, with several reference values.
+
+On a white, unit-variance residual, the CUSUM with reference ``k = delta/2`` is
+the optimal detector of a mean shift ``delta`` (Lorden, Moustakides). The size
+of a sensor fault is not known in advance, so dpfdi runs CUSUMs for several
+design shifts in parallel, each side and each reference with the same share of
+the false-alarm budget, and alarms when any of them does. Its delay stays close
+to the optimum of a CUSUM that knows ``delta`` (``benchmarks/detection_delay.py``).
+
+The average run length of one CUSUM follows from the Brook–Evans integral
+equation (:func:`cusum_run_length`); the union of the components is calibrated
+by simulation (:mod:`dpfdi.detect.calibration`).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+
+import numpy as np
+from numpy.polynomial.legendre import leggauss
+from numpy.typing import NDArray
+from scipy.special import ndtr
+
+from dpfdi.detect.base import SequentialTest
+
+__all__ = ["DESIGN_SHIFTS", "MeanCusum", "cusum_run_length", "one_sided_cusum"]
+
+FloatArray = NDArray[np.float64]
+
+#: Shifts (in units of the residual's standard deviation) the parallel CUSUMs are tuned for.
+DESIGN_SHIFTS: tuple[float, ...] = (1.0, 2.0, 3.0, 5.0)
+
+
+def cusum_run_length(
+    threshold: float, reference: float, shift: float = 0.0, nodes: int = 96
+) -> float:
+    """Average run length of ``S = max(0, S + x - k)``, ``x ~ N(shift, 1)``, alarm at ``S >= h``.
+
+    Solves the Brook–Evans (Page) integral equation
+    ``L(z) = 1 + L(0)·Phi(k - z - mu) + ∫_0^h L(y)·phi(y + k - z - mu) dy``
+    by Gauss–Legendre (Nyström) quadrature and returns ``L(0)``.
+
+    >>> round(cusum_run_length(4.0, 0.5))  # tables give about 336
+    335
+    """
+    x, weights = leggauss(nodes)
+    y = (x + 1.0) * threshold / 2.0
+    weights = weights * threshold / 2.0
+    starts = np.concatenate([[0.0], y])
+    difference = y[None, :] + reference - starts[:, None] - shift
+    kernel = np.exp(-0.5 * difference**2) / np.sqrt(2.0 * np.pi) * weights[None, :]
+    system = np.eye(nodes + 1)
+    system[:, 0] -= ndtr(reference - starts - shift)
+    system[:, 1:] -= kernel
+    return float(np.linalg.solve(system, np.ones(nodes + 1))[0])
+
+
+def one_sided_cusum(values: FloatArray, reference: float, start: float = 0.0) -> FloatArray:
+    """Vectorised ``S_t = max(0, S_(t-1) + x_t - k)`` from ``S_0 = start``, without alarms.
+
+    Uses the closed form of the Lindley recursion, ``S_t = X_t - min(min_(s<=t) X_s, -start)``
+    with ``X`` the cumulative sum of ``x - k``.
+
+    >>> one_sided_cusum(np.array([1.0, 1.0, -3.0, 2.0]), 0.5)
+    array([0.5, 1. , 0. , 1.5])
+    """
+    walk = np.cumsum(np.asarray(values, dtype=float) - reference)
+    floor = np.minimum(np.minimum.accumulate(walk), -start)
+    return walk - floor
+
+
+class MeanCusum(SequentialTest):
+    """Parallel two-sided CUSUMs for a mean shift of a white unit-variance residual.
+
+    Parameters
+    ----------
+    threshold : float
+        Common threshold ``h`` of every component (see :meth:`for_run_length`).
+    shifts : sequence of float
+        Design shifts; component ``i`` uses the reference ``shifts[i] / 2``.
+
+    Examples
+    --------
+    >>> test = MeanCusum(threshold=5.0)
+    >>> [test.update(v) for v in (0.1, -0.2, 3.0, 3.0, 3.0)]
+    [False, False, False, True, True]
+    >>> test.direction
+    1
+    """
+
+    name = "mean"
+
+    def __init__(self, threshold: float, shifts: Sequence[float] = DESIGN_SHIFTS) -> None:
+        self._threshold = float(threshold)
+        self.references = np.asarray(shifts, dtype=float) / 2.0
+        self._upper = np.zeros(len(self.references))
+        self._lower = np.zeros(len(self.references))
+
+    @classmethod
+    def for_run_length(
+        cls, run_length: float, shifts: Sequence[float] = DESIGN_SHIFTS
+    ) -> MeanCusum:
+        """The test whose false-alarm average run length is ``run_length`` samples."""
+        from dpfdi.detect.calibration import threshold_for
+
+        return cls(threshold_for("mean", run_length), shifts)
+
+    @property
+    def threshold(self) -> float:
+        return self._threshold
+
+    @property
+    def statistic(self) -> float:
+        return float(max(self._upper.max(), self._lower.max()))
+
+    @property
+    def direction(self) -> int:
+        """+1 when the upper side leads, -1 when the lower side does."""
+        return 1 if self._upper.max() >= self._lower.max() else -1
+
+    def update(self, value: float) -> bool:
+        self._upper = np.maximum(0.0, self._upper + value - self.references)
+        self._lower = np.maximum(0.0, self._lower - value - self.references)
+        return self.statistic >= self._threshold
+
+    def reset(self) -> None:
+        self._upper[:] = 0.0
+        self._lower[:] = 0.0
+
+    def run(self, values: FloatArray) -> FloatArray:
+        x = np.asarray(values, dtype=float)
+        best = np.zeros(len(x))
+        for k, reference in enumerate(self.references):
+            upper = one_sided_cusum(x, reference, float(self._upper[k]))
+            lower = one_sided_cusum(-x, reference, float(self._lower[k]))
+            best = np.maximum(best, np.maximum(upper, lower))
+            if len(x):
+                self._upper[k], self._lower[k] = upper[-1], lower[-1]
+        return best

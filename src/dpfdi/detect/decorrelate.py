@@ -1,0 +1,120 @@
+"""Turn a correlated normalised residual into white, unit-variance innovations.
+
+Residuals of filtered signals are correlated over the filter's length (and the
+drive and shaft dynamics), so a sequential test fed with them directly would
+raise false alarms far more often than its threshold promises. The residual is
+averaged over blocks of about two correlation times — which keeps nearly all the
+information about a mean or variance change — and the block means are
+prewhitened by an autoregressive model fitted on fault-free data (Yule–Walker,
+order by BIC). The innovations are white with unit variance; a shift ``mu`` of
+the residual's mean shifts them by ``mu·gain``.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+from numpy.typing import NDArray
+from scipy.linalg import solve_toeplitz
+
+__all__ = ["Whitener"]
+
+FloatArray = NDArray[np.float64]
+BoolArray = NDArray[np.bool_]
+
+#: Highest autoregressive order tried on the block means.
+MAXIMUM_ORDER = 4
+
+
+@dataclass(frozen=True)
+class Whitener:
+    """Block averaging and autoregressive prewhitening fitted on fault-free data.
+
+    Attributes
+    ----------
+    block : samples averaged into one block.
+    coefficients : AR coefficients ``phi_1..phi_p`` of the block means.
+    innovation : standard deviation of the AR innovations (residual units).
+
+    Examples
+    --------
+    >>> rng = np.random.default_rng(0)
+    >>> noise = np.convolve(rng.standard_normal(50_000), np.ones(5) / np.sqrt(5), "same")
+    >>> whitener = Whitener.fit(noise, correlation_time=5.0)
+    >>> whitener.block
+    10
+    >>> _, e = whitener.transform(noise)
+    >>> round(float(np.nanstd(e)), 1)
+    1.0
+    """
+
+    block: int
+    coefficients: tuple[float, ...]
+    innovation: float
+
+    @property
+    def gain(self) -> float:
+        """Shift of the innovations per unit shift of the residual's mean."""
+        return (1.0 - sum(self.coefficients)) / self.innovation
+
+    @property
+    def variance_gain(self) -> float:
+        """Innovation variance per unit residual variance, for white extra noise in a block."""
+        return (1.0 + sum(c * c for c in self.coefficients)) / (self.block * self.innovation**2)
+
+    @classmethod
+    def fit(
+        cls, residual: FloatArray, correlation_time: float, valid: BoolArray | None = None
+    ) -> Whitener:
+        """Fit on a fault-free normalised residual."""
+        block = max(1, int(math.ceil(2.0 * correlation_time)))
+        means = _block_means(np.asarray(residual, dtype=float), block, valid)
+        means = means[np.isfinite(means)]
+        if means.size < 10 * (MAXIMUM_ORDER + 1):
+            raise ValueError(f"need at least {10 * (MAXIMUM_ORDER + 1)} blocks to whiten")
+        centred = means - means.mean()
+        count = centred.size
+        autocovariance = np.array(
+            [centred[: count - lag] @ centred[lag:] / count for lag in range(MAXIMUM_ORDER + 1)]
+        )
+        best: tuple[float, tuple[float, ...], float] = (
+            count * math.log(autocovariance[0]), (), float(autocovariance[0])
+        )
+        for order in range(1, MAXIMUM_ORDER + 1):
+            phi = solve_toeplitz(autocovariance[:order], autocovariance[1 : order + 1])
+            variance = float(autocovariance[0] - phi @ autocovariance[1 : order + 1])
+            if variance <= 0:
+                break
+            score = count * math.log(variance) + order * math.log(count)
+            if score < best[0]:
+                best = (score, tuple(float(c) for c in phi), variance)
+        return cls(block, best[1], math.sqrt(best[2]))
+
+    def transform(
+        self, residual: FloatArray, valid: BoolArray | None = None
+    ) -> tuple[NDArray[np.int64], FloatArray]:
+        """Innovations of the block means: ``(index of each block's last sample, e)``.
+
+        A block with an invalid sample, and the blocks whose AR history contains
+        one, give NaN.
+        """
+        means = _block_means(np.asarray(residual, dtype=float), self.block, valid)
+        ends = np.arange(1, len(means) + 1) * self.block - 1
+        innovations = means.copy()
+        for lag, phi in enumerate(self.coefficients, start=1):
+            previous = np.full_like(means, np.nan)
+            previous[lag:] = means[:-lag]
+            innovations = innovations - phi * previous
+        return ends, innovations / self.innovation
+
+
+def _block_means(values: FloatArray, block: int, valid: BoolArray | None) -> FloatArray:
+    count = len(values) // block
+    trimmed = values[: count * block].reshape(count, block)
+    means = trimmed.mean(axis=1)
+    if valid is not None:
+        ok = np.asarray(valid, dtype=bool)[: count * block].reshape(count, block).all(axis=1)
+        means = np.where(ok, means, np.nan)
+    return means

@@ -1,0 +1,129 @@
+"""Window-limited generalised likelihood ratio test for a drift (eq. (2)).
+
+A drift starting after sample ``s`` adds ``a·(t - s)`` to a white unit-variance
+residual. Maximised over the unknown rate ``a``, the log-likelihood ratio is
+``(sum_t (t - s)·e_t)² / (2·sum_t (t - s)²)``; the test takes its maximum over
+the start ``s`` within the last ``window`` samples (Willsky & Jones; Lai).
+"""
+
+from __future__ import annotations
+
+from collections import deque
+
+import numpy as np
+from numpy.typing import NDArray
+
+from dpfdi.detect.base import SequentialTest
+
+__all__ = ["DEFAULT_DRIFT_WINDOW", "DriftGlr", "drift_lengths"]
+
+FloatArray = NDArray[np.float64]
+
+#: Longest drift history considered, in samples of the residual.
+DEFAULT_DRIFT_WINDOW = 120
+
+#: Shortest history: below it a drift is indistinguishable from a step.
+MINIMUM_DRIFT_LENGTH = 4
+
+#: Drift lengths examined: a geometric grid, dense enough that the maximum over the
+#: start time loses little (consecutive lengths differ by at most about 20 %).
+_GRID_POINTS = 18
+
+
+def drift_lengths(window: int) -> NDArray[np.int64]:
+    """The candidate drift lengths, from :data:`MINIMUM_DRIFT_LENGTH` to ``window``.
+
+    >>> drift_lengths(10).tolist()
+    [4, 5, 6, 7, 8, 9, 10]
+    """
+    grid = np.geomspace(MINIMUM_DRIFT_LENGTH, max(window, MINIMUM_DRIFT_LENGTH), _GRID_POINTS)
+    return np.unique(np.round(grid).astype(np.int64))
+
+
+class DriftGlr(SequentialTest):
+    """GLR statistic for a linear drift of unknown rate and start.
+
+    >>> test = DriftGlr(threshold=8.0)
+    >>> [test.update(0.5 * (t + 1)) for t in range(9)][-1]
+    True
+    >>> round(test.rate, 2)
+    0.5
+    """
+
+    name = "drift"
+
+    def __init__(self, threshold: float, window: int = DEFAULT_DRIFT_WINDOW) -> None:
+        self._threshold = float(threshold)
+        self.window = int(window)
+        self._history: deque[float] = deque(maxlen=self.window)
+        self._lengths = drift_lengths(self.window)
+        self._statistic = 0.0
+        self.rate = 0.0
+        self.length = 0
+
+    @classmethod
+    def for_run_length(cls, run_length: float, window: int = DEFAULT_DRIFT_WINDOW) -> DriftGlr:
+        """The test whose false-alarm average run length is ``run_length`` samples."""
+        from dpfdi.detect.calibration import threshold_for
+
+        return cls(threshold_for("drift", run_length), window)
+
+    @property
+    def threshold(self) -> float:
+        return self._threshold
+
+    @property
+    def statistic(self) -> float:
+        return self._statistic
+
+    def update(self, value: float) -> bool:
+        self._history.append(float(value))
+        recent = np.asarray(self._history)[::-1]
+        count = len(recent)
+        if count < MINIMUM_DRIFT_LENGTH:
+            self._statistic = 0.0
+            return False
+        # For a start m samples back, the weights of e_T, e_(T-1), ... are m, m-1, ..., 1.
+        lengths = self._lengths[self._lengths <= count]
+        position = np.arange(count, dtype=float)
+        prefix = np.cumsum(recent)
+        weighted = np.cumsum(position * recent)
+        numerator = lengths * prefix[lengths - 1] - weighted[lengths - 1]
+        denominator = lengths * (lengths + 1) * (2 * lengths + 1) / 6.0
+        ratio = numerator**2 / (2.0 * denominator)
+        best = int(np.argmax(ratio))
+        self._statistic = float(ratio[best])
+        self.rate = float(numerator[best] / denominator[best])
+        self.length = int(lengths[best])
+        return self._statistic >= self._threshold
+
+    def reset(self) -> None:
+        self._history.clear()
+        self._statistic = 0.0
+        self.rate = 0.0
+        self.length = 0
+
+    def run(self, values: FloatArray) -> FloatArray:
+        x = np.asarray(values, dtype=float)
+        history = np.concatenate([np.asarray(self._history), x])
+        offset = len(self._history)
+        count = len(history)
+        out = np.zeros(len(x))
+        c0 = np.concatenate([[0.0], np.cumsum(history)])
+        c1 = np.concatenate([[0.0], np.cumsum(np.arange(count) * history)])
+        ends = np.arange(offset, count)
+        for length in self._lengths.tolist():
+            starts = ends + 1 - length
+            ok = starts >= 0
+            if not ok.any():
+                break
+            e, s = ends[ok], starts[ok]
+            # sum over t in [s, e] of (t - s + 1)·x_t
+            numerator = (c1[e + 1] - c1[s]) - (s - 1) * (c0[e + 1] - c0[s])
+            denominator = length * (length + 1) * (2 * length + 1) / 6.0
+            out[ok] = np.maximum(out[ok], numerator**2 / (2.0 * denominator))
+        for value in x[-self.window :]:
+            self._history.append(float(value))
+        if len(x):
+            self._statistic = float(out[-1])
+        return out

@@ -1,0 +1,172 @@
+"""Type and size of an isolated sensor fault, from its difference with the healthy twin.
+
+With the twin healthy, ``y = x_faulty - x_twin`` is the fault plus white noise of
+known variance ``s² = sigma_faulty² + sigma_twin²``. From the estimated start
+``t_f`` each fault model of the paper is fitted to ``y``:
+
+=========  =============================  =====================
+type       model of y after t_f            parameters
+=========  =============================  =====================
+bias       b + e                    (1)    b
+drift      a·(t - t_f) + e          (2)    a
+precision  e', var s² + sigma²      (3)    sigma
+gain       (c - 1)·x_twin + e       (4)    c
+stuck      x_faulty = v (no noise)         v
+=========  =============================  =====================
+
+The type with the lowest Bayesian information criterion wins; each parameter
+comes with a 95 % confidence interval. A stuck reading is recognised first, by
+its spread falling far below the instrument's noise.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+from numpy.typing import NDArray
+from scipy.special import chdtri, ndtri
+
+__all__ = ["FaultEstimate", "identify_fault"]
+
+FloatArray = NDArray[np.float64]
+
+_Z95 = float(-ndtri(0.025))
+
+
+@dataclass(frozen=True)
+class FaultEstimate:
+    """The identified fault: type, start and parameters with 95 % intervals."""
+
+    kind: str
+    since: float
+    parameters: dict[str, tuple[float, float, float]] = field(default_factory=dict)
+    criteria: dict[str, float] = field(default_factory=dict)
+
+    def to_dict(self) -> dict[str, object]:
+        """JSON-ready: ``{"name": {"value": v, "low": lo, "high": hi}}`` per parameter."""
+        return {
+            name: {"value": value, "low": low, "high": high}
+            for name, (value, low, high) in self.parameters.items()
+        }
+
+    def describe(self, device: str, unit: str = "") -> str:
+        """One line a DP engineer reads, e.g. ``ia_r: bias +201 A (±4 A), since t = 120.1 s``."""
+        suffix = f" {unit}" if unit else ""
+        parts = []
+        for name, (value, low, high) in self.parameters.items():
+            half = (high - low) / 2.0
+            shown_unit = "" if name in ("factor",) else suffix
+            if name == "rate" and unit:
+                shown_unit = f" {unit}/s"
+            parts.append(f"{name} {value:+.4g}{shown_unit} (±{half:.2g}{shown_unit})")
+        detail = ", ".join(parts)
+        return f"{device}: {self.kind} {detail}, since t = {self.since:.1f} s".replace("  ", " ")
+
+
+def identify_fault(
+    time: FloatArray,
+    faulty: FloatArray,
+    twin: FloatArray,
+    noise_faulty: float,
+    noise_twin: float,
+    start_index: int,
+    *,
+    search: float = 60.0,
+    frozen_index: int | None = None,
+) -> FaultEstimate:
+    """Fit every fault type to the record and pick the best by BIC.
+
+    The start ``t_f`` of each type is searched within ``search`` seconds before
+    ``start_index`` (the detectors' estimate) and a little after it, by maximum
+    likelihood: before ``t_f`` the difference is noise only. A device that froze
+    (``frozen_index``: where its freeze test alarmed) is stuck from its first
+    repeated reading.
+
+    >>> t = np.arange(0.0, 100.0, 0.1)
+    >>> rng = np.random.default_rng(0)
+    >>> truth = 1000.0 + 50.0 * np.sin(t / 5.0)
+    >>> twin = truth + rng.normal(0, 10.0, t.size)
+    >>> faulty = truth + rng.normal(0, 10.0, t.size) + np.where(t >= 40.0, 60.0, 0.0)
+    >>> estimate = identify_fault(t, faulty, twin, 10.0, 10.0, 430)
+    >>> estimate.kind, round(estimate.parameters["size"][0]), estimate.since
+    ('bias', 60, 40.0)
+    """
+    t = np.asarray(time, dtype=float)
+    x = np.asarray(faulty, dtype=float)
+    reference = np.asarray(twin, dtype=float)
+    y = x - reference
+    variance = noise_faulty**2 + noise_twin**2
+    rate = 1.0 / float(np.median(np.diff(t))) if len(t) > 1 else 1.0
+    if frozen_index is not None:
+        repeats = np.flatnonzero(np.diff(x[: frozen_index + 1]) != 0.0)
+        first = int(repeats[-1]) + 1 if repeats.size else 0
+        value = float(x[first])
+        return FaultEstimate("stuck", float(t[first]), {"value": (value, value, value)})
+    low = max(int(start_index - search * rate), 0)
+    high = min(int(start_index + 0.2 * search * rate), len(t) - 10)
+    step = max(1, (high - low) // 600)
+    candidates = np.arange(low, max(high, low) + 1, step)
+    best: dict[str, tuple[float, int, dict[str, tuple[float, float, float]]]] = {}
+    for start in candidates:
+        before = y[low:start]
+        quiet = _gaussian(before, variance) if before.size else 0.0
+        for kind, (log_likelihood, parameters) in _fits(t[start:], y[start:], reference[start:],
+                                                         variance).items():
+            total = quiet + log_likelihood
+            if kind not in best or total > best[kind][0]:
+                best[kind] = (total, int(start), parameters)
+    n = len(y) - low
+    count = {"bias": 2, "drift": 2, "gain": 2, "precision": 3}
+    criteria = {k: -2.0 * v[0] + count[k] * math.log(n) for k, v in best.items()}
+    kind = min(criteria, key=lambda k: criteria[k])
+    _, onset, parameters = best[kind]
+    return FaultEstimate(kind, float(t[onset]), parameters, criteria)
+
+
+def _gaussian(residual: FloatArray, variance: float) -> float:
+    n = residual.size
+    return float(-0.5 * (n * math.log(2 * math.pi * variance) + residual @ residual / variance))
+
+
+def _fits(
+    t: FloatArray, y: FloatArray, reference: FloatArray, variance: float
+) -> dict[str, tuple[float, dict[str, tuple[float, float, float]]]]:
+    """Log-likelihood and parameters (value, 95 % low, high) of each type after the start."""
+    n = len(y)
+    fits: dict[str, tuple[float, dict[str, tuple[float, float, float]]]] = {}
+    bias = float(np.mean(y))
+    half = _Z95 * math.sqrt(variance / n)
+    fits["bias"] = (_gaussian(y - bias, variance), {"size": (bias, bias - half, bias + half)})
+    elapsed = t - t[0]
+    if elapsed @ elapsed > 0:
+        rate = float(elapsed @ y / (elapsed @ elapsed))
+        half = _Z95 * math.sqrt(variance / (elapsed @ elapsed))
+        fits["drift"] = (
+            _gaussian(y - rate * elapsed, variance), {"rate": (rate, rate - half, rate + half)}
+        )
+    if reference @ reference > 0:
+        slope = float(reference @ y / (reference @ reference))
+        half = _Z95 * math.sqrt(variance / (reference @ reference))
+        factor = 1.0 + slope
+        fits["gain"] = (
+            _gaussian(y - slope * reference, variance),
+            {"factor": (factor, factor - half, factor + half)},
+        )
+    if n > 2:
+        spread = float(np.mean((y - bias) ** 2))
+        total = max(spread, variance)
+        low_total = (n - 1) * spread / chdtri(n - 1, 0.025)
+        high_total = (n - 1) * spread / chdtri(n - 1, 0.975)
+        fits["precision"] = (
+            _gaussian(y - bias, total),
+            {
+                "sigma": (
+                    math.sqrt(max(spread - variance, 0.0)),
+                    math.sqrt(max(low_total - variance, 0.0)),
+                    math.sqrt(max(high_total - variance, 0.0)),
+                )
+            },
+        )
+    return fits

@@ -1,0 +1,399 @@
+"""The permanent record in one SQLite file: events, alarms, verdicts, signals and checkpoints.
+
+WAL mode lets the command-line tool and the web app read while the supervisor writes; with
+``synchronous=NORMAL`` a commit survives the death of the process (``kill -9``) and a power loss
+may undo the last commits but never corrupts the file. A record with a dedupe key is written
+once, so replaying the input after a crash neither loses nor doubles a record. The schema
+version lives in ``PRAGMA user_version`` and is migrated forward on open.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import os
+import sqlite3
+import time as clock
+from collections.abc import Iterable, Iterator, Mapping, Sequence
+from contextlib import contextmanager
+from dataclasses import asdict, dataclass
+from typing import Any, NamedTuple
+
+from dpfdi.errors import ConfigError, DpfdiError
+from dpfdi.supervisor.alarms import STANDING_STATES, Alarm, AlarmTransition
+
+__all__ = ["SCHEMA_VERSION", "EventRecord", "SignalSample", "Store", "StoreError", "VerdictRecord"]
+
+#: ``PRAGMA application_id`` of a dpfdi store ("DPFD" in ASCII).
+APPLICATION_ID = 0x44504644
+
+#: Statements that bring the schema from version ``n`` to ``n + 1``, for each ``n`` in order.
+MIGRATIONS: tuple[tuple[str, ...], ...] = (
+    (
+        """CREATE TABLE events (
+            id INTEGER PRIMARY KEY, time REAL NOT NULL, kind TEXT NOT NULL, source TEXT NOT NULL,
+            sensor TEXT, message TEXT NOT NULL, data TEXT NOT NULL DEFAULT '{}',
+            dedupe_key TEXT UNIQUE)""",
+        "CREATE INDEX events_by_time ON events (time, id)",
+        "CREATE INDEX events_by_kind ON events (kind, time)",
+        "CREATE INDEX events_by_source ON events (source, time)",
+        """CREATE TABLE alarms (
+            id INTEGER PRIMARY KEY, key TEXT NOT NULL UNIQUE, source TEXT NOT NULL, sensor TEXT,
+            kind TEXT NOT NULL, priority TEXT NOT NULL, state TEXT NOT NULL,
+            active INTEGER NOT NULL CHECK (active IN (0, 1)), message TEXT NOT NULL,
+            raised_at REAL, acknowledged_by TEXT, acknowledged_at REAL, shelved_until REAL,
+            updated_at REAL NOT NULL)""",
+        "CREATE INDEX alarms_by_state ON alarms (state)",
+        """CREATE TABLE alarm_transitions (
+            id INTEGER PRIMARY KEY,
+            alarm_id INTEGER NOT NULL REFERENCES alarms (id) DEFERRABLE INITIALLY DEFERRED,
+            key TEXT NOT NULL, time REAL NOT NULL, from_state TEXT NOT NULL,
+            to_state TEXT NOT NULL, reason TEXT NOT NULL, operator TEXT, dedupe_key TEXT UNIQUE)""",
+        "CREATE INDEX alarm_transitions_by_alarm ON alarm_transitions (alarm_id, time)",
+        "CREATE INDEX alarm_transitions_by_time ON alarm_transitions (time, id)",
+        """CREATE TABLE verdicts (
+            id INTEGER PRIMARY KEY, time REAL NOT NULL, source TEXT NOT NULL,
+            status TEXT NOT NULL, faulty_group TEXT, faulty_device TEXT, fault_type TEXT,
+            data TEXT NOT NULL DEFAULT '{}', dedupe_key TEXT UNIQUE)""",
+        "CREATE INDEX verdicts_by_time ON verdicts (time, id)",
+        "CREATE INDEX verdicts_by_source ON verdicts (source, time)",
+        """CREATE TABLE signals (
+            time REAL NOT NULL, source TEXT NOT NULL, variable TEXT NOT NULL, value REAL,
+            quality TEXT NOT NULL, origin TEXT NOT NULL,
+            PRIMARY KEY (source, variable, time)) WITHOUT ROWID""",
+        "CREATE INDEX signals_by_time ON signals (time)",
+        "CREATE TABLE state (key TEXT PRIMARY KEY, value TEXT NOT NULL, updated REAL NOT NULL)",
+    ),
+)
+
+#: Schema version this dpfdi writes and reads.
+SCHEMA_VERSION = len(MIGRATIONS)
+
+#: How long a writer waits for another writer's transaction to end [s].
+BUSY_TIMEOUT = 10.0
+
+class StoreError(DpfdiError, RuntimeError):
+    """The store file cannot be used: not a dpfdi store, too new, or a write was refused."""
+
+
+@dataclass(frozen=True)
+class EventRecord:
+    """One event of the log (``data`` holds the event's details)."""
+
+    id: int
+    time: float
+    kind: str
+    source: str
+    sensor: str | None
+    message: str
+    data: dict[str, Any]
+    dedupe_key: str | None
+
+    def to_dict(self) -> dict[str, Any]:
+        """JSON-ready dictionary."""
+        return asdict(self)
+
+
+@dataclass(frozen=True)
+class VerdictRecord:
+    """One diagnosis verdict of a source (``status``: healthy, isolated or ambiguous)."""
+
+    id: int
+    time: float
+    source: str
+    status: str
+    faulty_group: str | None
+    faulty_device: str | None
+    fault_type: str | None
+    data: dict[str, Any]
+    dedupe_key: str | None
+
+    def to_dict(self) -> dict[str, Any]:
+        """JSON-ready dictionary."""
+        return asdict(self)
+
+
+class SignalSample(NamedTuple):
+    """One historian sample of a validated signal; a missing value is NaN."""
+
+    time: float
+    source: str
+    variable: str
+    value: float
+    quality: str
+    origin: str
+
+
+def _json(value: Any, what: str) -> str:
+    try:
+        return json.dumps(value, sort_keys=True, allow_nan=False, separators=(",", ":"))
+    except (TypeError, ValueError) as error:
+        raise StoreError(f"{what} cannot be stored as JSON: {error}") from error
+
+
+class Store:
+    """The permanent record of one vessel in a SQLite file (created if missing).
+
+    Every write outside :meth:`transaction` commits at once.
+
+    Examples
+    --------
+    >>> import pathlib, tempfile
+    >>> directory = tempfile.TemporaryDirectory()
+    >>> store = Store(pathlib.Path(directory.name) / "vessel.db")
+    >>> event = dict(time=10.0, kind="sensor-fault", source="T1", message="ia_r disagrees")
+    >>> store.append_event(**event, dedupe_key="T1/10.0/ia_r")
+    1
+    >>> store.append_event(**event, dedupe_key="T1/10.0/ia_r") is None
+    True
+    >>> [record.message for record in store.events(source="T1")]
+    ['ia_r disagrees']
+    >>> store.close(); directory.cleanup()
+    """
+
+    def __init__(self, path: str | os.PathLike[str]) -> None:
+        self.path = os.fspath(path)
+        self._depth = 0
+        _check_header(self.path)
+        try:
+            connection = sqlite3.connect(self.path, timeout=BUSY_TIMEOUT, isolation_level=None)
+        except sqlite3.Error as error:
+            raise StoreError(f"{self.path}: cannot open the store: {error}") from error
+        self._connection = connection
+        connection.row_factory = sqlite3.Row
+        try:
+            self._connection.execute("PRAGMA foreign_keys = ON")
+            self._connection.execute("PRAGMA journal_mode = WAL")
+            self._connection.execute("PRAGMA synchronous = NORMAL")
+            self._migrate()
+        except BaseException as error:
+            connection.close()
+            if isinstance(error, sqlite3.Error):
+                raise StoreError(f"{self.path}: cannot open the store: {error}") from error
+            raise
+
+    def close(self) -> None:
+        """Close the file; a transaction still open is rolled back."""
+        self._connection.close()
+
+    def __enter__(self) -> Store:
+        return self
+
+    def __exit__(self, *exception: object) -> None:
+        self.close()
+
+    @contextmanager
+    def transaction(self) -> Iterator[None]:
+        """Commit everything written inside at once, or nothing if an exception escapes.
+
+        Nested calls are savepoints: only the outermost commits, and an exception caught
+        between two levels undoes the inner level only.
+        """
+        depth = self._depth
+        begin, commit, undo = "BEGIN IMMEDIATE", "COMMIT", ["ROLLBACK"]
+        if depth:
+            name = f"level_{depth}"
+            begin, commit = f"SAVEPOINT {name}", f"RELEASE {name}"
+            undo = [f"ROLLBACK TO {name}", commit]
+        try:
+            self._connection.execute(begin)
+        except sqlite3.OperationalError as error:
+            raise StoreError(f"{self.path}: cannot start a transaction: {error}") from error
+        self._depth += 1
+        committed = False
+        try:
+            yield
+            self._connection.execute(commit)
+            committed = True
+        except sqlite3.IntegrityError as error:
+            raise StoreError(f"{self.path}: write refused: {error}") from error
+        finally:
+            self._depth = depth
+            if not committed and self._connection.in_transaction:
+                for statement in undo:
+                    self._connection.execute(statement)
+
+    def append_event(
+        self, time: float, kind: str, source: str, message: str, *, sensor: str | None = None,
+        data: Mapping[str, Any] | None = None, dedupe_key: str | None = None,
+    ) -> int | None:
+        """Log an event; its id, or ``None`` if ``dedupe_key`` was already written."""
+        return self._insert_once("events", {
+            "time": time, "kind": kind, "source": source, "sensor": sensor, "message": message,
+            "data": _json(dict(data or {}), "event data"), "dedupe_key": dedupe_key})
+
+    def events(
+        self, *, since: float | None = None, until: float | None = None, kind: str | None = None,
+        source: str | None = None, limit: int | None = None,
+    ) -> list[EventRecord]:
+        """Events with ``since <= time <= until``, by time then id (the first ``limit``)."""
+        filters = [("time >= ?", since), ("time <= ?", until), ("kind = ?", kind),
+                   ("source = ?", source)]
+        rows = self._select("events", filters, "time, id", limit)
+        return [EventRecord(**{**dict(row), "data": json.loads(row["data"])}) for row in rows]
+
+    def save_alarm(self, alarm: Alarm) -> None:
+        """Insert or update the alarm's row."""
+        record = alarm.to_dict()
+        updates = ", ".join(f"{name} = excluded.{name}" for name in record if name != "id")
+        sql = f"{_insert('alarms', record)} ON CONFLICT (id) DO UPDATE SET {updates}"
+        self._write(sql, tuple(record.values()))
+
+    def alarm(self, alarm_id: int) -> Alarm | None:
+        """The alarm with this id, or ``None``."""
+        rows = self._select("alarms", [("id = ?", alarm_id)], "id", None)
+        return _alarm(rows[0]) if rows else None
+
+    def alarms(self, standing_only: bool = False) -> list[Alarm]:
+        """Every alarm (or only those that need the operator), by id."""
+        states = sorted(STANDING_STATES) if standing_only else []
+        sql = "SELECT * FROM alarms"
+        if standing_only:
+            sql += f" WHERE state IN ({', '.join('?' * len(states))})"
+        return [_alarm(row) for row in self._connection.execute(sql + " ORDER BY id", states)]
+
+    def record_transition(
+        self, transition: AlarmTransition, dedupe_key: str | None = None
+    ) -> int | None:
+        """Log an alarm transition; its id, or ``None`` if ``dedupe_key`` was already written.
+
+        Its alarm must be saved first, at the latest in the same transaction.
+        """
+        record = {**transition.to_dict(), "dedupe_key": dedupe_key}
+        return self._insert_once("alarm_transitions", record)
+
+    def transitions(self, alarm_id: int | None = None) -> list[AlarmTransition]:
+        """Alarm transitions (of one alarm, or of all), by time then id."""
+        rows = self._select("alarm_transitions", [("alarm_id = ?", alarm_id)], "time, id", None)
+        return [AlarmTransition.from_dict(dict(row)) for row in rows]
+
+    def record_verdict(
+        self, time: float, source: str, status: str, *, faulty_group: str | None = None,
+        faulty_device: str | None = None, fault_type: str | None = None,
+        data: Mapping[str, Any] | None = None, dedupe_key: str | None = None,
+    ) -> int | None:
+        """Log a diagnosis verdict; its id, or ``None`` if ``dedupe_key`` was already written."""
+        return self._insert_once("verdicts", {
+            "time": time, "source": source, "status": status, "faulty_group": faulty_group,
+            "faulty_device": faulty_device, "fault_type": fault_type,
+            "data": _json(dict(data or {}), "verdict data"), "dedupe_key": dedupe_key})
+
+    def verdicts(
+        self, *, since: float | None = None, until: float | None = None,
+        source: str | None = None, status: str | None = None, limit: int | None = None,
+    ) -> list[VerdictRecord]:
+        """Verdicts with ``since <= time <= until``, by time then id (the first ``limit``)."""
+        filters = [("time >= ?", since), ("time <= ?", until), ("source = ?", source),
+                   ("status = ?", status)]
+        rows = self._select("verdicts", filters, "time, id", limit)
+        return [VerdictRecord(**{**dict(row), "data": json.loads(row["data"])}) for row in rows]
+
+    def record_signals(self, rows: Iterable[Sequence[Any]]) -> int:
+        """Store historian samples ``(time, source, variable, value, quality, origin)``.
+
+        A sample at the same source, variable and time replaces the stored one; returns the count.
+        """
+        samples = [tuple(row) for row in rows]
+        if any(len(sample) != len(SignalSample._fields) for sample in samples):
+            raise StoreError("a signal sample is (time, source, variable, value, quality, origin)")
+        with self.transaction():
+            self._connection.executemany(
+                "INSERT OR REPLACE INTO signals (time, source, variable, value, quality, origin) "
+                "VALUES (?, ?, ?, ?, ?, ?)", samples)
+        return len(samples)
+
+    def signals(
+        self, source: str | None = None, variable: str | None = None,
+        start: float | None = None, end: float | None = None,
+    ) -> list[SignalSample]:
+        """Historian samples with ``start <= time <= end``, by source, variable and time."""
+        filters = [("source = ?", source), ("variable = ?", variable), ("time >= ?", start),
+                   ("time <= ?", end)]
+        rows = self._select("signals", filters, "source, variable, time", None)
+        samples = [SignalSample(*row) for row in rows]
+        return [sample._replace(value=math.nan) if sample.value is None else sample
+                for sample in samples]
+
+    def save_state(self, key: str, value: Any, *, time: float | None = None) -> None:
+        """Checkpoint a JSON-ready value under ``key`` (``time``: wall clock if not given)."""
+        updated = clock.time() if time is None else time
+        self._write("INSERT OR REPLACE INTO state (key, value, updated) VALUES (?, ?, ?)",
+                    (key, _json(value, f"state {key!r}"), updated))
+
+    def load_state(self, key: str, default: Any = None) -> Any:
+        """The value checkpointed under ``key``, or ``default``."""
+        rows = self._select("state", [("key = ?", key)], "key", None)
+        return json.loads(rows[0]["value"]) if rows else default
+
+    def _migrate(self) -> None:
+        """Check the file is a dpfdi store this version can read, and bring its schema up."""
+        if self._pragma("user_version") == SCHEMA_VERSION:
+            self._check_application()
+            return
+        with self.transaction():
+            self._check_application()
+            version = self._pragma("user_version")
+            if version > SCHEMA_VERSION:
+                raise StoreError(f"{self.path}: schema version {version} is newer than this dpfdi "
+                                 f"reads (version {SCHEMA_VERSION} or older); use a newer dpfdi")
+            for statements in MIGRATIONS[version:]:
+                for statement in statements:
+                    self._connection.execute(statement)
+            self._connection.execute(f"PRAGMA user_version = {SCHEMA_VERSION}")
+            self._connection.execute(f"PRAGMA application_id = {APPLICATION_ID}")
+
+    def _check_application(self) -> None:
+        application = self._pragma("application_id")
+        if application == APPLICATION_ID:
+            return
+        tables = self._connection.execute("SELECT count(*) FROM sqlite_master").fetchone()[0]
+        if application != 0 or tables:
+            raise StoreError(f"{self.path}: another application's SQLite database (application_id "
+                             f"{application}, {tables} schema objects); expected a dpfdi store")
+
+    def _pragma(self, name: str) -> int:
+        return int(self._connection.execute(f"PRAGMA {name}").fetchone()[0])
+
+    def _write(self, sql: str, parameters: Sequence[Any]) -> sqlite3.Cursor:
+        try:
+            return self._connection.execute(sql, parameters)
+        except sqlite3.IntegrityError as error:
+            raise StoreError(f"{self.path}: write refused: {error}") from error
+
+    def _insert_once(self, table: str, record: Mapping[str, Any]) -> int | None:
+        sql = f"{_insert(table, record)} ON CONFLICT (dedupe_key) DO NOTHING"
+        cursor = self._write(sql, tuple(record.values()))
+        return cursor.lastrowid if cursor.rowcount else None
+
+    def _select(
+        self, table: str, filters: Sequence[tuple[str, Any]], order: str, limit: int | None
+    ) -> list[sqlite3.Row]:
+        """Rows of ``table`` meeting every filter whose value is not ``None``."""
+        if limit is not None and limit < 0:
+            raise ConfigError(f"limit must be 0 or more, got {limit}")
+        used = [(condition, value) for condition, value in filters if value is not None]
+        where = " WHERE " + " AND ".join(condition for condition, _ in used) if used else ""
+        sql = f"SELECT * FROM {table}{where} ORDER BY {order}"
+        sql += "" if limit is None else f" LIMIT {int(limit)}"
+        return self._connection.execute(sql, [value for _, value in used]).fetchall()
+
+
+def _insert(table: str, record: Mapping[str, Any]) -> str:
+    return f"INSERT INTO {table} ({', '.join(record)}) VALUES ({', '.join('?' * len(record))})"
+
+
+def _alarm(row: sqlite3.Row) -> Alarm:
+    return Alarm.from_dict({**dict(row), "active": bool(row["active"])})
+
+
+def _check_header(path: str) -> None:
+    """Refuse a file that exists, is not empty and is not a SQLite database."""
+    expected = b"SQLite format 3\x00"
+    try:
+        with open(path, "rb") as file:
+            header = file.read(len(expected))
+    except OSError:
+        return
+    if header and header != expected:
+        raise StoreError(f"{path}: not a SQLite database; expected a dpfdi store "
+                         f"(SQLite, schema version {SCHEMA_VERSION})")

@@ -143,6 +143,23 @@ def demo(
         print_demo(console, result)
 
 
+@app.command()
+@_user_errors
+def isolability(
+    as_json: Annotated[bool, typer.Option("--json", help="Print one JSON object.")] = False,
+) -> None:
+    """Which single sensor faults the groups can detect and isolate, and why not."""
+    from dpfdi.redundancy.system import THRUSTER
+    from dpfdi.report import print_isolability
+    from dpfdi.rules.isolability import isolability as report_isolability
+
+    report = report_isolability(THRUSTER, ["sp_q"])
+    if as_json:
+        sys.stdout.write(json.dumps([entry.to_dict() for entry in report]) + "\n")
+    else:
+        print_isolability(console, report)
+
+
 def main() -> None:
     """Entry point of the ``dpfdi`` script."""
     app()

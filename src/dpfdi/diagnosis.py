@@ -151,6 +151,8 @@ def diagnose(
                 continue
         group = system.groups[g]
         candidates = [d for d in group.devices if d in moved]
+        if not candidates and len(group.devices) == 1 and group.devices[0] not in system.twins:
+            candidates = list(group.devices)  # nothing to compare with: the group is the device
         explained = evidence.explained_by(group.devices, dict(system.twins), index)
         if len(candidates) == 1 and explained:
             return _isolated(table, model, system, evidence, index, g, candidates[0], detected_at)

@@ -2,15 +2,27 @@
 
 from __future__ import annotations
 
+from collections.abc import Sequence
+
 import numpy as np
 from rich.console import Console
 from rich.table import Table
 
 from dpfdi.diagnosis import Diagnosis
 from dpfdi.identify.model import IdentifiedModel
+from dpfdi.rules.isolability import SensorIsolability
 from dpfdi.scenario import Scenario
+from dpfdi.sensors.instruments import DEFAULT_INSTRUMENTS
 
-__all__ = ["matrix_table", "print_demo", "print_diagnosis", "print_model"]
+__all__ = [
+    "fault_line",
+    "matrix_table",
+    "print_demo",
+    "print_diagnosis",
+    "print_isolability",
+    "print_model",
+    "unit_of",
+]
 
 _UNITS = {
     "active.armature_resistance": "ohm",
@@ -54,8 +66,36 @@ def matrix_table(diagnosis: Diagnosis, title: str = "Rule-base matrix") -> Table
     return table
 
 
+def unit_of(sensor: str) -> str:
+    """Unit of a default thruster instrument (empty when unknown)."""
+    return next((i.unit for i in DEFAULT_INSTRUMENTS if i.name == sensor), "")
+
+
+def fault_line(diagnosis: Diagnosis) -> str | None:
+    """``ia_r: bias +200 A (±0.6 A), since t = 120.0 s`` for an isolated fault."""
+    if diagnosis.fault is None or diagnosis.faulty_device is None:
+        return None
+    return diagnosis.fault.describe(diagnosis.faulty_device, unit_of(diagnosis.faulty_device))
+
+
+def print_isolability(console: Console, report: Sequence[SensorIsolability]) -> None:
+    """Which single sensor faults are detectable and isolable, and why."""
+    table = Table(title="Isolability of single sensor faults")
+    for column in ("sensor", "groups", "detectable", "isolable", "why"):
+        table.add_column(column)
+    for entry in report:
+        table.add_row(
+            entry.sensor, ", ".join(entry.groups) or "—",
+            "yes" if entry.detectable else "[yellow]no[/]",
+            "yes" if entry.isolable else (
+                "[yellow]group only[/]" if entry.group_isolable else "[yellow]no[/]"),
+            entry.reason,
+        )
+    console.print(table)
+
+
 def print_diagnosis(console: Console, diagnosis: Diagnosis) -> None:
-    """The verdict: matrix, faulty group and device, detection time."""
+    """The verdict: matrix, faulty group and device, detection time, fault type and size."""
     console.print(matrix_table(diagnosis))
     if diagnosis.status == "healthy":
         console.print("[green]status: healthy[/] — " + diagnosis.explanation)
@@ -67,6 +107,9 @@ def print_diagnosis(console: Console, diagnosis: Diagnosis) -> None:
             f"faulty device [bold]{diagnosis.faulty_device}[/] (isolated at t = "
             f"{diagnosis.isolated_at:.1f} s)"
         )
+        line = fault_line(diagnosis)
+        if line:
+            console.print(f"[bold]{line}[/]")
     else:
         candidates = ", ".join(diagnosis.candidates) or "none"
         console.print(
@@ -98,9 +141,10 @@ def print_demo(console: Console, scenario: Scenario) -> None:
     diagnosis = scenario.diagnosis
     console.print(matrix_table(diagnosis, title="Rule-base matrix at isolation (Table II)"))
     console.print(
-        "Entry (i, j) is 1 when groups i and j agree over a 10 s window within the "
-        "tolerance the identification gives (noise propagated through the models, "
-        "parameter covariance, correlation of the filtered residuals)."
+        "Entry (i, j) is 1 while the sequential tests (CUSUM for a shift, variance CUSUM, "
+        "drift GLR) accept that groups i and j agree: their residual is normalised by the "
+        "spread the identification predicts and whitened, and the thresholds give one false "
+        "alarm per 90 days of the thruster."
     )
     if diagnosis.status == "isolated":
         console.print(
@@ -112,6 +156,9 @@ def print_demo(console: Console, scenario: Scenario) -> None:
             f"it disagrees with its twin. Detected at t = {diagnosis.detected_at:.1f} s, "
             f"isolated at t = {diagnosis.isolated_at:.1f} s."
         )
+        line = fault_line(diagnosis)
+        if line:
+            console.print(f"[bold]Fault identified: {line}[/] (95 % interval)")
     else:
         print_diagnosis(console, diagnosis)
 

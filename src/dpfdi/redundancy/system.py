@@ -44,7 +44,8 @@ class Group:
 class System:
     """Model functions, groups and twins of one supervised system.
 
-    ``noise`` gives the noise of instruments that have no twin to estimate it from.
+    ``noise`` gives the noise of instruments that have no twin to estimate it from;
+    ``notes`` explains, per instrument, why no group reads it.
 
     >>> THRUSTER.parameter_names[0]
     'active.armature_resistance'
@@ -57,6 +58,7 @@ class System:
     groups: tuple[Group, ...]
     twins: Mapping[str, str] = field(default_factory=dict)
     noise: Mapping[str, float] = field(default_factory=dict)
+    notes: Mapping[str, str] = field(default_factory=dict)
 
     def __post_init__(self) -> None:
         names = [g.name for g in self.groups]
@@ -120,4 +122,11 @@ THRUSTER = System(
         Group("MVr'", "reactive", {"speed": "n_r"}),
     ),
     twins={"ia": "ia_r", "ia_r": "ia", "va": "va_r", "va_r": "va", "n": "n_r", "n_r": "n"},
+    notes={
+        "sp_q": (
+            "the torque set-point has no twin and is common to MVa and MVa': read by both, a "
+            "set-point fault would disturb both active groups at once, a pattern no single "
+            "group explains; it is the command, not a measurement, so the groups do not read it"
+        )
+    },
 )

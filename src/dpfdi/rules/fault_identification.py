@@ -52,17 +52,26 @@ class FaultEstimate:
         }
 
     def describe(self, device: str, unit: str = "") -> str:
-        """One line a DP engineer reads, e.g. ``ia_r: bias +201 A (±4 A), since t = 120.1 s``."""
-        suffix = f" {unit}" if unit else ""
-        parts = []
-        for name, (value, low, high) in self.parameters.items():
-            half = (high - low) / 2.0
-            shown_unit = "" if name in ("factor",) else suffix
-            if name == "rate" and unit:
-                shown_unit = f" {unit}/s"
-            parts.append(f"{name} {value:+.4g}{shown_unit} (±{half:.2g}{shown_unit})")
-        detail = ", ".join(parts)
-        return f"{device}: {self.kind} {detail}, since t = {self.since:.1f} s".replace("  ", " ")
+        """One line a DP engineer reads, e.g. ``ia_r: bias +200 A (±0.6 A), since t = 120.0 s``.
+
+        >>> FaultEstimate("bias", 61.2, {"size": (52.0, 49.0, 55.0)}).describe("ia_r", "A")
+        'ia_r: bias +52 A (±3 A), since t = 61.2 s'
+        """
+        u = f" {unit}" if unit else ""
+        value, low, high = next(iter(self.parameters.values()), (0.0, 0.0, 0.0))
+        half = (high - low) / 2.0
+        if self.kind == "stuck":
+            detail = f"stuck at {value:.5g}{u}"
+        elif self.kind == "gain":
+            detail = f"gain ×{value:.4g} (±{half:.2g})"
+        elif self.kind == "drift":
+            rate = f"{u}/s" if unit else "/s"
+            detail = f"drift {value:+.3g}{rate} (±{half:.2g}{rate})"
+        elif self.kind == "precision":
+            detail = f"precision loss, extra noise σ {value:.3g}{u} (±{half:.2g}{u})"
+        else:
+            detail = f"{self.kind} {value:+.4g}{u} (±{half:.2g}{u})"
+        return f"{device}: {detail}, since t = {self.since:.1f} s"
 
 
 def identify_fault(
@@ -118,7 +127,7 @@ def identify_fault(
             if kind not in best or total > best[kind][0]:
                 best[kind] = (total, int(start), parameters)
     n = len(y) - low
-    count = {"bias": 2, "drift": 2, "gain": 2, "precision": 3}
+    count = {"bias": 2, "drift": 3, "gain": 2, "precision": 3}
     criteria = {k: -2.0 * v[0] + count[k] * math.log(n) for k, v in best.items()}
     kind = min(criteria, key=lambda k: criteria[k])
     _, onset, parameters = best[kind]
@@ -140,11 +149,15 @@ def _fits(
     half = _Z95 * math.sqrt(variance / n)
     fits["bias"] = (_gaussian(y - bias, variance), {"size": (bias, bias - half, bias + half)})
     elapsed = t - t[0]
-    if elapsed @ elapsed > 0:
-        rate = float(elapsed @ y / (elapsed @ elapsed))
-        half = _Z95 * math.sqrt(variance / (elapsed @ elapsed))
+    if n > 2 and np.ptp(elapsed) > 0:
+        # y = alpha + a·(t - t0): the free intercept carries the uncertainty of the start.
+        design = np.column_stack([np.ones(n), elapsed])
+        information = np.linalg.inv(design.T @ design)
+        alpha, rate = information @ (design.T @ y)
+        half = _Z95 * math.sqrt(variance * information[1, 1])
         fits["drift"] = (
-            _gaussian(y - rate * elapsed, variance), {"rate": (rate, rate - half, rate + half)}
+            _gaussian(y - alpha - rate * elapsed, variance),
+            {"rate": (float(rate), float(rate - half), float(rate + half))},
         )
     if reference @ reference > 0:
         slope = float(reference @ y / (reference @ reference))

@@ -14,9 +14,9 @@ from dpfdi.errors import InputDataError, ModelFileError
 from dpfdi.identify.model import IdentifiedModel
 from dpfdi.redundancy.groups import evaluate_groups
 from dpfdi.redundancy.system import THRUSTER, System
+from dpfdi.rules.decision import decide
 from dpfdi.rules.devices import compare_twins, freeze_alarms
 from dpfdi.rules.fault_identification import FaultEstimate, identify_fault
-from dpfdi.rules.isolate import faulty_group
 from dpfdi.rules.residuals import pair_residuals
 from dpfdi.rules.sequential import RESIDUAL_TESTS, ResidualVerdict, test_residual
 
@@ -88,14 +88,6 @@ class _Evidence:
     def frozen_by(self, index: int) -> set[str]:
         return {d for d, at in self.frozen.items() if at <= index}
 
-    def explained_by(self, devices: tuple[str, ...], twins: dict[str, str], index: int) -> bool:
-        """Whether every disagreeing twin pair and every frozen device involves ``devices``."""
-        inside = set(devices)
-        for device, verdict in self.twins.items():
-            if not verdict.consistent_at(index) and not ({device, twins[device]} & inside):
-                return False
-        return self.frozen_by(index) <= inside
-
     def events(self) -> list[int]:
         indices = {v.alarm_index for v in self.pairs.values() if v.alarm_index is not None}
         indices |= {v.alarm_index for v in self.twins.values() if v.alarm_index is not None}
@@ -141,28 +133,21 @@ def diagnose(
     horizon = int(np.searchsorted(time, detected_at + settings.horizon, side="right")) - 1
     for index in [e for e in events if e <= horizon]:
         matrix = evidence.matrix(len(names), index)
-        moved = evidence.disagreeing(index)
-        g = faulty_group(matrix) if not np.all(matrix == 1) else None
-        if g is None:
-            frozen = sorted(evidence.frozen_by(index))
-            if len(frozen) == 1 and np.all(matrix == 1):
-                g = next(k for k, grp in enumerate(system.groups) if frozen[0] in grp.devices)
-            else:
-                continue
-        group = system.groups[g]
-        candidates = [d for d in group.devices if d in moved]
-        if not candidates and len(group.devices) == 1 and group.devices[0] not in system.twins:
-            candidates = list(group.devices)  # nothing to compare with: the group is the device
-        explained = evidence.explained_by(group.devices, dict(system.twins), index)
-        if len(candidates) == 1 and explained:
-            return _isolated(table, model, system, evidence, index, g, candidates[0], detected_at)
-        if len(candidates) > 1:
+        pairs = [frozenset((d, system.twins[d])) for d, v in evidence.twins.items()
+                 if not v.consistent_at(index)]
+        decision = decide(system, matrix, set(pairs), evidence.frozen_by(index))
+        if decision.status == "isolated" and decision.device is not None:
+            g = decision.group if decision.group is not None else 0
+            return _isolated(
+                table, model, system, evidence, index, g, decision.device, detected_at,
+                decision.reason,
+            )
+        if decision.status == "ambiguous":
+            group = system.groups[decision.group] if decision.group is not None else None
             return Diagnosis(
-                "ambiguous", names, matrix.tolist(), group.name, None, detected_at,
-                float(time[index]), tuple(candidates),
-                explanation=f"{group.name} is inconsistent and several of its devices disagree "
-                f"with their twins: {', '.join(candidates)}",
-                statistics=_statistics(evidence, names, index),
+                "ambiguous", names, matrix.tolist(), group.name if group else None, None,
+                detected_at, float(time[index]), decision.candidates,
+                explanation=decision.reason, statistics=_statistics(evidence, names, index),
             )
     index = min(horizon, len(time) - 1)
     matrix = evidence.matrix(len(names), index)
@@ -201,7 +186,7 @@ def _gather(
 
 def _isolated(
     table: pd.DataFrame, model: IdentifiedModel, system: System, evidence: _Evidence,
-    index: int, g: int, device: str, detected_at: float,
+    index: int, g: int, device: str, detected_at: float, reason: str,
 ) -> Diagnosis:
     names = tuple(grp.name for grp in system.groups)
     group = system.groups[g]
@@ -215,13 +200,10 @@ def _isolated(
             model.noise[device], model.noise[twin], start,
             frozen_index=evidence.frozen.get(device),
         )
-    how = "froze" if device in evidence.frozen and evidence.frozen[device] <= index else (
-        f"disagrees with its twin {twin}")
     return Diagnosis(
         "isolated", names, evidence.matrix(len(names), index).tolist(), group.name, device,
         detected_at, float(evidence.time[index]), (device,), fault,
-        explanation=f"{group.name} disagrees with every other group while the others agree, "
-        f"and of its devices only {device} {how}",
+        explanation=reason,
         statistics=_statistics(evidence, names, index),
     )
 

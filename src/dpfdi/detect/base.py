@@ -42,6 +42,14 @@ class SequentialTest(ABC):
     def reset(self) -> None:
         """Forget the past (after an alarm has been handled)."""
 
+    @abstractmethod
+    def get_state(self) -> dict[str, object]:
+        """The test's memory, JSON-ready, for resuming after a restart."""
+
+    @abstractmethod
+    def set_state(self, state: dict[str, object]) -> None:
+        """Restore the memory written by :meth:`get_state`."""
+
     def run(self, values: FloatArray) -> FloatArray:
         """Statistic after each sample of ``values``, from the current state, without reset.
 

@@ -127,6 +127,13 @@ class MeanCusum(SequentialTest):
         self._upper[:] = 0.0
         self._lower[:] = 0.0
 
+    def get_state(self) -> dict[str, object]:
+        return {"upper": self._upper.tolist(), "lower": self._lower.tolist()}
+
+    def set_state(self, state: dict[str, object]) -> None:
+        self._upper = np.asarray(state["upper"], dtype=float)
+        self._lower = np.asarray(state["lower"], dtype=float)
+
     def run(self, values: FloatArray) -> FloatArray:
         x = np.asarray(values, dtype=float)
         best = np.zeros(len(x))

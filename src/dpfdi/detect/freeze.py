@@ -91,6 +91,14 @@ class FreezeTest(SequentialTest):
         self._previous = None
         self._count = 0
 
+    def get_state(self) -> dict[str, object]:
+        return {"previous": self._previous, "count": self._count}
+
+    def set_state(self, state: dict[str, object]) -> None:
+        previous = state["previous"]
+        self._previous = None if previous is None else float(previous)  # type: ignore[arg-type]
+        self._count = int(state["count"])  # type: ignore[call-overload]
+
     def run(self, values: FloatArray) -> FloatArray:
         x = np.asarray(values, dtype=float)
         if not len(x):

@@ -97,6 +97,13 @@ class DriftGlr(SequentialTest):
         self.length = int(lengths[best])
         return self._statistic >= self._threshold
 
+    def get_state(self) -> dict[str, object]:
+        return {"history": list(self._history), "statistic": self._statistic}
+
+    def set_state(self, state: dict[str, object]) -> None:
+        self._history = deque(state["history"], maxlen=self.window)  # type: ignore[call-overload]
+        self._statistic = float(state["statistic"])  # type: ignore[arg-type]
+
     def reset(self) -> None:
         self._history.clear()
         self._statistic = 0.0

@@ -55,6 +55,12 @@ class RangeCheck(SequentialTest):
     def reset(self) -> None:
         self._excess = 0.0
 
+    def get_state(self) -> dict[str, object]:
+        return {"excess": self._excess}
+
+    def set_state(self, state: dict[str, object]) -> None:
+        self._excess = float(state["excess"])  # type: ignore[arg-type]
+
     def run(self, values: FloatArray) -> FloatArray:
         x = np.asarray(values, dtype=float)
         excess = np.maximum(np.maximum(x - self.high, self.low - x), 0.0)

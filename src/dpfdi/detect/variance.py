@@ -65,6 +65,12 @@ class VarianceCusum(SequentialTest):
     def reset(self) -> None:
         self._state = 0.0
 
+    def get_state(self) -> dict[str, object]:
+        return {"state": self._state}
+
+    def set_state(self, state: dict[str, object]) -> None:
+        self._state = float(state["state"])  # type: ignore[arg-type]
+
     def run(self, values: FloatArray) -> FloatArray:
         x = np.asarray(values, dtype=float)
         out = one_sided_cusum(x**2, self.reference, self._state)

@@ -23,6 +23,7 @@ from dpfdi.detect.decorrelate import Whitener
 from dpfdi.errors import InputDataError, ModelFileError
 from dpfdi.filters import GaussianSmoother
 from dpfdi.identify.least_squares import fit_least_squares
+from dpfdi.identify.virtual import VirtualSensor, fit_virtual_sensors
 from dpfdi.redundancy.system import THRUSTER, Group, System
 
 __all__ = ["MODEL_FORMAT", "IdentifiedModel", "PairCalibration", "identify"]
@@ -86,6 +87,7 @@ class IdentifiedModel:
     system : name of the system the model belongs to.
     repeat_probability : per instrument, how often a live reading repeated the
         previous one in the identification data (upper bound when it never did).
+    virtual : per physical variable, its estimate from the others (validated signals).
     """
 
     parameter_names: tuple[str, ...]
@@ -99,6 +101,7 @@ class IdentifiedModel:
     calibration: dict[str, PairCalibration] = field(default_factory=dict)
     system: str = THRUSTER.name
     repeat_probability: dict[str, float] = field(default_factory=dict)
+    virtual: dict[str, VirtualSensor] = field(default_factory=dict)
 
     @property
     def smoother(self) -> GaussianSmoother:
@@ -138,6 +141,7 @@ class IdentifiedModel:
             "noise": self.noise,
             "calibration": {key: value.to_dict() for key, value in self.calibration.items()},
             "repeat_probability": self.repeat_probability,
+            "virtual": {name: sensor.to_dict() for name, sensor in self.virtual.items()},
         }
 
     def save(self, path: str | Path) -> None:
@@ -165,6 +169,10 @@ class IdentifiedModel:
                 for key, value in data["calibration"].items()
             }
             repeats = {str(k): float(v) for k, v in data.get("repeat_probability", {}).items()}
+            virtual = {
+                str(k): VirtualSensor.from_dict(str(k), v)
+                for k, v in data.get("virtual", {}).items()
+            }
             model = cls(
                 parameter_names=names,
                 theta=theta,
@@ -177,6 +185,7 @@ class IdentifiedModel:
                 calibration=calibration,
                 system=str(data.get("system", THRUSTER.name)),
                 repeat_probability=repeats,
+                virtual=virtual,
             )
         except (KeyError, TypeError, ValueError) as error:
             detail = f"missing field {error}" if isinstance(error, KeyError) else str(error)
@@ -367,4 +376,7 @@ def _calibrated(model: IdentifiedModel, table: pd.DataFrame, system: System) -> 
         repeated = int(np.sum(np.diff(values) == 0.0))
         # With no repeat seen in N steps, 3/N bounds the probability at 95 % (rule of three).
         repeats[device] = max(repeated, 3) / max(len(values) - 1, 1)
-    return replace(model, calibration=calibration, repeat_probability=repeats)
+    virtual = fit_virtual_sensors(table, system.variables)
+    return replace(
+        model, calibration=calibration, repeat_probability=repeats, virtual=virtual
+    )

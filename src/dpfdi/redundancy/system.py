@@ -8,7 +8,7 @@ paper is :data:`THRUSTER`; other plants are described by configuration files.
 from __future__ import annotations
 
 from collections.abc import Mapping
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 from dpfdi.redundancy.functions import ThrusterActive, ThrusterReactive
 from dpfdi.redundancy.model_function import ModelFunction
@@ -45,7 +45,9 @@ class System:
     """Model functions, groups and twins of one supervised system.
 
     ``noise`` gives the noise of instruments that have no twin to estimate it from;
-    ``notes`` explains, per instrument, why no group reads it.
+    ``notes`` explains, per instrument, why no group reads it; ``variables`` names
+    each physical variable and the instruments that measure it (two for physical
+    redundancy; a third one, read by no group, is a spare for reconfiguration).
 
     >>> THRUSTER.parameter_names[0]
     'active.armature_resistance'
@@ -59,6 +61,7 @@ class System:
     twins: Mapping[str, str] = field(default_factory=dict)
     noise: Mapping[str, float] = field(default_factory=dict)
     notes: Mapping[str, str] = field(default_factory=dict)
+    variables: Mapping[str, tuple[str, ...]] = field(default_factory=dict)
 
     def __post_init__(self) -> None:
         names = [g.name for g in self.groups]
@@ -94,12 +97,46 @@ class System:
 
     @property
     def instruments(self) -> tuple[str, ...]:
-        """Every instrument a group reads, in order of first use."""
+        """Every instrument a group reads, in order of first use, then the spares."""
         seen: dict[str, None] = {}
         for group in self.groups:
             for device in group.devices:
                 seen.setdefault(device, None)
+        for sensors in self.variables.values():
+            for device in sensors:
+                seen.setdefault(device, None)
         return tuple(seen)
+
+    def variable_of(self, device: str) -> str | None:
+        """The physical variable an instrument measures (``None`` if not declared)."""
+        return next((name for name, sensors in self.variables.items() if device in sensors), None)
+
+    def spare_for(self, device: str, excluded: frozenset[str] = frozenset()) -> str | None:
+        """A sensor of the same variable that no group reads and that is not excluded."""
+        variable = self.variable_of(device)
+        if variable is None:
+            return None
+        read = {d for g in self.groups for d in g.devices}
+        spares = [s for s in self.variables[variable] if s not in read and s not in excluded]
+        return spares[0] if spares else None
+
+    def substitute(self, device: str, spare: str) -> System:
+        """The same system with ``spare`` read in place of ``device`` (reconfiguration)."""
+        groups = tuple(
+            Group(g.name, g.function,
+                  {role: (spare if d == device else d) for role, d in g.sensors.items()})
+            for g in self.groups
+        )
+        variables = {
+            name: tuple(s for s in sensors if s != device)
+            for name, sensors in self.variables.items()
+        }
+        twins = {d: t for d, t in self.twins.items() if device not in (d, t)}
+        partner = self.twins.get(device)
+        if partner is not None and partner != spare:
+            twins.setdefault(spare, partner)
+            twins.setdefault(partner, spare)
+        return replace(self, groups=groups, variables=variables, twins=twins)
 
     def twin_group(self, group: Group) -> Group | None:
         """The group of the same function whose instruments are the twins of ``group``'s."""
@@ -122,6 +159,11 @@ THRUSTER = System(
         Group("MVr'", "reactive", {"speed": "n_r"}),
     ),
     twins={"ia": "ia_r", "ia_r": "ia", "va": "va_r", "va_r": "va", "n": "n_r", "n_r": "n"},
+    variables={
+        "armature_current": ("ia", "ia_r"),
+        "armature_voltage": ("va", "va_r"),
+        "shaft_speed": ("n", "n_r"),
+    },
     notes={
         "sp_q": (
             "the torque set-point has no twin and is common to MVa and MVa': read by both, a "

@@ -1,0 +1,40 @@
+"""Events the supervisor emits: state transitions, evidence, verdicts, alarms, warnings."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Any
+
+__all__ = ["Event"]
+
+
+@dataclass(frozen=True)
+class Event:
+    """Something that happened, with its reason.
+
+    ``kind`` is one of ``state`` (a transition of the scheduler), ``evidence`` (a
+    test alarmed), ``verdict``, ``alarm`` (an alarm changed state), ``warning``
+    (bad data handled), ``identification``, ``reconfiguration``.
+    ``sequence`` orders events of the same time and makes each one's key unique,
+    so a replay after a crash writes no event twice.
+    """
+
+    time: float
+    kind: str
+    source: str
+    message: str
+    sensor: str | None = None
+    data: dict[str, Any] = field(default_factory=dict)
+    sequence: int = 0
+
+    @property
+    def key(self) -> str:
+        """Deterministic identity of the event in the store."""
+        return f"{self.source}/{self.sequence}/{self.kind}"
+
+    def to_dict(self) -> dict[str, Any]:
+        """JSON-ready representation (for ``--json-events``)."""
+        return {
+            "time": self.time, "kind": self.kind, "source": self.source,
+            "message": self.message, "sensor": self.sensor, "data": self.data,
+        }

@@ -1,0 +1,314 @@
+"""The FDI scheduler of the paper's Fig. 2, as an explicit state machine.
+
+identifying (no valid model: learn one from the stream's step test) →
+safe-check (every test consistent for ``confirmation_time``) → supervising →
+fault-detected (a test alarmed; the rule matrix and the twins are followed until
+one device explains them, or ``horizon`` passes) → either reconfiguration (the
+variable has a spare instrument: it replaces the faulty one, a low-priority
+alarm, supervision goes on) or awaiting-repair (a high-priority alarm; the
+operator repairs and acknowledges) → safe-check again. Every transition is an
+:class:`~dpfdi.supervisor.events.Event` with its reason.
+"""
+
+from __future__ import annotations
+
+import math
+from collections import deque
+from collections.abc import Mapping
+from dataclasses import dataclass, field
+from enum import StrEnum
+from typing import Any
+
+import numpy as np
+import pandas as pd
+
+from dpfdi.detect.settings import DetectionSettings
+from dpfdi.errors import DpfdiError
+from dpfdi.identify.model import IdentifiedModel, identify
+from dpfdi.redundancy.system import System
+from dpfdi.rules.decision import decide
+from dpfdi.rules.fault_identification import identify_fault
+from dpfdi.supervisor.alarms import AlarmManager, Priority
+from dpfdi.supervisor.events import Event
+from dpfdi.supervisor.monitor import Evidence, Monitor
+from dpfdi.supervisor.validated import ValidatedSignal, validate
+
+__all__ = ["DEFAULT_PRIORITIES", "Phase", "Supervisor", "SupervisorOptions"]
+
+
+class Phase(StrEnum):
+    """States of the scheduler."""
+
+    IDENTIFYING = "identifying"
+    SAFE_CHECK = "safe-check"
+    SUPERVISING = "supervising"
+    FAULT_DETECTED = "fault-detected"
+    AWAITING_REPAIR = "awaiting-repair"
+
+
+#: Alarm priority of each alarm kind.
+DEFAULT_PRIORITIES: Mapping[str, Priority] = {
+    "sensor-fault": Priority.HIGH,
+    "communication-loss": Priority.HIGH,
+    "range": Priority.MEDIUM,
+    "reconfigured": Priority.LOW,
+    "process-change": Priority.LOW,
+}
+
+
+@dataclass(frozen=True)
+class SupervisorOptions:
+    """How the scheduler runs. Times in seconds."""
+
+    source: str = "T1"
+    confirmation_time: float = 60.0
+    identification_time: float = 600.0
+    communication_timeout: float = 2.0
+    history: float = 120.0
+    priorities: Mapping[str, Priority] = field(default_factory=lambda: dict(DEFAULT_PRIORITIES))
+    ranges: Mapping[str, tuple[float, float]] = field(default_factory=dict)
+
+
+class Supervisor:
+    """Runs the FDI on a stream of samples; emits events, keeps the alarm list."""
+
+    def __init__(
+        self,
+        system: System,
+        model: IdentifiedModel | None,
+        settings: DetectionSettings | None = None,
+        options: SupervisorOptions | None = None,
+    ) -> None:
+        self.base_system = system
+        self.system = system
+        self.model = model
+        self.settings = settings or DetectionSettings()
+        self.options = options or SupervisorOptions()
+        self.alarms = AlarmManager()
+        self.monitor: Monitor | None = None
+        self.phase = Phase.IDENTIFYING
+        self.substitutions: list[tuple[str, str]] = []
+        self.fault_device: str | None = None
+        self.fault_alarm: str | None = None
+        self.detected_at: float | None = None
+        self.phase_since = 0.0
+        self.last_time: float | None = None
+        self.rejected = 0
+        self.communication_lost = False
+        self.sequence = 0
+        self.pending: list[Event] = []
+        self.latest: list[ValidatedSignal] = []
+        self.history: deque[tuple[float, tuple[float, ...]]] = deque()
+        self.columns = tuple(system.instruments)
+        self._started = False
+
+    # -- events ----------------------------------------------------------------------------
+    def emit(self, time: float, kind: str, message: str, **extra: Any) -> None:
+        sensor = extra.pop("sensor", None)
+        self.sequence += 1
+        self.pending.append(
+            Event(time, kind, self.options.source, message, sensor, extra, self.sequence)
+        )
+
+    def drain(self) -> list[Event]:
+        """Events since the last call, in order."""
+        events, self.pending = self.pending, []
+        return events
+
+    def _enter(self, phase: Phase, time: float, reason: str) -> None:
+        self.emit(time, "state", f"{self.phase} → {phase}: {reason}",
+                  previous=str(self.phase), state=str(phase), reason=reason)
+        self.phase = phase
+        self.phase_since = time
+
+    def _alarm(self, key: str, kind: str, time: float, message: str, sensor: str | None) -> None:
+        priority = self.options.priorities.get(kind, Priority.MEDIUM)
+        for t in self.alarms.activate(key, time=time, source=self.options.source, sensor=sensor,
+                                      kind=kind, priority=priority, message=message):
+            self.emit(time, "alarm", message, sensor=sensor, transition=t.to_dict())
+
+    def _clear(self, key: str, time: float, reason: str) -> None:
+        for t in self.alarms.clear(key, time=time, reason=reason):
+            self.emit(time, "alarm", reason, transition=t.to_dict())
+
+    # -- operator ----------------------------------------------------------------------------
+    def acknowledge(self, alarm_id: int, *, operator: str, time: float, comment: str = "") -> None:
+        """The operator acknowledges an alarm; for the pending sensor fault this also says
+        the repair is done, and the scheduler returns to the safe-condition check."""
+        alarm = self.alarms.get(alarm_id)
+        for t in self.alarms.acknowledge(alarm_id, operator=operator, time=time, comment=comment):
+            self.emit(time, "alarm", f"{operator} acknowledged alarm {alarm_id}",
+                      sensor=alarm.sensor, transition=t.to_dict())
+        if self.phase is Phase.AWAITING_REPAIR and alarm.key == self.fault_alarm:
+            self._restart(time, f"{operator} acknowledged alarm {alarm_id} after repair")
+
+    # -- data --------------------------------------------------------------------------------
+    def step(self, time: float, reading: Mapping[str, float]) -> None:
+        """Consume one sample."""
+        if not self._started:
+            self._started = True
+            self.phase_since = time
+            if self.model is None:
+                self.emit(time, "state", "no valid model: identifying from the stream's step test",
+                          state=str(Phase.IDENTIFYING), reason="no model")
+            else:
+                self._restart(time, "a valid model is loaded")
+        if self.last_time is not None and time <= self.last_time:
+            self.rejected += 1
+            self.emit(time, "warning", f"sample at t = {time:g} s rejected: time does not increase "
+                      f"(previous {self.last_time:g} s); {self.rejected} rejected so far",
+                      rejected=self.rejected)
+            return
+        period = 1.0 / (self.model.sample_rate if self.model else 10.0)
+        if self.last_time is not None:
+            gap = time - self.last_time
+            if gap > self.options.communication_timeout:
+                self._lose(self.last_time + self.options.communication_timeout)
+            elif gap > 1.5 * period and self.monitor is not None:
+                for k in range(1, int(round(gap / period))):
+                    self._sample(self.last_time + k * period, {})
+        if self.communication_lost:
+            self.communication_lost = False
+            self._clear(f"{self.options.source}/communication-loss", time,
+                        "samples arrive again")
+            if self.phase in (Phase.SAFE_CHECK, Phase.SUPERVISING, Phase.FAULT_DETECTED):
+                self._restart(time, "communication restored: the tests start afresh")
+        self.last_time = time
+        self._sample(time, reading)
+
+    def tick(self, now: float) -> None:
+        """Check the communication timeout when no sample arrives (live sources)."""
+        if self.last_time is not None and now - self.last_time > self.options.communication_timeout:
+            self._lose(self.last_time + self.options.communication_timeout)
+
+    def _lose(self, time: float) -> None:
+        if self.communication_lost:
+            return
+        self.communication_lost = True
+        self._alarm(f"{self.options.source}/communication-loss", "communication-loss", time,
+                    f"no sample for {self.options.communication_timeout:g} s", None)
+
+    def _sample(self, time: float, reading: Mapping[str, float]) -> None:
+        values = tuple(float(reading.get(c, math.nan)) for c in self.columns)
+        self.history.append((time, values))
+        horizon = self.options.history if self.phase is not Phase.IDENTIFYING else math.inf
+        while self.history and time - self.history[0][0] > horizon:
+            self.history.popleft()
+        if self.phase is Phase.IDENTIFYING:
+            self._identify(time)
+            return
+        assert self.monitor is not None
+        for evidence in self.monitor.push(time, reading):
+            self._evidence(evidence)
+        self._advance(time)
+        unhealthy = {d for d, _ in self.substitutions}
+        if self.fault_device is not None:
+            unhealthy.add(self.fault_device)
+        unhealthy |= set(self.monitor.out_of_range)
+        self.latest = validate(time, self.system.variables, reading, unhealthy,
+                               self.phase is Phase.FAULT_DETECTED,
+                               self.model.virtual if self.model else {})
+
+    def _evidence(self, evidence: Evidence) -> None:
+        self.emit(evidence.time, "evidence", f"{evidence.kind} {evidence.key}: {evidence.test} "
+                  f"test alarmed", sensor=evidence.key if evidence.kind != "pair" else None,
+                  evidence=evidence.to_dict())
+        if self.phase in (Phase.SAFE_CHECK, Phase.SUPERVISING):
+            self.detected_at = evidence.time
+            self._enter(Phase.FAULT_DETECTED, evidence.time,
+                        f"{evidence.kind} {evidence.key} inconsistent ({evidence.test} test)")
+        if evidence.kind == "range" and self.phase is Phase.FAULT_DETECTED:
+            self._isolated(evidence.key, evidence.time, "range", "reading outside its valid range")
+
+    def _advance(self, time: float) -> None:
+        assert self.monitor is not None
+        if self.phase is Phase.SAFE_CHECK and time - self.phase_since >= self.options.confirmation_time:
+            if self.fault_alarm is not None:
+                self._clear(self.fault_alarm, time, "the repaired sensor is consistent again")
+                self.fault_alarm = None
+                self.fault_device = None
+            self._enter(Phase.SUPERVISING, time,
+                        f"every check consistent for {self.options.confirmation_time:g} s")
+        if self.phase is not Phase.FAULT_DETECTED:
+            return
+        decision = decide(self.system, self.monitor.matrix(), self.monitor.disagreeing_pairs(),
+                          self.monitor.frozen_devices())
+        if decision.status == "isolated" and decision.device is not None:
+            self._isolated(decision.device, time, None, decision.reason)
+        elif decision.status == "ambiguous" or (
+            self.detected_at is not None and time - self.detected_at > self.settings.horizon
+        ):
+            candidates = ", ".join(decision.candidates) or "unknown"
+            reason = decision.reason or "no single device explains the evidence"
+            self.emit(time, "verdict", f"ambiguous: {reason}", status="ambiguous",
+                      candidates=list(decision.candidates), matrix=self.monitor.matrix().tolist())
+            self.fault_alarm = f"{self.options.source}/ambiguous/sensor-fault"
+            self._alarm(self.fault_alarm, "sensor-fault", time,
+                        f"sensor fault, device not isolable (candidates: {candidates})", None)
+            self._enter(Phase.AWAITING_REPAIR, time, "ambiguous verdict")
+
+    def _isolated(self, device: str, time: float, kind: str | None, reason: str) -> None:
+        assert self.monitor is not None
+        fault = self._identify_fault(device) if kind is None else None
+        fault_type = kind or (fault.kind if fault else None)
+        group = next((g.name for g in self.system.groups if device in g.devices), None)
+        description = fault.describe(device) if fault else f"{device}: {fault_type}"
+        self.emit(time, "verdict", f"isolated {description}", sensor=device, status="isolated",
+                  faulty_group=group, faulty_device=device, fault_type=fault_type,
+                  fault_parameters=fault.to_dict() if fault else {},
+                  matrix=self.monitor.matrix().tolist(), reason=reason)
+        spare = self.system.spare_for(device, frozenset(d for d, _ in self.substitutions))
+        if spare is not None:
+            self.substitutions.append((device, spare))
+            self.system = self.system.substitute(device, spare)
+            key = f"{self.options.source}/{device}/reconfigured"
+            self._alarm(key, "reconfigured", time, f"{device} discarded, {spare} used instead",
+                        device)
+            self.emit(time, "reconfiguration", f"{device} replaced by {spare}", sensor=device,
+                      spare=spare)
+            self.monitor = Monitor(self.model, self.system, self.settings, self.options.ranges)  # type: ignore[arg-type]
+            self._enter(Phase.SUPERVISING, time, f"reconfigured: {spare} replaces {device}")
+            return
+        self.fault_device = device
+        self.fault_alarm = f"{self.options.source}/{device}/{kind or 'sensor-fault'}"
+        self._alarm(self.fault_alarm, kind or "sensor-fault", time, description, device)
+        self._enter(Phase.AWAITING_REPAIR, time, f"{device} isolated; waiting for repair")
+
+    def _identify_fault(self, device: str) -> Any:
+        twin = self.system.twins.get(device)
+        if twin is None or self.model is None or len(self.history) < 20:
+            return None
+        times = np.array([t for t, _ in self.history])
+        data = np.array([v for _, v in self.history])
+        x = data[:, self.columns.index(device)]
+        y = data[:, self.columns.index(twin)]
+        ok = np.isfinite(x) & np.isfinite(y)
+        if ok.sum() < 20 or self.detected_at is None:
+            return None
+        start = int(np.searchsorted(times[ok], self.detected_at))
+        frozen = self.monitor.frozen.get(device) if self.monitor else None
+        frozen_index = None if frozen is None else int(np.searchsorted(times[ok], frozen))
+        return identify_fault(times[ok], x[ok], y[ok], self.model.noise[device],
+                              self.model.noise[twin], start, frozen_index=frozen_index)
+
+    def _identify(self, time: float) -> None:
+        if time - self.history[0][0] < self.options.identification_time:
+            return
+        table = pd.DataFrame([v for _, v in self.history], columns=list(self.columns))
+        table.insert(0, "time", [t for t, _ in self.history])
+        try:
+            self.model = identify(table.dropna(), self.base_system, source="stream")
+        except DpfdiError as error:
+            self.emit(time, "identification", f"identification failed ({error}); waiting for a "
+                      "step test", reason=str(error))
+            self.history.clear()
+            return
+        self.emit(time, "identification", f"model identified from {len(table)} samples",
+                  parameters=self.model.parameters)
+        self._restart(time, "model identified")
+
+    def _restart(self, time: float, reason: str) -> None:
+        assert self.model is not None
+        self.monitor = Monitor(self.model, self.system, self.settings, self.options.ranges)
+        self.detected_at = None
+        self._enter(Phase.SAFE_CHECK, time, reason)

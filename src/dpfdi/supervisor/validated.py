@@ -1,0 +1,67 @@
+"""Validated signals: the value of each physical variable the DP controller should use.
+
+From the healthy instruments of the variable (their mean), or — when none is
+healthy — from the other variables through the identified virtual sensor, with a
+quality flag: ``good`` (two or more healthy instruments and no fault pending),
+``uncertain`` (a single healthy instrument, a fault detected but not yet
+isolated, or the virtual sensor), ``bad`` (no value).
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Collection, Mapping
+from dataclasses import dataclass
+
+from dpfdi.identify.virtual import VirtualSensor
+
+__all__ = ["ValidatedSignal", "validate"]
+
+
+@dataclass(frozen=True)
+class ValidatedSignal:
+    """One variable at one time."""
+
+    time: float
+    variable: str
+    value: float
+    quality: str
+    origin: str
+
+
+def validate(
+    time: float,
+    variables: Mapping[str, tuple[str, ...]],
+    reading: Mapping[str, float],
+    unhealthy: Collection[str],
+    pending: bool,
+    virtual: Mapping[str, VirtualSensor],
+) -> list[ValidatedSignal]:
+    """Validated value of every variable from one sample.
+
+    >>> variables = {"speed": ("n", "n_r")}
+    >>> [s.quality for s in validate(0.0, variables, {"n": 1.0, "n_r": 1.02}, (), False, {})]
+    ['good']
+    >>> validate(0.0, variables, {"n": 1.0, "n_r": 1.02}, ("n_r",), False, {})[0].origin
+    'n'
+    """
+    signals: dict[str, ValidatedSignal] = {}
+    missing = []
+    for name, sensors in variables.items():
+        healthy = [s for s in sensors if s not in unhealthy and math.isfinite(reading.get(s, math.nan))]
+        if not healthy:
+            missing.append(name)
+            continue
+        value = sum(reading[s] for s in healthy) / len(healthy)
+        quality = "good" if len(healthy) >= 2 and not pending else "uncertain"
+        signals[name] = ValidatedSignal(time, name, value, quality, ",".join(healthy))
+    for name in missing:
+        sensor = virtual.get(name)
+        inputs = {k: s.value for k, s in signals.items()}
+        if sensor is not None and all(i in inputs for i in sensor.inputs):
+            estimate = sensor.estimate(inputs)
+            if math.isfinite(estimate):
+                signals[name] = ValidatedSignal(time, name, estimate, "uncertain", "model")
+                continue
+        signals[name] = ValidatedSignal(time, name, math.nan, "bad", "none")
+    return [signals[name] for name in variables]

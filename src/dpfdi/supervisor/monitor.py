@@ -99,7 +99,8 @@ class Monitor:
     def _repeats(self, device: str, run_length: float) -> int:
         probability = self.model.repeat_probability.get(device, 0.0)
         if 0.0 < probability < 1.0:
-            return max(MINIMUM_REPEATS, int(math.ceil(math.log(run_length) / -math.log(probability))))
+            needed = math.ceil(math.log(run_length) / -math.log(probability))
+            return max(MINIMUM_REPEATS, int(needed))
         return MINIMUM_REPEATS
 
     # -- evidence --------------------------------------------------------------------------

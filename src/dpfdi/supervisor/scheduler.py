@@ -222,7 +222,8 @@ class Supervisor:
 
     def _advance(self, time: float) -> None:
         assert self.monitor is not None
-        if self.phase is Phase.SAFE_CHECK and time - self.phase_since >= self.options.confirmation_time:
+        confirmed = time - self.phase_since >= self.options.confirmation_time
+        if self.phase is Phase.SAFE_CHECK and confirmed:
             if self.fault_alarm is not None:
                 self._clear(self.fault_alarm, time, "the repaired sensor is consistent again")
                 self.fault_alarm = None

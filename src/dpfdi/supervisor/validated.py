@@ -48,7 +48,9 @@ def validate(
     signals: dict[str, ValidatedSignal] = {}
     missing = []
     for name, sensors in variables.items():
-        healthy = [s for s in sensors if s not in unhealthy and math.isfinite(reading.get(s, math.nan))]
+        healthy = [
+            s for s in sensors if s not in unhealthy and math.isfinite(reading.get(s, math.nan))
+        ]
         if not healthy:
             missing.append(name)
             continue

@@ -16,6 +16,8 @@ from typing import Annotated, Any, TypeVar
 import typer
 from rich.console import Console
 
+from dpfdi.cli_config import config_app
+from dpfdi.cli_supervisor import register as register_supervisor
 from dpfdi.errors import ConfigError, DpfdiError
 
 __all__ = ["app", "main"]
@@ -158,6 +160,10 @@ def isolability(
         sys.stdout.write(json.dumps([entry.to_dict() for entry in report]) + "\n")
     else:
         print_isolability(console, report)
+
+
+register_supervisor(app, _user_errors)
+app.add_typer(config_app, name="config")
 
 
 def main() -> None:

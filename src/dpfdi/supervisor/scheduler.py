@@ -67,6 +67,7 @@ class SupervisorOptions:
     history: float = 120.0
     priorities: Mapping[str, Priority] = field(default_factory=lambda: dict(DEFAULT_PRIORITIES))
     ranges: Mapping[str, tuple[float, float]] = field(default_factory=dict)
+    units: Mapping[str, str] = field(default_factory=dict)
 
 
 class Supervisor:
@@ -132,13 +133,21 @@ class Supervisor:
             self.emit(time, "alarm", reason, transition=t.to_dict())
 
     # -- operator ----------------------------------------------------------------------------
-    def acknowledge(self, alarm_id: int, *, operator: str, time: float, comment: str = "") -> None:
+    def acknowledge(
+        self, alarm_id: int, *, operator: str, time: float, comment: str = "",
+        recorded: bool = False,
+    ) -> None:
         """The operator acknowledges an alarm; for the pending sensor fault this also says
-        the repair is done, and the scheduler returns to the safe-condition check."""
+        the repair is done, and the scheduler returns to the safe-condition check.
+
+        ``recorded``: the acknowledgment's event and transition are already in the store
+        (written by ``dpfdi ack``), so none is emitted again.
+        """
         alarm = self.alarms.get(alarm_id)
         for t in self.alarms.acknowledge(alarm_id, operator=operator, time=time, comment=comment):
-            self.emit(time, "alarm", f"{operator} acknowledged alarm {alarm_id}",
-                      sensor=alarm.sensor, transition=t.to_dict())
+            if not recorded:
+                self.emit(time, "alarm", f"{operator} acknowledged alarm {alarm_id}",
+                          sensor=alarm.sensor, transition=t.to_dict())
         if self.phase is Phase.AWAITING_REPAIR and alarm.key == self.fault_alarm:
             self._restart(time, f"{operator} acknowledged alarm {alarm_id} after repair")
 
@@ -253,7 +262,8 @@ class Supervisor:
         fault = self._identify_fault(device) if kind is None else None
         fault_type = kind or (fault.kind if fault else None)
         group = next((g.name for g in self.system.groups if device in g.devices), None)
-        description = fault.describe(device) if fault else f"{device}: {fault_type}"
+        unit = self.options.units.get(device, "")
+        description = fault.describe(device, unit) if fault else f"{device}: {fault_type}"
         self.emit(time, "verdict", f"isolated {description}", sensor=device, status="isolated",
                   faulty_group=group, faulty_device=device, fault_type=fault_type,
                   fault_parameters=fault.to_dict() if fault else {},

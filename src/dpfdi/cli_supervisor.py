@@ -1,0 +1,242 @@
+"""Command-line commands of the supervisor: run, events, alarms, ack.
+
+Kept apart from :mod:`dpfdi.cli` so each module stays one concept; registered on
+the main application by :func:`register`.
+"""
+
+from __future__ import annotations
+
+import json
+import sys
+import time as clock
+from collections.abc import Callable, Iterator
+from dataclasses import replace
+from pathlib import Path
+from typing import Annotated, Any
+
+import typer
+from rich.console import Console
+from rich.table import Table
+
+from dpfdi.errors import ConfigError
+
+__all__ = ["register"]
+
+console = Console()
+
+
+def _variables_from_twins(twins: dict[str, str]) -> dict[str, tuple[str, ...]]:
+    """Group instruments linked by twin relations into variables named by their first member."""
+    variables: dict[str, tuple[str, ...]] = {}
+    seen: set[str] = set()
+    for device in twins:
+        if device in seen:
+            continue
+        members = [device]
+        frontier = [device]
+        while frontier:
+            current = frontier.pop()
+            for a, b in twins.items():
+                for x, y in ((a, b), (b, a)):
+                    if x == current and y not in members:
+                        members.append(y)
+                        frontier.append(y)
+        seen.update(members)
+        variables[device] = tuple(members)
+    return variables
+
+
+def _load(config_path: Path | None) -> Any:
+    from dpfdi.configuration import default_config, load_config
+
+    return load_config(config_path) if config_path is not None else default_config()
+
+
+def _system_of(config: Any) -> Any:
+    from dpfdi.redundancy.system import THRUSTER
+
+    system = config.system()
+    if system.name == THRUSTER.name and system.parameter_names == THRUSTER.parameter_names:
+        return replace(system, variables=THRUSTER.variables, notes=THRUSTER.notes)
+    if not system.variables:
+        return replace(system, variables=_variables_from_twins(dict(system.twins)))
+    return system
+
+
+def _simulated(profile: str, duration: float, seed: int, faults: list[str]) -> Callable[
+        [str], Iterator[Any]]:
+    def generate(name: str) -> Iterator[Any]:
+        from dpfdi.plant import make_profile, simulate
+        from dpfdi.sensors import COLUMNS, measure, parse_fault
+        from dpfdi.sources.stream import Sample
+
+        try:
+            chosen = make_profile(name, seed=seed)
+        except ValueError as error:
+            raise ConfigError(f"--source sim:{name}: {error}") from None
+        specs = [parse_fault(spec, COLUMNS[1:]) for spec in faults]
+        table = measure(simulate(chosen, duration), specs, seed=seed)
+        for row, record in enumerate(table.to_dict("records"), start=1):
+            time = float(record.pop("time"))
+            yield Sample(row, time, {k: float(v) for k, v in record.items()})
+
+    return generate
+
+
+def register(app: typer.Typer, user_errors: Callable[[Any], Any]) -> None:
+    """Add the supervisor's commands to ``app``."""
+
+    @app.command("run")
+    @user_errors
+    def run_command(
+        source: Annotated[str, typer.Option(help="csv:PATH, parquet:PATH or sim:PROFILE.")],
+        db: Annotated[Path, typer.Option(help="SQLite store (created if missing).")],
+        config: Annotated[Path | None, typer.Option(help="Configuration file (TOML).")] = None,
+        model: Annotated[Path | None, typer.Option(help="Identified model (JSON).")] = None,
+        speed: Annotated[str, typer.Option(help="max, realtime or a factor.")] = "max",
+        json_events: Annotated[bool, typer.Option(help="Print each event as JSON.")] = False,
+        duration: Annotated[float, typer.Option(help="Length of a sim: source [s].")] = 600.0,
+        seed: Annotated[int, typer.Option(help="Seed of a sim: source.")] = 0,
+        fault: Annotated[list[str] | None, typer.Option(help="Fault of a sim: source.")] = None,
+        confirmation: Annotated[float, typer.Option(help="Safe-start confirmation [s].")] = 60.0,
+    ) -> None:
+        """Run the FDI supervisor on a stream and record everything in the store."""
+        from dpfdi.identify import IdentifiedModel
+        from dpfdi.sources.stream import open_source
+        from dpfdi.store.sqlite import Store
+        from dpfdi.supervisor.runner import run
+        from dpfdi.supervisor.scheduler import Supervisor, SupervisorOptions
+
+        plant = _load(config)
+        system = _system_of(plant)
+        factor = _speed(speed)
+        columns = {i.column: i.name for i in plant.instruments}
+        identified = IdentifiedModel.load(model) if model is not None else None
+        ranges = {i.name: i.range for i in plant.instruments if i.valid_range is not None}
+        options = SupervisorOptions(
+            source=plant.plant.name,
+            confirmation_time=confirmation,
+            communication_timeout=plant.communication_timeout,
+            priorities={k.replace("_", "-"): v for k, v in plant.priorities.items()},
+            ranges=ranges,
+            units={i.name: i.unit for i in plant.instruments},
+        )
+        supervisor = Supervisor(system, identified, plant.detection(), options)
+        raw = open_source(source, list(columns), _simulated("", duration, seed, fault or []))
+
+        def renamed() -> Iterator[Any]:
+            for sample in raw():
+                yield replace(sample, reading={columns.get(k, k): v
+                                               for k, v in sample.reading.items()})
+
+        def show(event: Any) -> None:
+            if json_events:
+                sys.stdout.write(json.dumps(event.to_dict()) + "\n")
+                sys.stdout.flush()
+
+        with Store(db) as store:
+            summary = run(renamed, supervisor, store, speed=factor, on_event=show,
+                          on_progress=_progress() if not json_events else None)
+        if not json_events:
+            console.print(
+                f"{summary.samples} samples (resumed after {summary.resumed_from}), "
+                f"{summary.events} events, {summary.rejected} rejected samples, "
+                f"{summary.problems} unreadable cells; store {db}"
+            )
+
+    @app.command("events")
+    @user_errors
+    def events_command(
+        db: Annotated[Path, typer.Option(help="SQLite store.")],
+        kind: Annotated[str | None, typer.Option(help="Only this kind of event.")] = None,
+        since: Annotated[float | None, typer.Option(help="From this time [s].")] = None,
+        limit: Annotated[int | None, typer.Option(help="At most this many.")] = None,
+        as_json: Annotated[bool, typer.Option("--json", help="One JSON object per line.")] = False,
+    ) -> None:
+        """List the recorded events."""
+        from dpfdi.store.sqlite import Store
+
+        with Store(_existing(db)) as store:
+            records = store.events(kind=kind, since=since, limit=limit)
+        if as_json:
+            for record in records:
+                sys.stdout.write(json.dumps(record.to_dict()) + "\n")
+            return
+        table = Table(title=f"Events in {db}")
+        for column in ("time [s]", "kind", "sensor", "message"):
+            table.add_column(column)
+        for record in records:
+            table.add_row(f"{record.time:.1f}", record.kind, record.sensor or "", record.message)
+        console.print(table)
+
+    @app.command("alarms")
+    @user_errors
+    def alarms_command(
+        db: Annotated[Path, typer.Option(help="SQLite store.")],
+        all_alarms: Annotated[bool, typer.Option("--all", help="Include normal ones.")] = False,
+        as_json: Annotated[bool, typer.Option("--json", help="One JSON object per line.")] = False,
+    ) -> None:
+        """List the alarms that need the operator (all of them with --all)."""
+        from dpfdi.store.sqlite import Store
+
+        with Store(_existing(db)) as store:
+            alarms = store.alarms(standing_only=not all_alarms)
+        if as_json:
+            for alarm in alarms:
+                sys.stdout.write(json.dumps(alarm.to_dict()) + "\n")
+            return
+        table = Table(title=f"Alarms in {db}")
+        for column in ("id", "priority", "state", "sensor", "message", "acknowledged by"):
+            table.add_column(column)
+        for alarm in alarms:
+            table.add_row(str(alarm.id), alarm.priority.value, alarm.state.value,
+                          alarm.sensor or "", alarm.message, alarm.acknowledged_by or "")
+        console.print(table)
+
+    @app.command("ack")
+    @user_errors
+    def ack_command(
+        alarm_id: Annotated[int, typer.Argument(help="Alarm id (see dpfdi alarms).")],
+        operator: Annotated[str, typer.Option(help="Your name.")],
+        db: Annotated[Path, typer.Option(help="SQLite store.")],
+        comment: Annotated[str, typer.Option(help="Note kept with the acknowledgment.")] = "",
+    ) -> None:
+        """Acknowledge an alarm (after repair, for a sensor fault)."""
+        from dpfdi.supervisor.acknowledge import acknowledge
+
+        message = acknowledge(_existing(db), alarm_id, operator, comment)
+        console.print(message)
+
+
+def _existing(db: Path) -> Path:
+    if not db.exists():
+        raise ConfigError(f"{db}: no such store; run `dpfdi run --db {db}` first")
+    return db
+
+
+def _speed(text: str) -> float | None:
+    if text == "max":
+        return None
+    if text == "realtime":
+        return 1.0
+    try:
+        factor = float(text)
+    except ValueError:
+        raise ConfigError(f"--speed {text!r}: expected max, realtime or a number") from None
+    if factor <= 0:
+        raise ConfigError(f"--speed {text!r}: the factor must be positive")
+    return factor
+
+
+def _progress() -> Callable[[int, float], None] | None:
+    if not sys.stdout.isatty():
+        return None
+    started = clock.monotonic()
+
+    def show(count: int, time: float) -> None:
+        rate = count / max(clock.monotonic() - started, 1e-9)
+        console.print(f"\r{count} samples, t = {time:.0f} s, {rate:.0f} samples/s",
+                      end="", highlight=False)
+
+    return show
+

@@ -1,0 +1,118 @@
+"""Sample streams for the supervisor: CSV or Parquet replay, or a live simulation.
+
+A stream yields :class:`Sample` objects in file order — never reordered. Per the
+plant's rules a NaN or empty cell is "no reading" of that instrument; a cell
+that is not a number is also no reading, and is reported (row and column) so
+nothing is lost silently. A file without the needed columns is refused at once.
+"""
+
+from __future__ import annotations
+
+import csv
+import math
+from collections.abc import Callable, Iterator, Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+
+from dpfdi.errors import ConfigError, InputDataError
+
+__all__ = ["Sample", "csv_samples", "open_source", "parquet_samples"]
+
+
+@dataclass(frozen=True)
+class Sample:
+    """One row: its position (1-based line or row number), time and readings."""
+
+    row: int
+    time: float
+    reading: dict[str, float]
+    problems: tuple[str, ...] = field(default_factory=tuple)
+
+
+def _number(text: str) -> float | None:
+    cell = text.strip()
+    if cell == "" or cell.lower() == "nan":
+        return math.nan
+    try:
+        return float(cell)
+    except ValueError:
+        return None
+
+
+def csv_samples(path: str | Path, columns: Sequence[str]) -> Iterator[Sample]:
+    """Stream a CSV recording (the header is line 1)."""
+    name = str(path)
+    try:
+        handle = open(path, encoding="utf-8", newline="")
+    except OSError as error:
+        raise InputDataError(name, f"cannot read: {error.strerror}") from None
+    with handle:
+        reader = csv.reader(handle)
+        try:
+            header = [cell.strip() for cell in next(reader)]
+        except StopIteration:
+            raise InputDataError(name, "file is empty; expected a header") from None
+        needed = ["time", *columns]
+        missing = [c for c in needed if c not in header]
+        if missing:
+            raise InputDataError(
+                name, f"missing column {missing[0]!r}; expected {','.join(needed)}", row=1
+            )
+        positions = {c: header.index(c) for c in needed}
+        for line, cells in enumerate(reader, start=2):
+            if not any(cell.strip() for cell in cells):
+                continue
+            problems = []
+            values: dict[str, float] = {}
+            for column, position in positions.items():
+                text = cells[position] if position < len(cells) else ""
+                value = _number(text)
+                if value is None:
+                    problems.append(f"{name}: row {line}, column {column!r}: {text.strip()!r} is "
+                                    "not a number; taken as no reading")
+                    value = math.nan
+                values[column] = value
+            time = values.pop("time")
+            yield Sample(line, time, values, tuple(problems))
+
+
+def parquet_samples(path: str | Path, columns: Sequence[str]) -> Iterator[Sample]:
+    """Stream a Parquet recording with the same columns as the CSV schema."""
+    import pyarrow.parquet as parquet
+
+    name = str(path)
+    try:
+        source = parquet.ParquetFile(path)
+    except (OSError, ValueError) as error:
+        raise InputDataError(name, f"not a readable Parquet file: {error}") from None
+    needed = ["time", *columns]
+    present = set(source.schema_arrow.names)
+    missing = [c for c in needed if c not in present]
+    if missing:
+        raise InputDataError(name, f"missing column {missing[0]!r}; expected {','.join(needed)}")
+    row = 0
+    for batch in source.iter_batches(columns=needed):
+        data = {c: batch.column(c).to_pylist() for c in needed}
+        for k in range(batch.num_rows):
+            row += 1
+            values = {c: math.nan if data[c][k] is None else float(data[c][k]) for c in needed}
+            time = values.pop("time")
+            yield Sample(row, time, values)
+
+
+def open_source(
+    spec: str,
+    columns: Sequence[str],
+    simulate: Callable[[str], Iterator[Sample]] | None = None,
+) -> Callable[[], Iterator[Sample]]:
+    """A factory of fresh iterators for ``csv:PATH``, ``parquet:PATH`` or ``sim:PROFILE``."""
+    kind, colon, target = spec.partition(":")
+    if not colon or not target:
+        raise ConfigError(f"--source {spec!r}: expected csv:PATH, parquet:PATH or sim:PROFILE")
+    if kind == "csv":
+        return lambda: csv_samples(target, columns)
+    if kind == "parquet":
+        return lambda: parquet_samples(target, columns)
+    if kind == "sim" and simulate is not None:
+        return lambda: simulate(target)
+    raise ConfigError(f"--source {spec!r}: unknown kind {kind!r}; expected csv, parquet or sim")

@@ -1,0 +1,78 @@
+"""Save and restore the whole supervisor, so a restart after ``kill -9`` resumes exactly."""
+
+from __future__ import annotations
+
+import math
+from collections import deque
+from typing import Any
+
+from dpfdi.identify.model import IdentifiedModel
+from dpfdi.supervisor.alarms import AlarmManager
+from dpfdi.supervisor.monitor import Monitor
+from dpfdi.supervisor.scheduler import Phase, Supervisor
+
+__all__ = ["restore_supervisor", "supervisor_state"]
+
+#: Version of the checkpoint layout.
+CHECKPOINT_VERSION = 1
+
+
+def _clean(value: float) -> float | None:
+    return value if math.isfinite(value) else None
+
+
+def supervisor_state(supervisor: Supervisor) -> dict[str, Any]:
+    """JSON-ready state of the supervisor, its tests and its alarm list."""
+    s = supervisor
+    return {
+        "version": CHECKPOINT_VERSION,
+        "phase": str(s.phase),
+        "model": None if s.model is None else s.model.to_dict(),
+        "substitutions": [list(pair) for pair in s.substitutions],
+        "fault_device": s.fault_device,
+        "fault_alarm": s.fault_alarm,
+        "detected_at": s.detected_at,
+        "phase_since": s.phase_since,
+        "last_time": s.last_time,
+        "rejected": s.rejected,
+        "communication_lost": s.communication_lost,
+        "sequence": s.sequence,
+        "started": s._started,
+        "alarms": s.alarms.snapshot(),
+        "monitor": None if s.monitor is None else s.monitor.get_state(),
+        "history": [[t, [_clean(v) for v in values]] for t, values in s.history],
+    }
+
+
+def restore_supervisor(supervisor: Supervisor, state: dict[str, Any]) -> None:
+    """Bring a freshly built supervisor (same system and options) to a saved state."""
+    s = supervisor
+    if state.get("version") != CHECKPOINT_VERSION:
+        raise ValueError(f"unknown checkpoint version {state.get('version')!r}")
+    if state["model"] is not None:
+        s.model = IdentifiedModel.from_dict(state["model"], source="checkpoint")
+    s.system = s.base_system
+    s.substitutions = []
+    for device, spare in state["substitutions"]:
+        s.system = s.system.substitute(device, spare)
+        s.substitutions.append((device, spare))
+    s.phase = Phase(state["phase"])
+    s.fault_device = state["fault_device"]
+    s.fault_alarm = state["fault_alarm"]
+    s.detected_at = state["detected_at"]
+    s.phase_since = float(state["phase_since"])
+    s.last_time = state["last_time"]
+    s.rejected = int(state["rejected"])
+    s.communication_lost = bool(state["communication_lost"])
+    s.sequence = int(state["sequence"])
+    s._started = bool(state["started"])
+    s.alarms = AlarmManager.restore(state["alarms"])
+    s.monitor = None
+    if state["monitor"] is not None and s.model is not None:
+        s.monitor = Monitor(s.model, s.system, s.settings, s.options.ranges)
+        s.monitor.set_state(state["monitor"])
+    s.history = deque(
+        (float(t), tuple(math.nan if v is None else float(v) for v in values))
+        for t, values in state["history"]
+    )
+    s.pending = []

@@ -1,0 +1,164 @@
+"""Run a supervisor on a stream and keep its permanent record in the store.
+
+Events, alarm changes, verdicts and the validated-signal historian are written
+together with a checkpoint of the whole supervisor in one transaction, every
+``checkpoint_every`` samples. A run killed between two checkpoints loses only
+uncommitted work; restarted, it resumes from the last checkpoint, replays the
+same samples deterministically and writes the same events — each event's key
+makes a second write of it a no-op — so the store ends as an uninterrupted run's.
+
+Operator commands (acknowledgments) reach a running supervisor through the
+store's ``commands`` queue, read in the same transaction.
+"""
+
+from __future__ import annotations
+
+import math
+import os
+import time as clock
+from collections.abc import Callable, Iterator
+from dataclasses import dataclass
+from typing import Any
+
+from dpfdi.errors import DpfdiError
+from dpfdi.sources.stream import Sample
+from dpfdi.store.sqlite import Store
+from dpfdi.supervisor.checkpoint import restore_supervisor, supervisor_state
+from dpfdi.supervisor.events import Event
+from dpfdi.supervisor.scheduler import Supervisor
+
+__all__ = ["RunSummary", "run"]
+
+CHECKPOINT_KEY = "supervisor"
+COMMANDS_KEY = "commands"
+RUNNER_KEY = "runner"
+
+
+@dataclass(frozen=True)
+class RunSummary:
+    """What a run did."""
+
+    samples: int
+    resumed_from: int
+    events: int
+    rejected: int
+    problems: int
+
+
+def run(
+    samples: Callable[[], Iterator[Sample]],
+    supervisor: Supervisor,
+    store: Store,
+    *,
+    speed: float | None = None,
+    checkpoint_every: int = 100,
+    historian_period: float = 1.0,
+    on_event: Callable[[Event], None] | None = None,
+    on_progress: Callable[[int, float], None] | None = None,
+) -> RunSummary:
+    """Feed every sample to the supervisor; ``speed`` None is as fast as possible,
+    1.0 is real time, 10.0 ten times faster."""
+    saved = store.load_state(CHECKPOINT_KEY)
+    position = 0
+    if saved is not None:
+        restore_supervisor(supervisor, saved["supervisor"])
+        position = int(saved["position"])
+    store.save_state(RUNNER_KEY, {"pid": os.getpid()})
+    resumed_from = position
+    pending: list[Event] = []
+    last_record = -math.inf if saved is None else float(saved.get("last_record", -math.inf))
+    signals: list[tuple[Any, ...]] = []
+    problems = 0
+    written = 0
+    started = clock.monotonic()
+    first_time: float | None = None
+    count = 0
+    for count, sample in enumerate(samples(), start=1):
+        if count <= position:
+            continue
+        if speed is not None:
+            first_time = sample.time if first_time is None else first_time
+            due = started + (sample.time - first_time) / speed
+            delay = due - clock.monotonic()
+            if delay > 0:
+                clock.sleep(delay)
+        for problem in sample.problems:
+            problems += 1
+            supervisor.emit(sample.time, "warning", problem)
+        if not math.isfinite(sample.time):
+            at = supervisor.last_time if supervisor.last_time is not None else 0.0
+            supervisor.emit(at, "warning", f"row {sample.row}: no valid time; row skipped")
+        else:
+            supervisor.step(sample.time, sample.reading)
+            if sample.time - last_record >= historian_period - 1e-9:
+                last_record = sample.time
+                signals.extend(
+                    (s.time, supervisor.options.source, s.variable, s.value, s.quality, s.origin)
+                    for s in supervisor.latest
+                )
+        pending.extend(supervisor.drain())
+        if count % checkpoint_every == 0:
+            written += _commit(store, supervisor, pending, signals, count, last_record, on_event)
+            pending, signals = [], []
+            if on_progress is not None:
+                on_progress(count, sample.time)
+    pending.extend(supervisor.drain())
+    written += _commit(store, supervisor, pending, signals, count, last_record, on_event)
+    return RunSummary(count, resumed_from, written, supervisor.rejected, problems)
+
+
+def _commit(
+    store: Store, supervisor: Supervisor, events: list[Event], signals: list[tuple[Any, ...]],
+    position: int, last_record: float, on_event: Callable[[Event], None] | None,
+) -> int:
+    written = 0
+    with store.transaction():
+        commands = store.load_state(COMMANDS_KEY, []) or []
+        for command in commands:
+            now = supervisor.last_time if supervisor.last_time is not None else 0.0
+            try:
+                supervisor.acknowledge(
+                    int(command["alarm_id"]), operator=str(command["operator"]), time=now,
+                    comment=str(command.get("comment", "")), recorded=True,
+                )
+            except DpfdiError as error:
+                supervisor.emit(now, "warning", f"acknowledgment not applied: {error}")
+        if commands:
+            store.save_state(COMMANDS_KEY, [])
+            events = events + supervisor.drain()
+        for event in events:
+            if write_event(store, event) and on_event is not None:
+                on_event(event)
+            written += 1
+        for alarm in supervisor.alarms.alarms():
+            store.save_alarm(alarm)
+        for event in events:
+            transition = event.data.get("transition")
+            if event.kind == "alarm" and transition is not None:
+                from dpfdi.supervisor.alarms import AlarmTransition
+
+                store.record_transition(AlarmTransition.from_dict(transition),
+                                        dedupe_key=event.key)
+        store.record_signals(signals)
+        store.save_state(CHECKPOINT_KEY, {
+            "position": position,
+            "last_record": last_record if math.isfinite(last_record) else None,
+            "supervisor": supervisor_state(supervisor),
+        }, time=supervisor.last_time)
+    return written
+
+
+def write_event(store: Store, event: Event) -> bool:
+    """Write one event (and its verdict record); false when it was already written."""
+    written = store.append_event(
+        event.time, event.kind, event.source, event.message, sensor=event.sensor,
+        data=event.data, dedupe_key=event.key,
+    )
+    if event.kind == "verdict":
+        store.record_verdict(
+            event.time, event.source, str(event.data.get("status")),
+            faulty_group=event.data.get("faulty_group"),
+            faulty_device=event.data.get("faulty_device"),
+            fault_type=event.data.get("fault_type"), data=event.data, dedupe_key=event.key,
+        )
+    return written is not None

@@ -78,7 +78,7 @@ def _simulated(profile: str, duration: float, seed: int, faults: list[str]) -> C
         table = measure(simulate(chosen, duration), specs, seed=seed)
         for row, record in enumerate(table.to_dict("records"), start=1):
             time = float(record.pop("time"))
-            yield Sample(row, time, {k: float(v) for k, v in record.items()})
+            yield Sample(row, time, {str(k): float(v) for k, v in record.items()})
 
     return generate
 
@@ -141,7 +141,8 @@ def register(app: typer.Typer, user_errors: Callable[[Any], Any]) -> None:
             console.print(
                 f"{summary.samples} samples (resumed after {summary.resumed_from}), "
                 f"{summary.events} events, {summary.rejected} rejected samples, "
-                f"{summary.problems} unreadable cells; store {db}"
+                f"{summary.problems} unreadable cells; store {db}",
+                soft_wrap=True,
             )
 
     @app.command("events")
@@ -205,7 +206,7 @@ def register(app: typer.Typer, user_errors: Callable[[Any], Any]) -> None:
         from dpfdi.supervisor.acknowledge import acknowledge
 
         message = acknowledge(_existing(db), alarm_id, operator, comment)
-        console.print(message)
+        console.print(message, soft_wrap=True)
 
 
 def _existing(db: Path) -> Path:

@@ -132,6 +132,7 @@ class IdentifiedModel:
         return {
             "format": MODEL_FORMAT,
             "system": self.system,
+            "parameter_names": list(self.parameter_names),
             "parameters": self.parameters,
             "covariance": self.covariance.tolist(),
             "residual_variance": self.residual_variance,
@@ -159,8 +160,9 @@ class IdentifiedModel:
             parameters = data["parameters"]
             if not isinstance(parameters, dict) or not parameters:
                 raise ValueError("'parameters' must be a non-empty mapping")
-            names = tuple(str(name) for name in parameters)
-            theta = np.array([float(value) for value in parameters.values()])
+            # The order of the names fixes the order of theta and of the covariance.
+            names = tuple(str(name) for name in data.get("parameter_names", list(parameters)))
+            theta = np.array([float(parameters[name]) for name in names])
             covariance = np.array(data["covariance"], dtype=float)
             if covariance.shape != (len(theta), len(theta)):
                 raise ValueError(f"covariance must be {len(theta)}×{len(theta)}")

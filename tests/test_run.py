@@ -1,0 +1,154 @@
+"""`dpfdi run` end to end in real processes: the store, acknowledgment, and SIGKILL resume."""
+
+from __future__ import annotations
+
+import json
+import os
+import signal
+import sqlite3
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+from dpfdi.diagnosis import diagnose
+from dpfdi.identify import IdentifiedModel
+from dpfdi.plant import PlantRun
+from dpfdi.sensors import measure, parse_fault
+from dpfdi.sources import read_recording, write_recording
+from dpfdi.store.sqlite import Store
+
+
+def dpfdi(*args: str | Path, check: bool = False) -> subprocess.CompletedProcess[str]:
+    result = subprocess.run(
+        [sys.executable, "-m", "dpfdi", *map(str, args)],
+        capture_output=True, text=True, timeout=300, check=False,
+    )
+    if check:
+        assert result.returncode == 0, result.stderr
+    return result
+
+
+@pytest.fixture(scope="module")
+def recording(
+    tmp_path_factory: pytest.TempPathFactory, model: IdentifiedModel, supervision_run: PlantRun
+) -> dict[str, Path]:
+    folder = tmp_path_factory.mktemp("run")
+    paths = {"csv": folder / "paper.csv", "model": folder / "model.json"}
+    table = measure(supervision_run, [parse_fault("ia_r:bias=200@120")], seed=21)
+    write_recording(table, paths["csv"])
+    model.save(paths["model"])
+    return paths
+
+
+def stored(db: Path) -> tuple[list[tuple[float, str, str]], list[tuple[int, str, str | None]]]:
+    with Store(db) as store:
+        events = [(e.time, e.kind, e.message) for e in store.events()]
+        alarms = [(a.id, a.state.value, a.acknowledged_by) for a in store.alarms()]
+    return events, alarms
+
+
+def test_replaying_the_paper_scenario_gives_the_diagnose_verdict(
+    recording: dict[str, Path], tmp_path: Path
+) -> None:
+    db = tmp_path / "vessel.db"
+    dpfdi("run", "--source", f"csv:{recording['csv']}", "--model", recording["model"],
+          "--db", db, check=True)
+    batch = diagnose(read_recording(recording["csv"]), IdentifiedModel.load(recording["model"]))
+    with Store(db) as store:
+        verdicts = store.verdicts()
+        mode = sqlite3.connect(db).execute("PRAGMA journal_mode").fetchone()[0]
+    assert mode == "wal"
+    assert len(verdicts) == 1
+    online = verdicts[0]
+    assert (online.status, online.faulty_group, online.faulty_device, online.fault_type) == (
+        batch.status, batch.faulty_group, batch.faulty_device, batch.fault.kind if batch.fault
+        else None)
+
+
+def test_alarm_acknowledgment_and_events_query(recording: dict[str, Path], tmp_path: Path) -> None:
+    db = tmp_path / "vessel.db"
+    dpfdi("run", "--source", f"csv:{recording['csv']}", "--model", recording["model"],
+          "--db", db, check=True)
+    standing = [json.loads(line) for line in dpfdi("alarms", "--db", db, "--json",
+                                                    check=True).stdout.splitlines()]
+    assert [(a["sensor"], a["state"], a["priority"]) for a in standing] == [
+        ("ia_r", "active-unacknowledged", "high")]
+    result = dpfdi("ack", str(standing[0]["id"]), "--operator", "J. Smith", "--db", db, check=True)
+    assert "acknowledged by J. Smith" in result.stdout
+    again = dpfdi("ack", str(standing[0]["id"]), "--operator", "J. Smith", "--db", db)
+    assert again.returncode == 2 and "already acknowledged" in again.stderr
+    alarms = [json.loads(line) for line in dpfdi("alarms", "--db", db, "--json",
+                                                  check=True).stdout.splitlines()]
+    assert alarms[0]["state"] == "active-acknowledged" and alarms[0]["acknowledged_by"] == "J. Smith"
+    kinds = [json.loads(line)["kind"] for line in dpfdi("events", "--db", db, "--json",
+                                                         check=True).stdout.splitlines()]
+    assert kinds.count("verdict") == 1 and "state" in kinds and kinds[-1] == "alarm"
+    table = dpfdi("events", "--db", db, "--kind", "verdict", check=True).stdout
+    assert "ia_r" in table and "bias" in table
+
+
+def test_sigkill_in_the_middle_of_a_replay_loses_nothing(
+    recording: dict[str, Path], tmp_path: Path
+) -> None:
+    whole = tmp_path / "whole.db"
+    dpfdi("run", "--source", f"csv:{recording['csv']}", "--model", recording["model"],
+          "--db", whole, check=True)
+    killed = tmp_path / "killed.db"
+    command = [sys.executable, "-m", "dpfdi", "run", "--source", f"csv:{recording['csv']}",
+               "--model", str(recording["model"]), "--db", str(killed), "--speed", "100",
+               "--json-events"]
+    process = subprocess.Popen(command, stdout=subprocess.PIPE, text=True)
+    assert process.stdout is not None
+    # Kill it right after the verdict is committed, before the replay ends.
+    for line in process.stdout:
+        if json.loads(line)["kind"] == "verdict":
+            break
+    os.kill(process.pid, signal.SIGKILL)
+    process.wait(timeout=60)
+    assert process.returncode == -signal.SIGKILL
+    with Store(killed) as store:
+        position = store.load_state("supervisor")["position"]
+    assert 0 < position < 3000
+    resumed = dpfdi("run", "--source", f"csv:{recording['csv']}", "--model", recording["model"],
+                    "--db", killed, check=True)
+    assert f"resumed after {position}" in resumed.stdout
+    assert stored(killed) == stored(whole)
+
+
+def test_bad_input_to_run_is_one_line_and_exit_2(
+    recording: dict[str, Path], tmp_path: Path
+) -> None:
+    lines = recording["csv"].read_text().splitlines()
+    no_speed = tmp_path / "no_n.csv"
+    no_speed.write_text("\n".join(",".join(line.split(",")[:-1]) for line in lines) + "\n")
+    cases = [
+        (("--source", f"csv:{no_speed}"), "missing column 'n_r'"),
+        (("--source", "ftp:somewhere"), "unknown kind 'ftp'"),
+        (("--source", f"csv:{recording['csv']}", "--speed", "fast"), "expected max, realtime"),
+        (("--source", f"csv:{tmp_path / 'absent.csv'}"), "cannot read"),
+    ]
+    for arguments, message in cases:
+        result = dpfdi("run", *arguments, "--model", recording["model"], "--db", tmp_path / "x.db")
+        assert result.returncode == 2 and message in result.stderr, result.stderr
+        assert result.stderr.count("\n") == 1 and "Traceback" not in result.stderr
+
+
+def test_unreadable_cells_are_no_reading_and_reported(
+    recording: dict[str, Path], tmp_path: Path
+) -> None:
+    lines = recording["csv"].read_text().splitlines()
+    header = lines[0].split(",")
+    cells = lines[500].split(",")
+    cells[header.index("va")] = "n/a"
+    lines[500] = ",".join(cells)
+    damaged = tmp_path / "damaged.csv"
+    damaged.write_text("\n".join(lines) + "\n")
+    db = tmp_path / "vessel.db"
+    result = dpfdi("run", "--source", f"csv:{damaged}", "--model", recording["model"],
+                   "--db", db, check=True)
+    assert "1 unreadable cells" in result.stdout
+    warnings = [json.loads(line) for line in dpfdi("events", "--db", db, "--kind", "warning",
+                                                    "--json", check=True).stdout.splitlines()]
+    assert any("row 501, column 'va'" in w["message"] for w in warnings)

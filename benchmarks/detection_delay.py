@@ -88,6 +88,13 @@ class KnownShiftCusum(SequentialTest):
     def reset(self) -> None:
         self._upper = self._lower = 0.0
 
+    def get_state(self) -> dict[str, object]:
+        return {"upper": self._upper, "lower": self._lower}
+
+    def set_state(self, state: dict[str, object]) -> None:
+        self._upper = float(state["upper"])  # type: ignore[arg-type]
+        self._lower = float(state["lower"])  # type: ignore[arg-type]
+
     def run(self, values: FloatArray) -> FloatArray:
         x = np.asarray(values, dtype=float)
         upper = one_sided_cusum(x, self.reference, self._upper)
@@ -125,6 +132,13 @@ class MovingMeanTolerance(SequentialTest):
     def reset(self) -> None:
         self._history = np.empty(0)
         self._statistic = 0.0
+
+    def get_state(self) -> dict[str, object]:
+        return {"history": self._history.tolist(), "statistic": self._statistic}
+
+    def set_state(self, state: dict[str, object]) -> None:
+        self._history = np.asarray(state["history"], dtype=float)
+        self._statistic = float(state["statistic"])  # type: ignore[arg-type]
 
     def run(self, values: FloatArray) -> FloatArray:
         joined = np.concatenate([self._history, np.asarray(values, dtype=float)])
@@ -316,9 +330,10 @@ def adwin(delta: float) -> DriftDetector:
 
 def detectors() -> tuple[list[Detector], list[Detector]]:
     """The shared detectors (dpfdi, river, tolerance) and one optimal CUSUM per shift."""
-    guess = threshold_for("mean", TARGET_RUN_LENGTH)
+    guess = threshold_for("mean", TARGET_RUN_LENGTH)  # log of the components' ARL0
     shared = [
-        Detector("dpfdi MeanCusum", "h", guess - 1.0, guess + 1.0, True, False, MeanCusum),
+        Detector("dpfdi MeanCusum", "log A", guess - 1.5, guess + 1.5, True, False,
+                 lambda value: MeanCusum(math.exp(value))),
         Detector("PageHinkley", "threshold", 3.0, 30.0, True, False, river=page_hinkley),
         Detector("ADWIN", "delta", 1e-8, 0.1, False, True, river=adwin),
         Detector(f"tolerance (window {WINDOW})", "tol", 1.0, 1.5, True, False, MovingMeanTolerance),
@@ -330,9 +345,8 @@ def cell(delay: Delay) -> str:
     return f"{delay.mean:8.2f} ±{delay.standard_error:5.2f}"
 
 
-def print_tables(
-    shared: Sequence[Tuned], optimal: Sequence[Tuned], delays: dict[str, list[Delay]]
-) -> None:
+def print_tables(shared: Sequence[Tuned], delays: dict[str, list[Delay]]) -> None:
+    """Print the delays, their ratios to the optimum, the trial counts and the verdict."""
     columns = ["optimal CUSUM", *[t.detector.name for t in shared]]
     short = ["optimal", "dpfdi", "PageHinkley", "ADWIN", "tolerance"]
     print(f"\nMean detection delay in samples (± standard error), ARL0 = {TARGET_RUN_LENGTH:g}")
@@ -364,8 +378,8 @@ def print_tables(
     worst = max(ratio for _, ratio in ratios)
     verdict = "PASS" if worst <= RATIO_LIMIT else "FAIL"
     listed = ", ".join(f"δ={shift:g}: {ratio:.3f}" for shift, ratio in ratios)
-    print(f"\n{verdict}: dpfdi delay ≤ {RATIO_LIMIT} × optimum for all δ ≥ 1 ({listed};")
-    print(f"      worst {worst:.3f})")
+    print(f"\n{verdict}: dpfdi delay / optimal CUSUM delay ≤ {RATIO_LIMIT} for all δ ≥ 1")
+    print(f"      ratios {listed}; worst {worst:.3f}")
 
 
 def print_tuning(tuned: Sequence[Tuned]) -> None:
@@ -398,7 +412,7 @@ def main() -> None:
         delays[tuned.detector.name] = [detection_delay(tuned, s, noise) for s in SHIFTS]
     for tuned, shift in zip(optimal, SHIFTS, strict=True):
         delays["optimal CUSUM"].append(detection_delay(tuned, shift, noise))
-    print_tables(shared, optimal, delays)
+    print_tables(shared, delays)
     print(f"\nRun time {time.perf_counter() - start:.0f} s")
 
 

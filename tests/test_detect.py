@@ -18,7 +18,7 @@ from dpfdi.detect import (
     cusum_run_length,
     first_alarm,
 )
-from dpfdi.detect.calibration import measure_run_length, threshold_for
+from dpfdi.detect.calibration import TESTS, measure_run_length, threshold_for
 from dpfdi.detect.cusum import one_sided_cusum
 from dpfdi.detect.freeze import repeat_probability
 
@@ -26,18 +26,18 @@ RNG = np.random.default_rng(12)
 NOISE = RNG.standard_normal(3000)
 
 
-class OneSided(MeanCusum):
-    """A single one-sided CUSUM, to compare simulation with the Brook–Evans equation."""
+class OneSided(VarianceCusum):
+    """A single one-sided CUSUM of the mean, to check simulation against Brook–Evans."""
 
     def run(self, values: np.ndarray) -> np.ndarray:
-        out = one_sided_cusum(values, float(self.references[0]), float(self._upper[0]))
-        self._upper[0] = out[-1]
+        out = one_sided_cusum(values, 0.5, self._state)
+        self._state = float(out[-1])
         return out
 
 
 def test_brook_evans_matches_simulation_of_a_one_sided_cusum() -> None:
     theory = cusum_run_length(3.0, 0.5)
-    simulated, alarms = measure_run_length(lambda h: OneSided(h, shifts=(1.0,)), 3.0, 400_000, 3)
+    simulated, alarms = measure_run_length(OneSided, 3.0, 400_000, 3)
     assert alarms > 1000
     assert simulated == pytest.approx(theory, rel=0.1)
 
@@ -50,7 +50,7 @@ def test_brook_evans_gives_the_delay_under_a_shift() -> None:
 @pytest.mark.parametrize(
     "make",
     [
-        lambda: MeanCusum(6.0),
+        lambda: MeanCusum(1e4),
         lambda: VarianceCusum(12.0),
         lambda: DriftGlr(9.0, window=40),
         lambda: FreezeTest(5, 0.0),
@@ -67,8 +67,15 @@ def test_vectorised_run_equals_sample_by_sample_updates(make: object) -> None:
     assert np.allclose(whole, one_by_one)
 
 
+def test_each_design_shift_gets_the_same_share_of_the_false_alarm_budget() -> None:
+    test = MeanCusum(5e4)
+    for reference, limit in zip(test.references, test.limits, strict=True):
+        assert cusum_run_length(float(limit), float(reference)) == pytest.approx(5e4, rel=1e-3)
+    assert np.all(np.diff(test.limits) < 0)  # larger shifts need lower thresholds
+
+
 def test_parallel_cusum_detects_a_shift_and_reports_its_direction() -> None:
-    test = MeanCusum(threshold_for("mean", 1e4))
+    test = MeanCusum.for_run_length(1e4)
     values = np.concatenate([NOISE[:500], NOISE[500:800] - 2.0])
     index = first_alarm(test.run(values), test.threshold)
     assert index is not None and 500 <= index < 515
@@ -77,7 +84,7 @@ def test_parallel_cusum_detects_a_shift_and_reports_its_direction() -> None:
 
 def test_calibrated_threshold_gives_its_target_run_length() -> None:
     for name, target in (("mean", 2000.0), ("variance", 2000.0)):
-        factory = {"mean": MeanCusum, "variance": VarianceCusum}[name]
+        factory = TESTS[name][0]
         measured, alarms = measure_run_length(factory, threshold_for(name, target), 2_000_000, 5)
         assert alarms > 300
         assert measured == pytest.approx(target, rel=0.25), name

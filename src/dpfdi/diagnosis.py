@@ -199,6 +199,7 @@ def _isolated(
             evidence.time, table[device].to_numpy(float), table[twin].to_numpy(float),
             model.noise[device], model.noise[twin], start,
             frozen_index=evidence.frozen.get(device),
+            detected_index=verdict.alarm_index if verdict else index,
         )
     return Diagnosis(
         "isolated", names, evidence.matrix(len(names), index).tolist(), group.name, device,

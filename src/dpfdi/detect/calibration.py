@@ -1,7 +1,8 @@
 """Thresholds from target false-alarm average run lengths, calibrated by simulation.
 
 For each test the average run length under no fault (ARL0) is measured on white
-Gaussian noise for a grid of thresholds — restarting the test from zero after
+Gaussian noise for a grid of thresholds (for the parallel CUSUM: of the log of
+its components' ARL0) — restarting the test from zero after
 each alarm, so that ``ARL0 = samples / alarms`` — and ``log ARL0`` is fitted as a
 straight line in the threshold over the grid's upper part, where the theory of
 CUSUM-type tests says it is asymptotically linear (Siegmund). The table ships
@@ -30,10 +31,11 @@ __all__ = ["TESTS", "measure_run_length", "threshold_for"]
 TestFactory = Callable[[float], SequentialTest]
 
 
-def _mean(threshold: float) -> SequentialTest:
+def _mean(parameter: float) -> SequentialTest:
+    """The parallel CUSUM whose one-sided components each have ARL0 ``exp(parameter)``."""
     from dpfdi.detect.cusum import MeanCusum
 
-    return MeanCusum(threshold)
+    return MeanCusum(math.exp(parameter))
 
 
 def _variance(threshold: float) -> SequentialTest:
@@ -50,7 +52,7 @@ def _drift(threshold: float) -> SequentialTest:
 
 #: The calibrated tests, their factories and the threshold grids measured.
 TESTS: dict[str, tuple[TestFactory, Sequence[float]]] = {
-    "mean": (_mean, (6.0, 7.0, 8.0, 9.0, 10.0, 11.0)),
+    "mean": (_mean, (7.0, 8.5, 10.0, 11.5, 13.0, 14.5)),
     "variance": (_variance, (12.0, 16.0, 20.0, 24.0, 28.0, 32.0)),
     "drift": (_drift, (7.0, 8.0, 9.0, 10.0, 11.0, 12.0)),
 }
@@ -61,8 +63,8 @@ def measure_run_length(
 ) -> tuple[float, int]:
     """Empirical ARL0 of a test on ``samples`` white N(0, 1) values: ``(arl, alarms)``.
 
-    >>> arl, alarms = measure_run_length(_mean, 3.0, 200_000, seed=1)
-    >>> 20 < arl < 200
+    >>> arl, alarms = measure_run_length(_mean, 7.0, 200_000, seed=1)
+    >>> 150 < arl < 400
     True
     """
     rng = np.random.default_rng(seed)
@@ -85,10 +87,14 @@ def measure_run_length(
     return samples / max(alarms, 1), alarms
 
 
-def calibrate(samples: int = 20_000_000, seed: int = 2024) -> dict[str, Any]:
-    """Measure every test's ARL0 on its threshold grid and fit ``log ARL0 = a + b·h``."""
+def calibrate(
+    samples: int = 20_000_000, seed: int = 2024, only: Sequence[str] = ()
+) -> dict[str, Any]:
+    """Measure the tests' ARL0 on their threshold grids and fit ``log ARL0 = a + b·h``."""
     table: dict[str, Any] = {}
     for offset, (name, (factory, grid)) in enumerate(TESTS.items()):
+        if only and name not in only:
+            continue
         points = []
         for k, threshold in enumerate(grid):
             arl, alarms = measure_run_length(factory, threshold, samples, seed + 100 * offset + k)
@@ -125,10 +131,15 @@ def threshold_for(test: str, run_length: float) -> float:
 
 
 def main() -> None:
-    """Measure the table again and write it next to this module (or to the given path)."""
-    default = Path(__file__).with_name("calibration.json")
-    target = Path(sys.argv[1]) if len(sys.argv) > 1 else default
-    target.write_text(json.dumps(calibrate(), indent=2) + "\n", encoding="utf-8")
+    """Measure the table again (all tests, or those named) and update the shipped file."""
+    target = Path(__file__).with_name("calibration.json")
+    only = sys.argv[1:]
+    unknown = [name for name in only if name not in TESTS]
+    if unknown:
+        sys.exit(f"unknown test {unknown[0]!r}; expected some of {', '.join(TESTS)}")
+    table = json.loads(target.read_text("utf-8")) if target.exists() else {}
+    table.update(calibrate(only=only))
+    target.write_text(json.dumps(table, indent=2) + "\n", encoding="utf-8")
     print(f"wrote {target}", file=sys.stderr)
 
 

@@ -8,22 +8,32 @@ the false-alarm budget, and alarms when any of them does. Its delay stays close
 to the optimum of a CUSUM that knows ``delta`` (``benchmarks/detection_delay.py``).
 
 The average run length of one CUSUM follows from the Brook–Evans integral
-equation (:func:`cusum_run_length`); the union of the components is calibrated
-by simulation (:mod:`dpfdi.detect.calibration`).
+equation (:func:`cusum_run_length`), which gives each component its threshold;
+the union of the components is calibrated by simulation
+(:mod:`dpfdi.detect.calibration`).
 """
 
 from __future__ import annotations
 
+import math
 from collections.abc import Sequence
+from functools import lru_cache
 
 import numpy as np
 from numpy.polynomial.legendre import leggauss
 from numpy.typing import NDArray
+from scipy.optimize import brentq
 from scipy.special import ndtr
 
 from dpfdi.detect.base import SequentialTest
 
-__all__ = ["DESIGN_SHIFTS", "MeanCusum", "cusum_run_length", "one_sided_cusum"]
+__all__ = [
+    "DESIGN_SHIFTS",
+    "MeanCusum",
+    "component_threshold",
+    "cusum_run_length",
+    "one_sided_cusum",
+]
 
 FloatArray = NDArray[np.float64]
 
@@ -69,19 +79,42 @@ def one_sided_cusum(values: FloatArray, reference: float, start: float = 0.0) ->
     return walk - floor
 
 
+@lru_cache(maxsize=256)
+def component_threshold(run_length: float, reference: float) -> float:
+    """Threshold ``h`` of a one-sided CUSUM with reference ``k`` whose ARL0 is ``run_length``.
+
+    >>> round(component_threshold(335.37, 0.5), 2)
+    4.0
+    """
+    target = math.log(run_length)
+    if math.log(cusum_run_length(1e-6, reference)) >= target:
+        return 1e-6  # even the lowest threshold alarms this rarely: a Shewhart limit at k
+    high = 0.5
+    while math.log(cusum_run_length(high, reference)) < target:
+        high *= 1.5
+    return float(brentq(lambda h: math.log(cusum_run_length(h, reference)) - target,
+                        high / 1.5 if high > 0.5 else 1e-6, high, xtol=1e-6))
+
+
 class MeanCusum(SequentialTest):
     """Parallel two-sided CUSUMs for a mean shift of a white unit-variance residual.
 
+    Each one-sided component (reference ``k = shift/2``) gets its own threshold,
+    chosen so that every component has the same average run length
+    ``component_run_length`` (Brook–Evans): each design shift then has the same
+    share of the false-alarm budget, and the union alarms when any component does.
+    The statistic is the largest ``S_k/h_k``; the threshold is 1.
+
     Parameters
     ----------
-    threshold : float
-        Common threshold ``h`` of every component (see :meth:`for_run_length`).
+    component_run_length : float
+        ARL0 of each one-sided component (see :meth:`for_run_length` for the union's).
     shifts : sequence of float
-        Design shifts; component ``i`` uses the reference ``shifts[i] / 2``.
+        Design shifts, in standard deviations of the residual.
 
     Examples
     --------
-    >>> test = MeanCusum(threshold=5.0)
+    >>> test = MeanCusum(1e4)
     >>> [test.update(v) for v in (0.1, -0.2, 3.0, 3.0, 3.0)]
     [False, False, False, True, True]
     >>> test.direction
@@ -90,9 +123,14 @@ class MeanCusum(SequentialTest):
 
     name = "mean"
 
-    def __init__(self, threshold: float, shifts: Sequence[float] = DESIGN_SHIFTS) -> None:
-        self._threshold = float(threshold)
+    def __init__(
+        self, component_run_length: float, shifts: Sequence[float] = DESIGN_SHIFTS
+    ) -> None:
+        self.component_run_length = float(component_run_length)
         self.references = np.asarray(shifts, dtype=float) / 2.0
+        self.limits = np.array(
+            [component_threshold(self.component_run_length, float(k)) for k in self.references]
+        )
         self._upper = np.zeros(len(self.references))
         self._lower = np.zeros(len(self.references))
 
@@ -100,28 +138,28 @@ class MeanCusum(SequentialTest):
     def for_run_length(
         cls, run_length: float, shifts: Sequence[float] = DESIGN_SHIFTS
     ) -> MeanCusum:
-        """The test whose false-alarm average run length is ``run_length`` samples."""
+        """The test whose false-alarm average run length (of the union) is ``run_length``."""
         from dpfdi.detect.calibration import threshold_for
 
-        return cls(threshold_for("mean", run_length), shifts)
+        return cls(math.exp(threshold_for("mean", run_length)), shifts)
 
     @property
     def threshold(self) -> float:
-        return self._threshold
+        return 1.0
 
     @property
     def statistic(self) -> float:
-        return float(max(self._upper.max(), self._lower.max()))
+        return float(max((self._upper / self.limits).max(), (self._lower / self.limits).max()))
 
     @property
     def direction(self) -> int:
         """+1 when the upper side leads, -1 when the lower side does."""
-        return 1 if self._upper.max() >= self._lower.max() else -1
+        return 1 if (self._upper / self.limits).max() >= (self._lower / self.limits).max() else -1
 
     def update(self, value: float) -> bool:
         self._upper = np.maximum(0.0, self._upper + value - self.references)
         self._lower = np.maximum(0.0, self._lower - value - self.references)
-        return self.statistic >= self._threshold
+        return self.statistic >= 1.0
 
     def reset(self) -> None:
         self._upper[:] = 0.0
@@ -140,7 +178,7 @@ class MeanCusum(SequentialTest):
         for k, reference in enumerate(self.references):
             upper = one_sided_cusum(x, reference, float(self._upper[k]))
             lower = one_sided_cusum(-x, reference, float(self._lower[k]))
-            best = np.maximum(best, np.maximum(upper, lower))
+            best = np.maximum(best, np.maximum(upper, lower) / self.limits[k])
             if len(x):
                 self._upper[k], self._lower[k] = upper[-1], lower[-1]
         return best

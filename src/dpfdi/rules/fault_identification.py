@@ -84,12 +84,14 @@ def identify_fault(
     *,
     search: float = 60.0,
     frozen_index: int | None = None,
+    detected_index: int | None = None,
 ) -> FaultEstimate:
     """Fit every fault type to the record and pick the best by BIC.
 
-    The start ``t_f`` of each type is searched within ``search`` seconds before
-    ``start_index`` (the detectors' estimate) and a little after it, by maximum
-    likelihood: before ``t_f`` the difference is noise only. A device that froze
+    The start ``t_f`` of each type is searched from ``search`` seconds before
+    ``start_index`` (the detectors' estimate) to a little after the detection
+    (``detected_index``), by maximum likelihood: before ``t_f`` the difference is
+    noise only. A device that froze
     (``frozen_index``: where its freeze test alarmed) is stuck from its first
     repeated reading.
 
@@ -114,7 +116,8 @@ def identify_fault(
         value = float(x[first])
         return FaultEstimate("stuck", float(t[first]), {"value": (value, value, value)})
     low = max(int(start_index - search * rate), 0)
-    high = min(int(start_index + 0.2 * search * rate), len(t) - 10)
+    latest = max(start_index, detected_index if detected_index is not None else start_index)
+    high = min(int(latest + 0.1 * search * rate), len(t) - 10)
     step = max(1, (high - low) // 600)
     candidates = np.arange(low, max(high, low) + 1, step)
     best: dict[str, tuple[float, int, dict[str, tuple[float, float, float]]]] = {}

@@ -300,7 +300,8 @@ class Supervisor:
         frozen = self.monitor.frozen.get(device) if self.monitor else None
         frozen_index = None if frozen is None else int(np.searchsorted(times[ok], frozen))
         return identify_fault(times[ok], x[ok], y[ok], self.model.noise[device],
-                              self.model.noise[twin], start, frozen_index=frozen_index)
+                              self.model.noise[twin], start, frozen_index=frozen_index,
+                              detected_index=int(ok.sum()) - 1)
 
     def _identify(self, time: float) -> None:
         if time - self.history[0][0] < self.options.identification_time:

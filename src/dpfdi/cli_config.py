@@ -1,0 +1,107 @@
+"""``dpfdi config``: write an example configuration, check one.
+
+A thin edge: the commands parse their arguments, call :mod:`dpfdi.configuration`
+and print. Every user error prints one line ``error: ...`` on standard error and
+exits with status 2, as the rest of the command-line tool does.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Annotated
+
+import typer
+
+from dpfdi.configuration import EXAMPLES, PlantConfig, example_text, load_config
+from dpfdi.errors import ConfigError, DpfdiError
+
+__all__ = ["config_app", "summary_lines"]
+
+config_app = typer.Typer(
+    no_args_is_help=True,
+    help="Plant configuration files: write an example to edit (init), validate one (check).",
+)
+
+
+def _fail(error: DpfdiError) -> typer.Exit:
+    typer.echo(f"error: {error}", err=True)
+    return typer.Exit(2)
+
+
+@config_app.command()
+def init(
+    file: Annotated[Path, typer.Argument(help="Configuration file to write (TOML).")],
+    example: Annotated[
+        str, typer.Option(help=f"Which shipped configuration: {', '.join(EXAMPLES)}.")
+    ] = "thruster",
+    force: Annotated[bool, typer.Option(help="Overwrite an existing file.")] = False,
+) -> None:
+    """Write a shipped, commented configuration for editing."""
+    try:
+        if example not in EXAMPLES:
+            raise ConfigError(f"--example: unknown {example!r}; expected one of "
+                              f"{', '.join(EXAMPLES)}")
+        if file.exists() and not force:
+            raise ConfigError(f"{file}: already exists; use --force to overwrite it")
+        try:
+            file.write_text(example_text(example), encoding="utf-8")
+        except OSError as error:
+            raise ConfigError(f"{file}: cannot write: {error.strerror or error}") from None
+    except DpfdiError as error:
+        raise _fail(error) from None
+    typer.echo(f"wrote the {example} configuration to {file}; check it with "
+               f"`dpfdi config check {file}`")
+
+
+@config_app.command()
+def check(
+    file: Annotated[Path, typer.Argument(help="Configuration file to check (TOML).")],
+) -> None:
+    """Validate a configuration and summarise what it describes."""
+    try:
+        config = load_config(file)
+        lines = summary_lines(config)
+    except DpfdiError as error:
+        raise _fail(error) from None
+    typer.echo(f"{file}: valid")
+    for line in lines:
+        typer.echo(line)
+
+
+def summary_lines(config: PlantConfig) -> list[str]:
+    """The summary ``dpfdi config check`` prints, one line per item.
+
+    Further reports on a configuration (such as its isolability) are added here.
+
+    >>> from dpfdi.configuration import example_config
+    >>> for line in summary_lines(example_config("pump")):
+    ...     print(line)
+    system: centrifugal pump, 10 Hz
+    instruments (6): i, u, q, p, t1, t2
+    functions (2): electrical (expression in r), hydraulic (expression in a, b, c)
+    groups (3): P_el: electrical(i, u), P_hyd1: hydraulic(q, p, t1), P_hyd2: hydraulic(q, p, t2)
+    twins (1): t1 = t2
+    detection: one false alarm per 90 days, horizon 120 s
+    """
+    functions = []
+    for name, function in config.functions.items():
+        if function.builtin is not None:
+            functions.append(f"{name} ({function.builtin})")
+        else:
+            functions.append(f"{name} (expression in {', '.join(function.parameters or ())})")
+    groups = [f"{g.name}: {g.function}({', '.join(g.sensors.values())})" for g in config.groups]
+    twins = sorted({tuple(sorted((i.name, i.twin))) for i in config.instruments if i.twin})
+    target = config.target
+    if target.false_alarms_per_day is not None:
+        goal = f"one false alarm per {1.0 / target.false_alarms_per_day:.3g} days"
+    else:
+        goal = f"ARL0 of {target.arl0:.3g} samples per test"
+    return [
+        f"system: {config.plant.name}, {config.plant.sample_rate:g} Hz",
+        f"instruments ({len(config.instruments)}): "
+        + ", ".join(i.name for i in config.instruments),
+        f"functions ({len(functions)}): " + ", ".join(functions),
+        f"groups ({len(groups)}): " + ", ".join(groups),
+        f"twins ({len(twins)}): " + (", ".join(f"{a} = {b}" for a, b in twins) or "none"),
+        f"detection: {goal}, horizon {target.horizon:g} s",
+    ]

@@ -1,0 +1,212 @@
+"""The whole configuration of one plant, and what it builds.
+
+:class:`PlantConfig` checks the references between tables (a group's function,
+inputs and instruments; twins; names declared twice; enough groups to isolate) and
+builds the :class:`~dpfdi.redundancy.system.System`, the detection settings and the
+alarm priorities the supervisor runs with.
+"""
+
+from __future__ import annotations
+
+import re
+import tomllib
+from collections.abc import Iterable
+
+import pandas as pd
+from pydantic import Field, ValidationError, model_validator
+
+from dpfdi.configuration.messages import toml_message, validation_message
+from dpfdi.configuration.sections import (
+    IDENTIFIER,
+    AlarmSection,
+    DetectionSection,
+    FunctionSection,
+    GroupSection,
+    InstrumentSection,
+    Location,
+    Problems,
+    Section,
+    SystemSection,
+)
+from dpfdi.detect.settings import DAY, DetectionSettings
+from dpfdi.errors import ConfigError
+from dpfdi.redundancy.system import Group, System
+from dpfdi.supervisor.alarms import Priority
+
+__all__ = ["PlantConfig"]
+
+#: Fewer groups than this cannot tell which one is wrong (``rules/isolate.py``).
+MINIMUM_GROUPS = 3
+
+Found = list[tuple[Location, str]]
+
+
+class PlantConfig(Section):
+    """A whole configuration file, read by ``load_config``.
+
+    The ``[system]`` and ``[detection]`` tables are the attributes ``plant`` and
+    ``target``; :meth:`system` and :meth:`detection` build what the library runs on.
+
+    Examples
+    --------
+    >>> from dpfdi.configuration import default_config
+    >>> config = default_config()
+    >>> config.plant.name, config.columns()[:3]
+    ('DP thruster', ('time', 'sp_q', 'ia'))
+    >>> config.detection().false_alarm_interval / 86400.0
+    90.0
+    """
+
+    plant: SystemSection = Field(alias="system")
+    instruments: list[InstrumentSection] = Field(min_length=1)
+    functions: dict[str, FunctionSection] = Field(min_length=1)
+    groups: list[GroupSection]
+    target: DetectionSection = Field(alias="detection")
+    alarms: AlarmSection = AlarmSection()
+
+    @model_validator(mode="after")
+    def _references(self) -> PlantConfig:
+        problems = _instrument_problems(self.instruments) + _group_problems(self)
+        if problems:
+            raise Problems(*problems)
+        return self
+
+    @classmethod
+    def from_toml_text(cls, text: str, source: str = "<config>") -> PlantConfig:
+        """Parse and check a configuration.
+
+        Raises
+        ------
+        ConfigError
+            One line ``SOURCE: FIELD: problem``, the first problem found and how many
+            more there are; ``SOURCE: line L, column C: ...`` for a TOML syntax error.
+        """
+        try:
+            data = tomllib.loads(text)
+        except tomllib.TOMLDecodeError as error:
+            raise ConfigError(toml_message(error, source)) from None
+        try:
+            return cls.model_validate(data)
+        except ValidationError as error:
+            raise ConfigError(validation_message(error, cls, source)) from None
+
+    def system(self) -> System:
+        """The supervised system: functions, groups, twins, noise.
+
+        Only instruments without a twin pass their declared noise on: identification
+        estimates a twinned instrument's noise from the difference with its twin.
+        """
+        return System(
+            name=self.plant.name,
+            functions={
+                name: function.build(f"functions.{name}.expression")
+                for name, function in self.functions.items()
+            },
+            groups=tuple(Group(g.name, g.function, dict(g.sensors)) for g in self.groups),
+            twins={i.name: i.twin for i in self.instruments if i.twin is not None},
+            noise={
+                i.name: i.noise for i in self.instruments if i.twin is None and i.noise is not None
+            },
+        )
+
+    def detection(self) -> DetectionSettings:
+        """The false-alarm target and the isolation horizon."""
+        target = self.target
+        if target.false_alarms_per_day is not None:
+            return DetectionSettings(DAY / target.false_alarms_per_day, horizon=target.horizon)
+        return DetectionSettings(run_length=target.arl0, horizon=target.horizon)
+
+    @property
+    def priorities(self) -> dict[str, Priority]:
+        """The priority of each kind of alarm (``sensor_fault``, ...)."""
+        return dict(self.alarms.priorities)
+
+    @property
+    def communication_timeout(self) -> float:
+        """Seconds of silence after which the connection is lost."""
+        return self.alarms.communication_timeout
+
+    def columns(self) -> tuple[str, ...]:
+        """The columns a recording must have, ``time`` first."""
+        return ("time", *(instrument.column for instrument in self.instruments))
+
+    def rename_columns(self, table: pd.DataFrame) -> pd.DataFrame:
+        """The recording with its columns renamed to instrument names."""
+        return table.rename(columns={i.column: i.name for i in self.instruments})
+
+
+def _listed(names: Iterable[str]) -> str:
+    return ", ".join(sorted(names)) or "none"
+
+
+def _duplicates(values: list[str], where: str, key: str) -> Found:
+    """Each value used again, at its later position, naming the first."""
+    first: dict[str, int] = {}
+    found: Found = []
+    for k, value in enumerate(values):
+        if value in first:
+            found.append(((where, k, key), f"{value!r} is also used by {where}[{first[value]}]"))
+        first.setdefault(value, k)
+    return found
+
+
+def _instrument_problems(instruments: list[InstrumentSection]) -> Found:
+    found = _duplicates([i.name for i in instruments], "instruments", "name")
+    found += _duplicates([i.column for i in instruments], "instruments", "column")
+    by_name = {i.name: i for i in instruments}
+    for k, instrument in enumerate(instruments):
+        twin = instrument.twin
+        where: Location = ("instruments", k, "twin")
+        if twin is not None and twin not in by_name:
+            found.append((where, f"unknown instrument {twin!r}; the instruments are "
+                                 f"{_listed(by_name)}"))
+        elif twin is not None and twin == instrument.name:
+            found.append((where, "an instrument cannot be its own twin"))
+        elif twin is not None and by_name[twin].twin != instrument.name:
+            back = by_name[twin].twin
+            named = f"names {back!r}" if back else "names no twin"
+            found.append((where, f"twins must name each other, but {twin!r} {named}"))
+        if twin is None and instrument.noise is None:
+            found.append((("instruments", k, "noise"), "required for an instrument without a "
+                          f"twin: the standard deviation of its noise in {instrument.unit!r}"))
+    return found
+
+
+def _group_problems(config: PlantConfig) -> Found:
+    found: Found = []
+    instruments = {i.name for i in config.instruments}
+    if len(config.groups) < MINIMUM_GROUPS:
+        found.append((("groups",), f"isolating a faulty group needs at least {MINIMUM_GROUPS} "
+                      f"groups, got {len(config.groups)}"))
+    found += _duplicates([g.name for g in config.groups], "groups", "name")
+    for k, group in enumerate(config.groups):
+        function = config.functions.get(group.function)
+        if function is None:
+            found.append((("groups", k, "function"), f"unknown function {group.function!r}; "
+                          f"the functions are {_listed(config.functions)}"))
+            continue
+        roles = function.roles
+        for role, device in group.sensors.items():
+            where: Location = ("groups", k, "sensors", role)
+            if role not in roles:
+                found.append((where, f"function {group.function!r} has no input {role!r}; its "
+                              f"inputs are {', '.join(roles)}"))
+            elif device not in instruments:
+                found.append((where, f"unknown instrument {device!r}; the instruments are "
+                              f"{_listed(instruments)}"))
+        missing = [role for role in roles if role not in group.sensors]
+        if missing:
+            found.append((("groups", k, "sensors"), f"function {group.function!r} also needs "
+                          f"the input{'s' if len(missing) > 1 else ''} {', '.join(missing)}"))
+        devices = list(group.sensors.values())
+        repeated = sorted({device for device in devices if devices.count(device) > 1})
+        if repeated:
+            found.append((("groups", k, "sensors"), f"reads {', '.join(repeated)} for more than "
+                          "one input"))
+    for name in config.functions:
+        if not re.match(IDENTIFIER, name):
+            found.append((("functions", name), "a function name must be letters, digits and _, "
+                          "not starting with a digit"))
+        elif not any(group.function == name for group in config.groups):
+            found.append((("functions", name), "no group evaluates this function"))
+    return found

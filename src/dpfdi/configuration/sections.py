@@ -1,0 +1,215 @@
+"""The tables of a configuration file, one pydantic model each.
+
+Every model refuses unknown fields and values of the wrong type (strict mode: a
+number written as text is an error, not a guess), and checks what concerns its own
+fields; the references between tables are checked by
+:class:`~dpfdi.configuration.plant.PlantConfig`. A problem found across fields is
+raised as :class:`Problems` carrying the path of the field it concerns, so that the
+message names ``instruments[3].valid_range`` rather than the whole entry.
+"""
+
+from __future__ import annotations
+
+from typing import Annotated, Any, Literal
+
+from pydantic import BaseModel, ConfigDict, Field, model_validator
+
+from dpfdi.errors import ConfigError
+from dpfdi.redundancy.expression_function import ExpressionFunction
+from dpfdi.redundancy.functions import ThrusterActive, ThrusterReactive
+from dpfdi.redundancy.model_function import ModelFunction
+from dpfdi.supervisor.alarms import Priority
+
+__all__ = [
+    "BUILTINS",
+    "IDENTIFIER",
+    "AlarmSection",
+    "DetectionSection",
+    "FunctionSection",
+    "GroupSection",
+    "InstrumentSection",
+    "Location",
+    "PrioritySection",
+    "Problems",
+    "Section",
+    "SystemSection",
+]
+
+#: The built-in model functions, by the name ``builtin = "..."`` takes.
+BUILTINS: dict[str, type[ModelFunction]] = {
+    "thruster.active": ThrusterActive,
+    "thruster.reactive": ThrusterReactive,
+}
+#: Names of instruments, functions, inputs and parameters: a letter or _, then letters,
+#: digits and _, so that they can appear in expressions and CSV headers.
+IDENTIFIER = r"^[A-Za-z_][A-Za-z0-9_]*$"
+Identifier = Annotated[str, Field(pattern=IDENTIFIER)]
+#: Where a field sits in the file, as pydantic gives it: ``("groups", 2, "sensors")``.
+Location = tuple[str | int, ...]
+
+
+class Problems(ValueError):
+    """Problems found across fields, each at its own location.
+
+    Locations are relative to the model that raises them.
+    """
+
+    def __init__(self, *items: tuple[Location, str]) -> None:
+        super().__init__("; ".join(message for _, message in items))
+        self.items = items
+
+
+class Section(BaseModel):
+    """Base of every table: strict, closed, immutable.
+
+    Unknown fields, wrong types and non-finite numbers are refused.
+    """
+
+    model_config = ConfigDict(extra="forbid", strict=True, frozen=True, allow_inf_nan=False)
+
+
+class SystemSection(Section):
+    """``[system]``: name, sample rate [Hz] and description."""
+
+    name: str = Field(min_length=1)
+    sample_rate: float = Field(default=10.0, gt=0)
+    description: str = ""
+
+
+class InstrumentSection(Section):
+    """One ``[[instruments]]`` entry; ``column`` defaults to the name.
+
+    ``noise`` is the standard deviation of the reading's noise in ``unit``; it may be
+    left out when the instrument has a twin, since identification estimates it from
+    the difference of the two.
+    """
+
+    name: Identifier
+    column: str = Field(min_length=1)
+    unit: str
+    noise: float | None = Field(default=None, ge=0)
+    quantum: float = Field(default=0.0, ge=0)
+    valid_range: list[float] = Field(min_length=2, max_length=2)
+    sample_rate: float | None = Field(default=None, gt=0)
+    twin: str | None = None
+
+    @model_validator(mode="before")
+    @classmethod
+    def _default_column(cls, data: Any) -> Any:
+        if isinstance(data, dict) and "column" not in data and isinstance(data.get("name"), str):
+            return {**data, "column": data["name"]}
+        return data
+
+    @model_validator(mode="after")
+    def _ordered_range(self) -> InstrumentSection:
+        low, high = self.valid_range
+        if not low < high:
+            raise Problems((("valid_range",), f"low {low:g} must be below high {high:g}"))
+        return self
+
+    @property
+    def range(self) -> tuple[float, float]:
+        """``(low, high)`` of a valid reading, in ``unit``."""
+        return self.valid_range[0], self.valid_range[1]
+
+
+class FunctionSection(Section):
+    """``[functions.NAME]``: a built-in function or an expression.
+
+    An expression has inputs and parameters; it is compiled, and checked to be linear
+    in its parameters, when the file is read.
+    """
+
+    builtin: Literal["thruster.active", "thruster.reactive"] | None = None
+    expression: str | None = None
+    inputs: list[Identifier] | None = None
+    parameters: list[Identifier] | None = None
+
+    @model_validator(mode="after")
+    def _one_kind(self) -> FunctionSection:
+        kinds = f"either builtin = {' or '.join(map(repr, BUILTINS))} or expression = '...'"
+        if (self.builtin is None) == (self.expression is None):
+            raise Problems(((), f"give {kinds}, not {'both' if self.builtin else 'neither'}"))
+        if self.builtin is not None:
+            builtin = BUILTINS[self.builtin]
+            for key, fixed in (("inputs", builtin.roles), ("parameters", builtin.parameters)):
+                if getattr(self, key) is not None:
+                    listed = ", ".join(fixed)
+                    raise Problems(((key,), f"{self.builtin} fixes its {key} ({listed})"))
+            return self
+        if self.inputs is None:
+            raise Problems((("inputs",), "an expression needs its input roles, e.g. ['flow']"))
+        for key in ("inputs", "parameters"):
+            names: list[str] = getattr(self, key) or []
+            repeated = sorted({name for name in names if names.count(name) > 1})
+            if repeated:
+                raise Problems(((key,), f"{', '.join(repeated)} declared twice"))
+        try:
+            self.build()
+        except ConfigError as error:
+            raise Problems((("expression",), str(error).removeprefix("expression: "))) from None
+        return self
+
+    @property
+    def roles(self) -> tuple[str, ...]:
+        """The input roles a group must map to instruments."""
+        if self.builtin is not None:
+            return BUILTINS[self.builtin].roles
+        return tuple(self.inputs or ())
+
+    def build(self, field: str = "expression") -> ModelFunction:
+        """The model function; ``field`` names the expression in errors."""
+        if self.builtin is not None:
+            return BUILTINS[self.builtin]()
+        assert self.expression is not None, "checked by the validator"
+        return ExpressionFunction(
+            self.expression, self.inputs or (), self.parameters or (), field=field
+        )
+
+
+class GroupSection(Section):
+    """One ``[[groups]]`` entry: a function evaluated on instruments.
+
+    ``sensors`` maps each input role of the function to an instrument.
+    """
+
+    name: str = Field(min_length=1)
+    function: str
+    sensors: dict[str, str] = Field(min_length=1)
+
+
+class DetectionSection(Section):
+    """``[detection]``: the false-alarm target and the horizon.
+
+    The target is a rate per day or each test's ARL0 in samples.
+    One of the two is required: how often a false alarm may wake the operator is a
+    decision for whoever commissions the plant, not a default.
+    """
+
+    false_alarms_per_day: float | None = Field(default=None, gt=0)
+    arl0: float | None = Field(default=None, gt=1)
+    horizon: float = Field(default=120.0, gt=0)
+
+    @model_validator(mode="after")
+    def _one_target(self) -> DetectionSection:
+        if (self.false_alarms_per_day is None) == (self.arl0 is None):
+            amount = "not both" if self.arl0 is not None else "one is required"
+            raise Problems(((), f"give either false_alarms_per_day or arl0, {amount}"))
+        return self
+
+
+class PrioritySection(Section):
+    """``[alarms.priorities]``: the ISA-18.2 priority of each kind."""
+
+    sensor_fault: Priority = Field(default=Priority.HIGH, strict=False)
+    communication_loss: Priority = Field(default=Priority.HIGH, strict=False)
+    range: Priority = Field(default=Priority.MEDIUM, strict=False)
+    process_change: Priority = Field(default=Priority.LOW, strict=False)
+    reconfigured: Priority = Field(default=Priority.LOW, strict=False)
+
+
+class AlarmSection(Section):
+    """``[alarms]``: priorities and the communication timeout [s]."""
+
+    priorities: PrioritySection = PrioritySection()
+    communication_timeout: float = Field(default=2.0, gt=0)

@@ -81,7 +81,8 @@ def test_alarm_acknowledgment_and_events_query(recording: dict[str, Path], tmp_p
     assert again.returncode == 2 and "already acknowledged" in again.stderr
     alarms = [json.loads(line) for line in dpfdi("alarms", "--db", db, "--json",
                                                   check=True).stdout.splitlines()]
-    assert alarms[0]["state"] == "active-acknowledged" and alarms[0]["acknowledged_by"] == "J. Smith"
+    assert alarms[0]["state"] == "active-acknowledged"
+    assert alarms[0]["acknowledged_by"] == "J. Smith"
     kinds = [json.loads(line)["kind"] for line in dpfdi("events", "--db", db, "--json",
                                                          check=True).stdout.splitlines()]
     assert kinds.count("verdict") == 1 and "state" in kinds and kinds[-1] == "alarm"

@@ -255,11 +255,11 @@ def identify(
     except (ValueError, np.linalg.LinAlgError) as error:
         raise InputDataError(source, f"cannot identify: {error}") from None
     errors = np.sqrt(np.diag(fit.covariance))
-    for name, value, error in zip(system.parameter_names, fit.theta, errors, strict=True):
-        if not error < abs(value):
+    for name, value, spread in zip(system.parameter_names, fit.theta, errors, strict=True):
+        if not spread < abs(value):
             raise InputDataError(
                 source,
-                f"the data do not excite the model: {name} = {value:.4g} ± {error:.2g} is "
+                f"the data do not excite the model: {name} = {value:.4g} ± {spread:.2g} is "
                 "undetermined; record a step test with several levels ahead and astern",
             )
     model = IdentifiedModel(

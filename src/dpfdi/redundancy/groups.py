@@ -2,7 +2,8 @@
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
+from itertools import combinations
 from typing import TYPE_CHECKING
 
 import numpy as np
@@ -27,6 +28,9 @@ class GroupOutputs:
     (groups, samples, parameters) holds each value's derivative with respect to
     the full parameter vector, for propagating its covariance; ``valid`` marks the
     samples away from the record's ends, where the filters are fully supported.
+    ``shared_variances`` holds, for pairs of groups that read a common instrument,
+    the predicted variance of their difference — the shared noise cancels in it,
+    so it is not the sum of the two groups' variances.
     """
 
     names: tuple[str, ...]
@@ -35,6 +39,7 @@ class GroupOutputs:
     variances: FloatArray
     gradients: FloatArray
     valid: NDArray[np.bool_]
+    shared_variances: dict[tuple[int, int], FloatArray] = field(default_factory=dict)
 
 
 def group_inputs(table: pd.DataFrame, sensors: dict[str, str]) -> dict[str, FloatArray]:
@@ -76,8 +81,48 @@ def evaluate_groups(
     valid = np.ones(samples, dtype=bool)
     valid[: smoother.margin] = False
     valid[samples - smoother.margin :] = False
+    shared = {
+        (i, j): _joint_variance(table, model, system, i, j)
+        for i, j in combinations(range(len(system.groups)), 2)
+        if set(system.groups[i].devices) & set(system.groups[j].devices)
+    }
     return GroupOutputs(
         names=tuple(g.name for g in system.groups), time=time,
         values=np.vstack(values), variances=np.vstack(variances),
-        gradients=np.stack(gradients), valid=valid,
+        gradients=np.stack(gradients), valid=valid, shared_variances=shared,
     )
+
+
+#: Noise realisations of the joint propagation.
+_REALISATIONS = 4
+
+
+def _joint_variance(
+    table: pd.DataFrame, model: IdentifiedModel, system: System, first: int, second: int
+) -> FloatArray:
+    """Variance of ``MV_first - MV_second`` from the noise of every instrument they read,
+    the same realisation entering both where they share one (numerical propagation)."""
+    smoother = model.smoother
+    groups = (system.groups[first], system.groups[second])
+    devices = sorted(set(groups[0].devices) | set(groups[1].devices))
+
+    def difference(data: pd.DataFrame) -> FloatArray:
+        out = []
+        for group in groups:
+            function = system.functions[group.function]
+            theta = model.theta[system.parameter_slice(group.function)]
+            out.append(function.evaluate(group_inputs(data, dict(group.sensors)), theta, smoother))
+        return np.asarray(out[0] - out[1], dtype=float)
+
+    base = difference(table)
+    rng = np.random.default_rng(7)
+    total = np.zeros_like(base)
+    for _ in range(_REALISATIONS):
+        noisy = table.copy()
+        for device in devices:
+            values = noisy[device].to_numpy(float)
+            noisy[device] = values + model.noise[device] * rng.standard_normal(values.shape)
+        total += (difference(noisy) - base) ** 2 / _REALISATIONS
+    width = 2 * smoother.margin + 1
+    padded = np.pad(total, smoother.margin, mode="edge")
+    return np.convolve(padded, np.ones(width) / width, mode="valid")

@@ -28,7 +28,9 @@ def pair_residuals(
     (``dᵀ·V·d`` with ``d`` the residual's gradient with respect to the parameters).
     """
     residual = outputs.values[first] - outputs.values[second]
-    noise_variance = outputs.variances[first] + outputs.variances[second]
+    noise_variance = outputs.shared_variances.get(
+        (first, second), outputs.variances[first] + outputs.variances[second]
+    )
     floor = 1e-12 * max(float(np.max(noise_variance)), 1.0)
     gradient = outputs.gradients[first] - outputs.gradients[second]
     parameter_variance = np.einsum("tp,pq,tq->t", gradient, model.covariance, gradient)

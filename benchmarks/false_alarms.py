@@ -67,7 +67,7 @@ from numpy.typing import NDArray
 
 from dpfdi.detect import DetectionSettings, DriftGlr, MeanCusum, VarianceCusum, first_alarm
 from dpfdi.detect.base import SequentialTest
-from dpfdi.detect.calibration import measure_run_length, threshold_for
+from dpfdi.detect.calibration import TESTS, measure_run_length, threshold_for
 from dpfdi.detect.decorrelate import Whitener
 from dpfdi.diagnosis import diagnose
 from dpfdi.identify import IdentifiedModel, identify
@@ -117,13 +117,6 @@ TEST_FACTORIES: dict[str, Callable[[float], SequentialTest]] = {
     "mean": MeanCusum.for_run_length,
     "variance": VarianceCusum.for_run_length,
     "drift": DriftGlr.for_run_length,
-}
-
-#: Each test from its threshold, for :func:`measure_run_length`.
-THRESHOLD_FACTORIES: dict[str, Callable[[float], SequentialTest]] = {
-    "mean": MeanCusum,
-    "variance": VarianceCusum,
-    "drift": DriftGlr,
 }
 
 
@@ -463,9 +456,11 @@ def main() -> None:
           f"{'ratio':>8}")
     for offset, target in enumerate(TARGETS):
         for k, name in enumerate(RESIDUAL_TESTS):
+            # The calibrated parameter of the test (the mean's is a log component ARL0).
             threshold = threshold_for(name, target / REFERENCE_BLOCK)
+            factory = TESTS[name][0]
             arl, alarms = measure_run_length(
-                THRESHOLD_FACTORIES[name], threshold, REFERENCE_SAMPLES, seed=77 + 10 * offset + k
+                factory, threshold, REFERENCE_SAMPLES, seed=77 + 10 * offset + k
             )
             arl = arl if alarms else math.inf
             print(f"{name:<10}{target:>8.0e}{threshold:>11.3f}{format_arl(arl):>15}{alarms:>8}"

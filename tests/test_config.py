@@ -342,7 +342,7 @@ def test_check_summarises_the_thruster(tmp_path: Path, cli: typer.Typer) -> None
     path = tmp_path / "thruster.toml"
     CliRunner().invoke(cli, ["config", "init", str(path)])
     result = CliRunner().invoke(cli, ["config", "check", str(path)])
-    assert result.stdout.splitlines()[1:] == [
+    assert result.stdout.splitlines()[1:7] == [
         "system: DP thruster, 10 Hz",
         "instruments (7): sp_q, ia, ia_r, va, va_r, n, n_r",
         "functions (2): active (thruster.active), reactive (thruster.reactive)",
@@ -351,6 +351,11 @@ def test_check_summarises_the_thruster(tmp_path: Path, cli: typer.Typer) -> None
         "twins (3): ia = ia_r, n = n_r, va = va_r",
         "detection: one false alarm per 90 days, horizon 120 s",
     ]
+    report = result.stdout.splitlines()[8:]
+    assert [line.split(":")[0].strip() for line in report] == [
+        "ia", "va", "n", "ia_r", "va_r", "n_r", "sp_q"]
+    assert all("not detectable" not in line for line in report[:6])
+    assert "sp_q: not detectable" in report[6]
 
 
 def test_init_refuses_to_overwrite_without_force(tmp_path: Path, cli: typer.Typer) -> None:

@@ -148,14 +148,18 @@ def demo(
 @app.command()
 @_user_errors
 def isolability(
+    config: Annotated[Path | None, typer.Option(help="Configuration file (TOML).")] = None,
     as_json: Annotated[bool, typer.Option("--json", help="Print one JSON object.")] = False,
 ) -> None:
     """Which single sensor faults the groups can detect and isolate, and why not."""
-    from dpfdi.redundancy.system import THRUSTER
+    from dpfdi.cli_supervisor import supervised_system
+    from dpfdi.configuration import default_config, load_config
     from dpfdi.report import print_isolability
     from dpfdi.rules.isolability import isolability as report_isolability
 
-    report = report_isolability(THRUSTER, ["sp_q"])
+    plant = load_config(config) if config is not None else default_config()
+    names = [i.name for i in plant.instruments]
+    report = report_isolability(supervised_system(plant), names)
     if as_json:
         sys.stdout.write(json.dumps([entry.to_dict() for entry in report]) + "\n")
     else:

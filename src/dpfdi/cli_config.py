@@ -82,6 +82,13 @@ def summary_lines(config: PlantConfig) -> list[str]:
     groups (3): P_el: electrical(i, u), P_hyd1: hydraulic(q, p, t1), P_hyd2: hydraulic(q, p, t2)
     twins (1): t1 = t2
     detection: one false alarm per 90 days, horizon 120 s
+    isolability of single sensor faults:
+      i: group only — P_el is isolated, but it also reads u and i has no twin to tell them apart
+      u: group only — P_el is isolated, but it also reads i and u has no twin to tell them apart
+      q: detectable, not isolable — read by P_hyd1, P_hyd2: a fault disturbs all of them at once, a pattern that matches no single faulty group
+      p: detectable, not isolable — read by P_hyd1, P_hyd2: a fault disturbs all of them at once, a pattern that matches no single faulty group
+      t1: isolable — the pattern of P_hyd1, then the comparison with its twin t2
+      t2: isolable — the pattern of P_hyd2, then the comparison with its twin t1
     """
     functions = []
     for name, function in config.functions.items():
@@ -104,4 +111,20 @@ def summary_lines(config: PlantConfig) -> list[str]:
         f"groups ({len(groups)}): " + ", ".join(groups),
         f"twins ({len(twins)}): " + (", ".join(f"{a} = {b}" for a, b in twins) or "none"),
         f"detection: {goal}, horizon {target.horizon:g} s",
+        "isolability of single sensor faults:",
+        *(f"  {line}" for line in isolability_lines(config)),
     ]
+
+
+def isolability_lines(config: PlantConfig) -> list[str]:
+    """One line per instrument: detectable / isolable, and why."""
+    from dpfdi.cli_supervisor import supervised_system
+    from dpfdi.rules.isolability import isolability
+
+    names = [i.name for i in config.instruments]
+    lines = []
+    for entry in isolability(supervised_system(config), names):
+        verdict = ("isolable" if entry.isolable else "group only" if entry.group_isolable
+                   else "detectable, not isolable" if entry.detectable else "not detectable")
+        lines.append(f"{entry.sensor}: {verdict} — {entry.reason}")
+    return lines

@@ -20,7 +20,7 @@ from rich.table import Table
 
 from dpfdi.errors import ConfigError
 
-__all__ = ["register"]
+__all__ = ["register", "supervised_system"]
 
 console = Console()
 
@@ -52,7 +52,8 @@ def _load(config_path: Path | None) -> Any:
     return load_config(config_path) if config_path is not None else default_config()
 
 
-def _system_of(config: Any) -> Any:
+def supervised_system(config: Any) -> Any:
+    """The configuration's system, with its variables (from the twins) and notes."""
     from dpfdi.redundancy.system import THRUSTER
 
     system = config.system()
@@ -108,7 +109,7 @@ def register(app: typer.Typer, user_errors: Callable[[Any], Any]) -> None:
         from dpfdi.supervisor.scheduler import Supervisor, SupervisorOptions
 
         plant = _load(config)
-        system = _system_of(plant)
+        system = supervised_system(plant)
         factor = _speed(speed)
         columns = {i.column: i.name for i in plant.instruments}
         identified = IdentifiedModel.load(model) if model is not None else None

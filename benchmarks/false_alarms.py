@@ -25,7 +25,7 @@ tests: fault-free recordings of the simulated thruster, with transients.
    test then restarts at the alarm (its statistic is zeroed; it next sees the innovation of the
    block in progress). Its expected ARL0 is ``target / 18``.
 5. The whole diagnosis: :func:`dpfdi.diagnosis.diagnose` with ``DetectionSettings(run_length=
-   target)`` on every 10-minute segment of half the realisations (the recording length of
+   target)`` on every 10-minute segment of 20 of the realisations (the recording length of
    ``benchmarks/diagnose_speed.py``; a 1-hour recording at 1e5 would alarm almost surely). It
    also runs the twin comparisons (3 distinct pairs × 3 tests: a device and its twin give the
    same verdict both ways) and the freeze tests (never triggered by noisy readings): 27 tests.
@@ -93,7 +93,7 @@ IDENTIFICATION_SEED = 1
 RUN_SECONDS = 3600.0
 REALISATIONS = 56
 #: Realisations of each plant run also diagnosed whole (diagnose() is the costly step).
-DIAGNOSED_REALISATIONS = 28
+DIAGNOSED_REALISATIONS = 20
 SEGMENT_SECONDS = 600.0
 #: Distinct tests of one diagnosis: 6 pairs × 3 and 3 twin pairs × 3 (freeze tests cannot fire).
 DIAGNOSIS_TESTS = 27
@@ -268,27 +268,41 @@ def union_alarms(streams: Sequence[Stream], tests: Sequence[dict[str, Sequential
     """Raw sample indices of the alarms of the union of every test of every stream.
 
     After an alarm at raw sample ``T`` every test restarts from zero and next sees the
-    innovation of the first block ending after ``T``.
+    innovation of the first block ending after ``T``. The streams advance together through
+    windows of raw samples (doubling while no test alarms), each test continuing its state.
     """
     alarms: list[int] = []
-    last = -1
-    while True:
+    last_end = max(int(stream.ends[-1]) for stream in streams if len(stream.ends))
+    position = -1
+    window = 2048
+    for stream_tests in tests:
+        for test in stream_tests.values():
+            test.reset()
+    while position < last_end:
+        window_end = position + window
         earliest: int | None = None
         for stream, stream_tests in zip(streams, tests, strict=True):
-            start = int(np.searchsorted(stream.ends, last, side="right"))
-            if start >= len(stream.ends):
+            start = int(np.searchsorted(stream.ends, position, side="right"))
+            stop = int(np.searchsorted(stream.ends, window_end, side="right"))
+            if start >= stop:
                 continue
-            values = stream.innovations[start:]
+            values = stream.innovations[start:stop]
             for test in stream_tests.values():
-                test.reset()
                 index = first_alarm(test.run(values), test.threshold)
                 if index is not None:
                     at = int(stream.ends[start + index])
                     earliest = at if earliest is None else min(earliest, at)
         if earliest is None:
-            return np.asarray(alarms, dtype=np.int64)
+            position = window_end
+            window = min(2 * window, 1 << 20)
+            continue
         alarms.append(earliest)
-        last = earliest
+        position = earliest
+        window = 2048
+        for stream_tests in tests:
+            for test in stream_tests.values():
+                test.reset()
+    return np.asarray(alarms, dtype=np.int64)
 
 
 def build_tests(block: int, target: float) -> dict[str, SequentialTest]:

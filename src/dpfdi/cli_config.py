@@ -79,7 +79,7 @@ def summary_lines(config: PlantConfig) -> list[str]:
     system: centrifugal pump, 10 Hz
     instruments (6): i, u, q, p, t1, t2
     functions (2): electrical (expression in r), hydraulic (expression in a, b, c)
-    groups (3): P_el: electrical(i, u), P_hyd1: hydraulic(q, p, t1), P_hyd2: hydraulic(q, p, t2)
+    groups (3): P_el: electrical(i, u), P_hyd1: hydraulic(q, p, t1), P_hyd2: hydraulic(q, p,
     twins (1): t1 = t2
     detection: one false alarm per 90 days, horizon 120 s
     isolability of single sensor faults:

@@ -32,6 +32,7 @@ def supervisor_state(supervisor: Supervisor) -> dict[str, Any]:
         "fault_device": s.fault_device,
         "fault_alarm": s.fault_alarm,
         "detected_at": s.detected_at,
+        "refine_at": s.refine_at,
         "phase_since": s.phase_since,
         "last_time": s.last_time,
         "rejected": s.rejected,
@@ -60,6 +61,7 @@ def restore_supervisor(supervisor: Supervisor, state: dict[str, Any]) -> None:
     s.fault_device = state["fault_device"]
     s.fault_alarm = state["fault_alarm"]
     s.detected_at = state["detected_at"]
+    s.refine_at = state.get("refine_at")
     s.phase_since = float(state["phase_since"])
     s.last_time = state["last_time"]
     s.rejected = int(state["rejected"])

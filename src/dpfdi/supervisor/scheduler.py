@@ -46,6 +46,9 @@ class Phase(StrEnum):
     AWAITING_REPAIR = "awaiting-repair"
 
 
+#: After an isolation, the fault's type and size are estimated again on this much more data [s].
+REFINEMENT_DELAY = 60.0
+
 #: Alarm priority of each alarm kind.
 DEFAULT_PRIORITIES: Mapping[str, Priority] = {
     "sensor-fault": Priority.HIGH,
@@ -64,7 +67,7 @@ class SupervisorOptions:
     confirmation_time: float = 60.0
     identification_time: float = 600.0
     communication_timeout: float = 2.0
-    history: float = 120.0
+    history: float = 240.0
     priorities: Mapping[str, Priority] = field(default_factory=lambda: dict(DEFAULT_PRIORITIES))
     ranges: Mapping[str, tuple[float, float]] = field(default_factory=dict)
     units: Mapping[str, str] = field(default_factory=dict)
@@ -92,6 +95,7 @@ class Supervisor:
         self.fault_device: str | None = None
         self.fault_alarm: str | None = None
         self.detected_at: float | None = None
+        self.refine_at: float | None = None
         self.phase_since = 0.0
         self.last_time: float | None = None
         self.rejected = 0
@@ -239,6 +243,15 @@ class Supervisor:
                 self.fault_device = None
             self._enter(Phase.SUPERVISING, time,
                         f"every check consistent for {self.options.confirmation_time:g} s")
+        if self.refine_at is not None and time >= self.refine_at:
+            self.refine_at = None
+            fault = self._identify_fault(self.fault_device) if self.fault_device else None
+            if fault is not None and self.fault_device is not None:
+                unit = self.options.units.get(self.fault_device, "")
+                line = fault.describe(self.fault_device, unit)
+                self.emit(time, "fault-estimate", f"refined: {line}",
+                          sensor=self.fault_device, fault_type=fault.kind,
+                          fault_parameters=fault.to_dict())
         if self.phase is not Phase.FAULT_DETECTED:
             return
         decision = decide(self.system, self.monitor.matrix(), self.monitor.disagreeing_pairs(),
@@ -281,6 +294,7 @@ class Supervisor:
             self._enter(Phase.SUPERVISING, time, f"reconfigured: {spare} replaces {device}")
             return
         self.fault_device = device
+        self.refine_at = time + REFINEMENT_DELAY if fault is not None else None
         self.fault_alarm = f"{self.options.source}/{device}/{kind or 'sensor-fault'}"
         self._alarm(self.fault_alarm, kind or "sensor-fault", time, description, device)
         self._enter(Phase.AWAITING_REPAIR, time, f"{device} isolated; waiting for repair")

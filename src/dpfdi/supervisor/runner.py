@@ -25,6 +25,7 @@ from dpfdi.sources.stream import Sample
 from dpfdi.store.sqlite import Store
 from dpfdi.supervisor.checkpoint import restore_supervisor, supervisor_state
 from dpfdi.supervisor.events import Event
+from dpfdi.supervisor.fleet import Fleet
 from dpfdi.supervisor.scheduler import Supervisor
 
 __all__ = ["RunSummary", "run"]
@@ -47,7 +48,7 @@ class RunSummary:
 
 def run(
     samples: Callable[[], Iterator[Sample]],
-    supervisor: Supervisor,
+    supervisor: Supervisor | Fleet,
     store: Store,
     *,
     speed: float | None = None,
@@ -61,7 +62,10 @@ def run(
     saved = store.load_state(CHECKPOINT_KEY)
     position = 0
     if saved is not None:
-        restore_supervisor(supervisor, saved["supervisor"])
+        if isinstance(supervisor, Fleet):
+            supervisor.restore(saved["supervisor"])
+        else:
+            restore_supervisor(supervisor, saved["supervisor"])
         position = int(saved["position"])
     store.save_state(RUNNER_KEY, {"pid": os.getpid()})
     resumed_from = position
@@ -108,7 +112,8 @@ def run(
 
 
 def _commit(
-    store: Store, supervisor: Supervisor, events: list[Event], signals: list[tuple[Any, ...]],
+    store: Store, supervisor: Supervisor | Fleet, events: list[Event],
+    signals: list[tuple[Any, ...]],
     position: int, last_record: float, on_event: Callable[[Event], None] | None,
 ) -> int:
     written = 0
@@ -143,7 +148,10 @@ def _commit(
         store.save_state(CHECKPOINT_KEY, {
             "position": position,
             "last_record": last_record if math.isfinite(last_record) else None,
-            "supervisor": supervisor_state(supervisor),
+            "supervisor": (
+                supervisor.state() if isinstance(supervisor, Fleet)
+                else supervisor_state(supervisor)
+            ),
         }, time=supervisor.last_time)
     return written
 

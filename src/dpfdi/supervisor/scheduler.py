@@ -82,13 +82,14 @@ class Supervisor:
         model: IdentifiedModel | None,
         settings: DetectionSettings | None = None,
         options: SupervisorOptions | None = None,
+        alarms: AlarmManager | None = None,
     ) -> None:
         self.base_system = system
         self.system = system
         self.model = model
         self.settings = settings or DetectionSettings()
         self.options = options or SupervisorOptions()
-        self.alarms = AlarmManager()
+        self.alarms = alarms if alarms is not None else AlarmManager()
         self.monitor: Monitor | None = None
         self.phase = Phase.IDENTIFYING
         self.substitutions: list[tuple[str, str]] = []

@@ -1,0 +1,118 @@
+"""One supervisor process for a vessel's thrusters.
+
+Each thruster has its own :class:`~dpfdi.supervisor.scheduler.Supervisor` (its
+own model, tests and scheduler state); they share one alarm list so alarm ids
+are unique on the vessel, and every event and alarm names its thruster (the
+event's ``source``) and sensor. A recording of the vessel has one column per
+thruster instrument, prefixed by the thruster's name: ``T1.ia``, ``T2.n_r``.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Mapping
+from typing import Any
+
+from dpfdi.supervisor.alarms import AlarmManager
+from dpfdi.supervisor.events import Event
+from dpfdi.supervisor.scheduler import Supervisor, SupervisorOptions
+from dpfdi.supervisor.validated import ValidatedSignal
+
+__all__ = ["Fleet", "split_reading"]
+
+#: Separator between a thruster's name and an instrument in column names.
+SEPARATOR = "."
+
+
+def split_reading(reading: Mapping[str, float], names: list[str]) -> dict[str, dict[str, float]]:
+    """Readings by thruster, from prefixed columns.
+
+    >>> split_reading({"T1.ia": 1.0, "T2.ia": 2.0, "time": 0.0}, ["T1", "T2"])
+    {'T1': {'ia': 1.0}, 'T2': {'ia': 2.0}}
+    """
+    parts: dict[str, dict[str, float]] = {name: {} for name in names}
+    for column, value in reading.items():
+        name, dot, instrument = column.partition(SEPARATOR)
+        if dot and name in parts:
+            parts[name][instrument] = value
+    return parts
+
+
+class Fleet:
+    """The thrusters' supervisors behind the interface of one supervisor."""
+
+    def __init__(self, supervisors: Mapping[str, Supervisor]) -> None:
+        self.alarms = AlarmManager()
+        self.supervisors = dict(supervisors)
+        for supervisor in self.supervisors.values():
+            supervisor.alarms = self.alarms
+        self.options = SupervisorOptions(source="vessel")
+        self.pending: list[Event] = []
+        self.sequence = 0
+
+    @property
+    def last_time(self) -> float | None:
+        times = [s.last_time for s in self.supervisors.values() if s.last_time is not None]
+        return max(times) if times else None
+
+    @property
+    def rejected(self) -> int:
+        return sum(s.rejected for s in self.supervisors.values())
+
+    @property
+    def latest(self) -> list[ValidatedSignal]:
+        return [
+            ValidatedSignal(v.time, f"{name}{SEPARATOR}{v.variable}", v.value, v.quality, v.origin)
+            for name, s in self.supervisors.items() for v in s.latest
+        ]
+
+    def step(self, time: float, reading: Mapping[str, float]) -> None:
+        for name, part in split_reading(reading, list(self.supervisors)).items():
+            self.supervisors[name].step(time, part)
+
+    def tick(self, now: float) -> None:
+        for supervisor in self.supervisors.values():
+            supervisor.tick(now)
+
+    def emit(self, time: float, kind: str, message: str, **extra: Any) -> None:
+        self.sequence += 1
+        sensor = extra.pop("sensor", None)
+        self.pending.append(Event(time, kind, "vessel", message, sensor, extra, self.sequence))
+
+    def drain(self) -> list[Event]:
+        events = self.pending
+        self.pending = []
+        for supervisor in self.supervisors.values():
+            events.extend(supervisor.drain())
+        return sorted(events, key=lambda e: (e.time if math.isfinite(e.time) else 0.0,
+                                             e.source, e.sequence))
+
+    def acknowledge(self, alarm_id: int, *, operator: str, time: float, comment: str = "",
+                    recorded: bool = False) -> None:
+        source = self.alarms.get(alarm_id).source
+        owner = self.supervisors.get(source)
+        if owner is None:
+            self.alarms.acknowledge(alarm_id, operator=operator, time=time, comment=comment)
+            return
+        owner.acknowledge(alarm_id, operator=operator, time=time, comment=comment,
+                          recorded=recorded)
+
+    def state(self) -> dict[str, Any]:
+        """JSON-ready state of every supervisor and of the shared alarm list."""
+        from dpfdi.supervisor.checkpoint import supervisor_state
+
+        return {
+            "alarms": self.alarms.snapshot(),
+            "sequence": self.sequence,
+            "thrusters": {name: supervisor_state(s) for name, s in self.supervisors.items()},
+        }
+
+    def restore(self, state: dict[str, Any]) -> None:
+        """Inverse of :meth:`state`."""
+        from dpfdi.supervisor.checkpoint import restore_supervisor
+
+        self.alarms = AlarmManager.restore(state["alarms"])
+        self.sequence = int(state["sequence"])
+        for name, saved in state["thrusters"].items():
+            restore_supervisor(self.supervisors[name], saved)
+            self.supervisors[name].alarms = self.alarms

@@ -1,0 +1,87 @@
+"""One supervisor process watching several thrusters, columns prefixed by thruster."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import pandas as pd
+
+from dpfdi.identify import IdentifiedModel
+from dpfdi.plant import PlantRun, StepTest, simulate
+from dpfdi.redundancy.system import THRUSTER
+from dpfdi.sensors import measure, parse_fault
+from dpfdi.sources.stream import Sample
+from dpfdi.store.sqlite import Store
+from dpfdi.supervisor.fleet import Fleet
+from dpfdi.supervisor.runner import run
+from dpfdi.supervisor.scheduler import Supervisor, SupervisorOptions
+
+
+def vessel_table(first: PlantRun, second: PlantRun, faults: dict[str, list[str]]) -> pd.DataFrame:
+    parts = []
+    for name, plant, seed in (("T1", first, 1), ("T2", second, 2)):
+        table = measure(plant, [parse_fault(f) for f in faults.get(name, [])], seed=seed)
+        parts.append(table.drop(columns="time").add_prefix(f"{name}."))
+    return pd.concat([pd.DataFrame({"time": first.time}), *parts], axis=1)
+
+
+def fleet(model: IdentifiedModel) -> Fleet:
+    return Fleet({
+        name: Supervisor(THRUSTER, model, options=SupervisorOptions(source=name,
+                                                                    confirmation_time=30.0))
+        for name in ("T1", "T2")
+    })
+
+
+def samples(table: pd.DataFrame):  # type: ignore[no-untyped-def]
+    def generate():  # type: ignore[no-untyped-def]
+        for row, record in enumerate(table.to_dict("records"), start=1):
+            time = float(record.pop("time"))
+            yield Sample(row, time, {str(k): float(v) for k, v in record.items()})
+    return generate
+
+
+def test_events_and_alarms_name_the_thruster_and_the_sensor(
+    model: IdentifiedModel, supervision_run: PlantRun, tmp_path: Path
+) -> None:
+    other = simulate(StepTest(levels=(0.6, 0.2, 0.9, -0.5, 0.4), dwell=30.0), 300.0)
+    table = vessel_table(supervision_run, other, {"T2": ["n:gain=1.04@100"]})
+    watcher = fleet(model)
+    with Store(tmp_path / "vessel.db") as store:
+        run(samples(table), watcher, store)
+        verdicts = store.verdicts()
+        alarms = store.alarms()
+        events = store.events()
+    assert [(v.source, v.faulty_device) for v in verdicts] == [("T2", "n")]
+    assert [(a.source, a.sensor, a.kind) for a in alarms] == [("T2", "n", "sensor-fault")]
+    assert {e.source for e in events} == {"T1", "T2"}
+    assert watcher.supervisors["T1"].phase.value == "supervising"
+    signals = {s.variable for s in watcher.latest}
+    assert "T1.shaft_speed" in signals and "T2.armature_current" in signals
+
+
+def test_the_fleet_resumes_from_its_checkpoint(
+    model: IdentifiedModel, supervision_run: PlantRun, tmp_path: Path
+) -> None:
+    other = simulate(StepTest(levels=(0.5, 0.8, 0.3), dwell=40.0), 300.0)
+    table = vessel_table(supervision_run, other, {"T1": ["va_r:bias=30@150"]})
+    whole = tmp_path / "whole.db"
+    with Store(whole) as store:
+        run(samples(table), fleet(model), store)
+    split = tmp_path / "split.db"
+
+    def first_half():  # type: ignore[no-untyped-def]
+        for k, sample in enumerate(samples(table)()):
+            if k == 1550:
+                return
+            yield sample
+
+    with Store(split) as store:
+        run(first_half, fleet(model), store)
+    with Store(split) as store:
+        summary = run(samples(table), fleet(model), store)
+    assert summary.resumed_from == 1550
+    with Store(whole) as a, Store(split) as b:
+        assert [(e.time, e.source, e.message) for e in a.events()] == [
+            (e.time, e.source, e.message) for e in b.events()]
+        assert [x.to_dict() for x in a.alarms()] == [x.to_dict() for x in b.alarms()]

@@ -23,7 +23,10 @@ tests: fault-free recordings of the simulated thruster, with transients.
    figure is about ``1/sqrt(alarms)``.
 4. The union of the 18 pair tests of one recording alarms when any of them does (once); every
    test then restarts at the alarm (its statistic is zeroed; it next sees the innovation of the
-   block in progress). Its expected ARL0 is ``target / 18``.
+   block in progress). Its expected ARL0 is ``target / 18`` if the tests were independent;
+   they are not (the three tests of one residual respond to the same excursions, and pairs that
+   share a group share its noise), so the white-noise reference also runs the union on 6
+   independent white streams with the pairs' blocks.
 5. The whole diagnosis: :func:`dpfdi.diagnosis.diagnose` with ``DetectionSettings(run_length=
    target)`` on every 10-minute segment of 20 of the realisations (the recording length of
    ``benchmarks/diagnose_speed.py``; a 1-hour recording at 1e5 would alarm almost surely). It
@@ -100,6 +103,8 @@ DIAGNOSIS_TESTS = 27
 #: White-noise reference: samples per test, and the block the threshold is set for.
 REFERENCE_SAMPLES = 3_000_000
 REFERENCE_BLOCK = 10
+#: White-noise reference of the union: 1-hour pseudo-recordings of independent white streams.
+REFERENCE_RECORDINGS = 100
 #: Bin width [s] of the alarm-time histogram (clustering of alarms at moments of the run).
 CLUSTER_BIN_SECONDS = 60.0
 
@@ -336,6 +341,29 @@ def count_alarms(
         histogram[bins[bins < len(histogram)]] += 1.0
 
 
+def white_union(blocks: Sequence[int], target: float, seed: int) -> tuple[float, int]:
+    """ARL0 and alarms of the union of the pair tests on independent white innovations.
+
+    Each of :data:`REFERENCE_RECORDINGS` 1-hour pseudo-recordings has one white N(0, 1)
+    stream per pair, with that pair's block: the union's ARL0 when every test is exactly
+    calibrated, with the dependence between the three tests of one stream but none between
+    the pairs.
+    """
+    rng = np.random.default_rng(seed)
+    samples = int(RUN_SECONDS * SAMPLE_RATE)
+    alarms = 0
+    for _ in range(REFERENCE_RECORDINGS):
+        streams = []
+        for block in blocks:
+            count = samples // block
+            ends = np.arange(1, count + 1, dtype=np.int64) * block - 1
+            streams.append(Stream("white", block, ends, rng.standard_normal(count)))
+        found = union_alarms(streams, [build_tests(stream.block, target) for stream in streams])
+        alarms += len(found)
+    total = REFERENCE_RECORDINGS * samples
+    return (total / alarms if alarms else math.inf), alarms
+
+
 def diagnose_segments(
     table: pd.DataFrame, model: IdentifiedModel, tallies: dict[float, DiagnosisTally]
 ) -> None:
@@ -443,6 +471,9 @@ def main() -> None:
         print(f"  {name:<18}{profile!r}")
     for target in TARGETS:
         print_main_table(target, tally, "as is", "Pair tests")
+    print("(the union's target / 18 treats the 18 tests as independent; the three tests of one "
+          "residual tend to alarm together and pairs share groups, so exactly calibrated tests "
+          "give a longer union ARL0: see the white-noise reference below)")
 
     print(f"\nWhole diagnosis: diagnose() on every {SEGMENT_SECONDS:.0f} s segment of "
           f"{DIAGNOSED_REALISATIONS} realisations per run, DetectionSettings(run_length=target), "
@@ -479,6 +510,14 @@ def main() -> None:
             arl = arl if alarms else math.inf
             print(f"{name:<10}{target:>8.0e}{threshold:>11.3f}{format_arl(arl):>15}{alarms:>8}"
                   f"{arl * REFERENCE_BLOCK / target:>8.2f}")
+    blocks = [stream.block for stream in recordings[0].pairs]
+    pair_tests = 6 * len(RESIDUAL_TESTS)
+    print(f"union of the {pair_tests} pair tests on 6 independent white streams with the pairs' "
+          f"blocks, {REFERENCE_RECORDINGS} 1-hour recordings, against target / {pair_tests}:")
+    for offset, target in enumerate(TARGETS):
+        arl, alarms = white_union(blocks, target, seed=500 + offset)
+        print(f"{'union':<10}{target:>8.0e}{'':>11}{format_arl(arl):>15}{alarms:>8}"
+              f"{arl * pair_tests / target:>8.2f}  (ARL0 in raw samples)")
 
     print("\nPer residual: innovation moments over all recordings, and empirical ARL0 / target "
           "(alarms); the twins are the diagnosis' device comparisons, not in the tables above")

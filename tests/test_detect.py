@@ -70,7 +70,7 @@ def test_vectorised_run_equals_sample_by_sample_updates(make: object) -> None:
 def test_each_design_shift_gets_the_same_share_of_the_false_alarm_budget() -> None:
     test = MeanCusum(5e4)
     for reference, limit in zip(test.references, test.limits, strict=True):
-        assert cusum_run_length(float(limit), float(reference)) == pytest.approx(5e4, rel=1e-3)
+        assert cusum_run_length(float(limit), float(reference)) == pytest.approx(5e4, rel=1e-2)
     assert np.all(np.diff(test.limits) < 0)  # larger shifts need lower thresholds
 
 

@@ -8,12 +8,16 @@ exits with status 2, as the rest of the command-line tool does.
 from __future__ import annotations
 
 from pathlib import Path
-from typing import Annotated
+from typing import TYPE_CHECKING, Annotated
 
 import typer
 
-from dpfdi.configuration import EXAMPLES, PlantConfig, example_text, load_config
+from dpfdi.configs import EXAMPLES
 from dpfdi.errors import ConfigError, DpfdiError
+
+if TYPE_CHECKING:
+    from dpfdi.configuration import PlantConfig
+
 
 __all__ = ["config_app", "summary_lines"]
 
@@ -37,6 +41,8 @@ def init(
     force: Annotated[bool, typer.Option(help="Overwrite an existing file.")] = False,
 ) -> None:
     """Write a shipped, commented configuration for editing."""
+    from dpfdi.configuration import example_text
+
     try:
         if example not in EXAMPLES:
             raise ConfigError(f"--example: unknown {example!r}; expected one of "
@@ -58,6 +64,8 @@ def check(
     file: Annotated[Path, typer.Argument(help="Configuration file to check (TOML).")],
 ) -> None:
     """Validate a configuration and summarise what it describes."""
+    from dpfdi.configuration import load_config
+
     try:
         config = load_config(file)
         lines = summary_lines(config)

@@ -5,13 +5,12 @@ from __future__ import annotations
 from importlib.resources import files
 from pathlib import Path
 
+from dpfdi.configs import EXAMPLES
 from dpfdi.configuration.plant import PlantConfig
 from dpfdi.errors import ConfigError
 
 __all__ = ["EXAMPLES", "default_config", "example_config", "example_text", "load_config"]
 
-#: The configurations shipped in ``dpfdi/configs``, by the name ``dpfdi config init`` takes.
-EXAMPLES = ("thruster", "pump")
 
 
 def load_config(path: str | Path) -> PlantConfig:

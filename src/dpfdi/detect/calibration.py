@@ -118,6 +118,26 @@ def _table() -> dict[str, Any]:
     return data
 
 
+def tabulated_curve(reference: float) -> tuple[np.ndarray, np.ndarray] | None:
+    """The shipped Brook–Evans curve ``(h, log ARL0)`` of a CUSUM reference, if tabulated."""
+    curves = _table().get("curves", {})
+    entry = curves.get(f"{reference:g}")
+    if entry is None:
+        return None
+    return np.asarray(entry["h"], dtype=float), np.asarray(entry["log_arl"], dtype=float)
+
+
+def curves() -> dict[str, Any]:
+    """Brook–Evans curves of the parallel CUSUM's design references, for the shipped table."""
+    from dpfdi.detect.cusum import DESIGN_SHIFTS, run_length_curve
+
+    out = {}
+    for shift in DESIGN_SHIFTS:
+        h, log_arl = run_length_curve(shift / 2.0)
+        out[f"{shift / 2.0:g}"] = {"h": h.tolist(), "log_arl": log_arl.tolist()}
+    return out
+
+
 def threshold_for(test: str, run_length: float) -> float:
     """Threshold of ``test`` (``"mean"``, ``"variance"``, ``"drift"``) for a target ARL0.
 
@@ -133,12 +153,15 @@ def threshold_for(test: str, run_length: float) -> float:
 def main() -> None:
     """Measure the table again (all tests, or those named) and update the shipped file."""
     target = Path(__file__).with_name("calibration.json")
-    only = sys.argv[1:]
+    only = [name for name in sys.argv[1:] if name != "curves"]
     unknown = [name for name in only if name not in TESTS]
     if unknown:
-        sys.exit(f"unknown test {unknown[0]!r}; expected some of {', '.join(TESTS)}")
+        sys.exit(f"unknown test {unknown[0]!r}; expected some of {', '.join(TESTS)}, or curves")
     table = json.loads(target.read_text("utf-8")) if target.exists() else {}
-    table.update(calibrate(only=only))
+    if "curves" in sys.argv[1:] or not sys.argv[1:]:
+        table["curves"] = curves()
+    if only or not sys.argv[1:]:
+        table.update(calibrate(only=only))
     target.write_text(json.dumps(table, indent=2) + "\n", encoding="utf-8")
     print(f"wrote {target}", file=sys.stderr)
 

@@ -22,7 +22,6 @@ from functools import lru_cache
 import numpy as np
 from numpy.polynomial.legendre import leggauss
 from numpy.typing import NDArray
-from scipy.optimize import brentq
 from scipy.special import ndtr
 
 from dpfdi.detect.base import SequentialTest
@@ -33,6 +32,7 @@ __all__ = [
     "component_threshold",
     "cusum_run_length",
     "one_sided_cusum",
+    "run_length_curve",
 ]
 
 FloatArray = NDArray[np.float64]
@@ -79,21 +79,54 @@ def one_sided_cusum(values: FloatArray, reference: float, start: float = 0.0) ->
     return walk - floor
 
 
-@lru_cache(maxsize=256)
+#: Largest ARL0 the threshold curve covers, as its logarithm (e^32 ≈ 8e13 samples).
+_LARGEST_LOG_RUN_LENGTH = 32.0
+
+
+@lru_cache(maxsize=16)
+def _run_length_curve(reference: float) -> tuple[FloatArray, FloatArray]:
+    """``(h, log ARL0)`` of a one-sided CUSUM: tabulated for the design references in
+    ``calibration.json`` (``python -m dpfdi.detect.calibration curves``), else computed."""
+    from dpfdi.detect.calibration import tabulated_curve
+
+    table = tabulated_curve(reference)
+    if table is not None:
+        return table
+    return run_length_curve(reference)
+
+
+def run_length_curve(reference: float) -> tuple[FloatArray, FloatArray]:
+    """``(h, log ARL0)`` of a one-sided CUSUM on a grid of thresholds, up to ARL0 = e^32,
+    from the Brook–Evans equation."""
+    thresholds = [1e-6]
+    logs = [math.log(cusum_run_length(1e-6, reference, nodes=48))]
+    h = 0.05
+    while logs[-1] < _LARGEST_LOG_RUN_LENGTH:
+        value = cusum_run_length(h, reference, nodes=48)
+        if not (math.isfinite(value) and value > math.exp(logs[-1])):
+            break  # the quadrature has lost precision: stop the curve here
+        thresholds.append(h)
+        logs.append(math.log(value))
+        h += 0.15 + 0.03 * h
+    return np.asarray(thresholds), np.asarray(logs)
+
+
 def component_threshold(run_length: float, reference: float) -> float:
     """Threshold ``h`` of a one-sided CUSUM with reference ``k`` whose ARL0 is ``run_length``.
+
+    Interpolated on the Brook–Evans curve of ``log ARL0`` against ``h``, computed
+    once per reference.
 
     >>> round(component_threshold(335.37, 0.5), 2)
     4.0
     """
+    thresholds, logs = _run_length_curve(float(reference))
     target = math.log(run_length)
-    if math.log(cusum_run_length(1e-6, reference)) >= target:
-        return 1e-6  # even the lowest threshold alarms this rarely: a Shewhart limit at k
-    high = 0.5
-    while math.log(cusum_run_length(high, reference)) < target:
-        high *= 1.5
-    return float(brentq(lambda h: math.log(cusum_run_length(h, reference)) - target,
-                        high / 1.5 if high > 0.5 else 1e-6, high, xtol=1e-6))
+    if target <= logs[0]:
+        return float(thresholds[0])  # even the lowest threshold alarms this rarely
+    if target > logs[-1]:
+        raise ValueError(f"ARL0 {run_length:.3g} is beyond the computed range (e^{logs[-1]:.0f})")
+    return float(np.interp(target, logs, thresholds))
 
 
 class MeanCusum(SequentialTest):

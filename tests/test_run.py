@@ -153,3 +153,30 @@ def test_unreadable_cells_are_no_reading_and_reported(
     warnings = [json.loads(line) for line in dpfdi("events", "--db", db, "--kind", "warning",
                                                     "--json", check=True).stdout.splitlines()]
     assert any("row 501, column 'va'" in w["message"] for w in warnings)
+
+
+def test_parquet_replay_and_validated_signal_columns(
+    recording: dict[str, Path], tmp_path: Path
+) -> None:
+    import pyarrow as pa
+    import pyarrow.parquet as pq
+
+    table = read_recording(recording["csv"])
+    parquet = tmp_path / "paper.parquet"
+    pq.write_table(pa.Table.from_pandas(table), parquet)
+    signals = tmp_path / "signals.csv"
+    db = tmp_path / "vessel.db"
+    dpfdi("run", "--source", f"parquet:{parquet}", "--model", recording["model"], "--db", db,
+          "--signals", signals, check=True)
+    with Store(db) as store:
+        assert [v.faulty_device for v in store.verdicts()] == ["ia_r"]
+        historian = store.signals(variable="armature_current")
+    assert 250 <= len(historian) <= 310  # 1 Hz of a 300 s replay
+    lines = signals.read_text().splitlines()
+    header = lines[0].split(",")
+    assert header[:4] == ["time", "armature_current", "armature_current.quality",
+                          "armature_current.origin"]
+    assert len(lines) == 3001
+    late = dict(zip(header, lines[-1].split(","), strict=True))
+    assert late["armature_current.origin"] == "ia"  # the faulty ia_r is left out
+    assert late["shaft_speed.quality"] == "good"

@@ -100,6 +100,9 @@ def register(app: typer.Typer, user_errors: Callable[[Any], Any]) -> None:
         seed: Annotated[int, typer.Option(help="Seed of a sim: source.")] = 0,
         fault: Annotated[list[str] | None, typer.Option(help="Fault of a sim: source.")] = None,
         confirmation: Annotated[float, typer.Option(help="Safe-start confirmation [s].")] = 60.0,
+        signals: Annotated[
+            Path | None, typer.Option(help="CSV of the validated signals at every sample.")
+        ] = None,
     ) -> None:
         """Run the FDI supervisor on a stream and record everything in the store."""
         from dpfdi.identify import IdentifiedModel
@@ -135,9 +138,15 @@ def register(app: typer.Typer, user_errors: Callable[[Any], Any]) -> None:
                 sys.stdout.write(json.dumps(event.to_dict()) + "\n")
                 sys.stdout.flush()
 
+        writer = _SignalWriter(signals) if signals is not None else None
         with Store(db) as store:
-            summary = run(renamed, supervisor, store, speed=factor, on_event=show,
-                          on_progress=_progress() if not json_events else None)
+            try:
+                summary = run(renamed, supervisor, store, speed=factor, on_event=show,
+                              on_progress=_progress() if not json_events else None,
+                              on_sample=writer.write if writer is not None else None)
+            finally:
+                if writer is not None:
+                    writer.close()
         if not json_events:
             console.print(
                 f"{summary.samples} samples (resumed after {summary.resumed_from}), "
@@ -208,6 +217,34 @@ def register(app: typer.Typer, user_errors: Callable[[Any], Any]) -> None:
 
         message = acknowledge(_existing(db), alarm_id, operator, comment)
         console.print(message, soft_wrap=True)
+
+
+class _SignalWriter:
+    """Validated signals as CSV columns: ``VARIABLE``, ``VARIABLE.quality``, ``VARIABLE.origin``."""
+
+    def __init__(self, path: Path) -> None:
+        try:
+            self._handle = open(path, "w", encoding="utf-8", newline="")
+        except OSError as error:
+            raise ConfigError(f"{path}: cannot write: {error.strerror}") from None
+        self._writer: Any = None
+
+    def write(self, time: float, signals: list[Any]) -> None:
+        import csv
+
+        if self._writer is None:
+            self._writer = csv.writer(self._handle)
+            header = ["time"]
+            for s in signals:
+                header += [s.variable, f"{s.variable}.quality", f"{s.variable}.origin"]
+            self._writer.writerow(header)
+        row: list[Any] = [f"{time:.10g}"]
+        for s in signals:
+            row += [f"{s.value:.10g}", s.quality, s.origin]
+        self._writer.writerow(row)
+
+    def close(self) -> None:
+        self._handle.close()
 
 
 def _existing(db: Path) -> Path:

@@ -56,9 +56,11 @@ def run(
     historian_period: float = 1.0,
     on_event: Callable[[Event], None] | None = None,
     on_progress: Callable[[int, float], None] | None = None,
+    on_sample: Callable[[float, list[Any]], None] | None = None,
 ) -> RunSummary:
     """Feed every sample to the supervisor; ``speed`` None is as fast as possible,
-    1.0 is real time, 10.0 ten times faster."""
+    1.0 is real time, 10.0 ten times faster. ``on_sample`` receives each sample's
+    validated signals (the replay output)."""
     saved = store.load_state(CHECKPOINT_KEY)
     position = 0
     if saved is not None:
@@ -94,6 +96,8 @@ def run(
             supervisor.emit(at, "warning", f"row {sample.row}: no valid time; row skipped")
         else:
             supervisor.step(sample.time, sample.reading)
+            if on_sample is not None:
+                on_sample(sample.time, supervisor.latest)
             if sample.time - last_record >= historian_period - 1e-9:
                 last_record = sample.time
                 signals.extend(

@@ -56,7 +56,7 @@ def validate(
             continue
         value = sum(reading[s] for s in healthy) / len(healthy)
         quality = "good" if len(healthy) >= 2 and not pending else "uncertain"
-        signals[name] = ValidatedSignal(time, name, value, quality, ",".join(healthy))
+        signals[name] = ValidatedSignal(time, name, value, quality, "+".join(healthy))
     for name in missing:
         sensor = virtual.get(name)
         inputs = {k: s.value for k, s in signals.items()}

@@ -1,0 +1,386 @@
+"""A DP vessel with four thrusters holding station: 3-DOF hull, thrusters, weather, DP loop.
+
+State: position and heading ``eta = (north, east, psi)``, body velocity
+``nu = (u, v, r)``, and per thruster the drive torque ``Q`` and shaft speed ``n``.
+
+* Hull: ``M·nu_dot = tau_thrusters + tau_wind + tau_waves + tau_current(nu - nu_c)``,
+  ``eta_dot = R(psi)·nu`` (:mod:`dpfdi.plant.hull`, :mod:`dpfdi.plant.environment`).
+* Thrusters, each with the paper's equations: drive (14)
+  ``T_c·dQ/dt = K_Y·SP_Q - Q``; shaft (24) ``2·pi·I_s·dn/dt = Q - K_F·2·pi·n - Q_p``
+  with the four-quadrant ``Q_p`` (:mod:`dpfdi.plant.quadrants`). The advance speed
+  is ``V_A = (1 - w)·V_axis``, ``V_axis`` the velocity relative to the water of the
+  hull at the thruster along its axis: ``(u_r - r·y)·cos a + (v_r + r·x)·sin a``
+  (for a tunnel thruster the sway and yaw-induced flow through the tunnel). The
+  force ``(1 - t_T)·T`` acts at the thruster's position along its axis.
+* DP loop (:mod:`dpfdi.plant.dp_control`) at the sample rate; set-points, wind
+  and wave loads are held over each sample interval, the current load and the
+  thrusters are evaluated at every RK4 stage.
+
+The RK4 integration is vectorised over the thrusters. One step per 0.1 s sample
+is accurate: the fastest time constants (drive 0.5 s, shaft about 0.5 s at full
+speed) give ``h·lambda ≈ 0.2``, a local RK4 error of order 1e-6.
+
+The vessel starts on its set-point with the DP system in steady state for the
+mean weather: the integral holds the mean load and each shaft turns at the
+speed that makes its bollard thrust.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Iterable, Mapping, Sequence
+from dataclasses import dataclass
+from typing import TYPE_CHECKING
+
+import numpy as np
+import pandas as pd
+from numpy.typing import NDArray
+
+from dpfdi.errors import ConfigError
+from dpfdi.plant.dp_control import (
+    DPController,
+    DPGains,
+    ThrustAllocation,
+    clamp_integral,
+    control_force,
+)
+from dpfdi.plant.environment import (
+    Weather,
+    current_load,
+    current_velocity,
+    wave_drift_load,
+    weather_series,
+    wind_load,
+)
+from dpfdi.plant.hull import VesselParameters
+from dpfdi.plant.layout import ThrusterLayout
+from dpfdi.plant.quadrants import PropellerBank
+from dpfdi.plant.simulate import PlantRun
+from dpfdi.plant.vessel_dynamics import VesselDynamics, initial_shaft_speed
+
+if TYPE_CHECKING:
+    from dpfdi.sensors.faults import Fault
+
+__all__ = [
+    "Fouling",
+    "ThrusterLayout",
+    "VesselParameters",
+    "VesselRun",
+    "simulate_vessel",
+]
+
+FloatArray = NDArray[np.float64]
+
+
+@dataclass(frozen=True)
+class Fouling:
+    """Slow fouling of one propeller: K_Q and K_T grow linearly in time.
+
+    The factors ``1 + torque_increase·s`` on K_Q and ``1 + thrust_increase·s``
+    on K_T, with ``s`` rising from 0 at ``start`` to 1 after ``duration``. Equal
+    factors on both would leave the bollard torque per thrust unchanged (only the
+    speed would fall), so the default raises K_Q alone: the same thrust then
+    needs 10 % more torque, as a fouled blade's friction drag does.
+
+    >>> f = Fouling("T3")
+    >>> f.factors(np.array([0.0, 1800.0, 3600.0, 7200.0]))[1]
+    array([1.  , 1.05, 1.1 , 1.1 ])
+    """
+
+    thruster: int | str
+    torque_increase: float = 0.10
+    thrust_increase: float = 0.0
+    duration: float = 3600.0
+    start: float = 0.0
+
+    def __post_init__(self) -> None:
+        if not (math.isfinite(self.duration) and self.duration > 0):
+            raise ConfigError(f"fouling duration must be positive, got {self.duration!r}")
+        for name in ("torque_increase", "thrust_increase", "start"):
+            value = getattr(self, name)
+            if not math.isfinite(value) or (name != "start" and value <= -1.0):
+                raise ConfigError(f"fouling {name} out of range: {value!r}")
+
+    def factors(self, time: FloatArray) -> tuple[FloatArray, FloatArray]:
+        """Thrust and torque factors at ``time``."""
+        progress = np.clip((np.asarray(time, dtype=float) - self.start) / self.duration, 0, 1)
+        return 1.0 + self.thrust_increase * progress, 1.0 + self.torque_increase * progress
+
+
+@dataclass(frozen=True)
+class VesselRun:
+    """True signals of the vessel and its thrusters at the sample times.
+
+    Per-thruster arrays have shape (samples, thrusters), in the order of
+    ``layout.names``; vessel arrays (samples, 3).
+
+    Attributes
+    ----------
+    time : [s]
+    position : north [m], east [m], heading psi [rad] (not wrapped)
+    velocity : u, v [m/s], r [rad/s] in the body frame
+    setpoint, torque, speed, thrust, propeller_torque, current, voltage
+        SP_Q, Q, n, T, Q_p, I_a, V_a of each thruster, as in :class:`PlantRun`.
+    axial_speed : velocity of the hull relative to the water along each thruster's axis [m/s]
+    advance_speed : V_A = (1 - w)·axial_speed [m/s]
+    thrust_factor, torque_factor : fouling factors on K_T and K_Q
+    demand : force and moment asked of the thrusters (X, Y, N)
+    thruster_force : force and moment the thrusters deliver (X, Y, N)
+    wind_force, wave_force, current_force : environmental loads (X, Y, N) [N, N, N·m]
+    layout, vessel, weather : the configuration simulated
+    """
+
+    time: FloatArray
+    position: FloatArray
+    velocity: FloatArray
+    setpoint: FloatArray
+    torque: FloatArray
+    speed: FloatArray
+    thrust: FloatArray
+    propeller_torque: FloatArray
+    current: FloatArray
+    voltage: FloatArray
+    axial_speed: FloatArray
+    advance_speed: FloatArray
+    thrust_factor: FloatArray
+    torque_factor: FloatArray
+    demand: FloatArray
+    thruster_force: FloatArray
+    wind_force: FloatArray
+    wave_force: FloatArray
+    current_force: FloatArray
+    layout: ThrusterLayout
+    vessel: VesselParameters
+    weather: Weather
+
+    @property
+    def sample_rate(self) -> float:
+        """Samples per second."""
+        return float(1.0 / (self.time[1] - self.time[0]))
+
+    @property
+    def environmental_force(self) -> FloatArray:
+        """Wind, wave-drift and current loads together (X, Y, N)."""
+        return np.asarray(self.wind_force + self.wave_force + self.current_force)
+
+    @property
+    def advance_ratio(self) -> FloatArray:
+        """J = V_A/(n·D), NaN where ``|n| < 0.05 rev/s`` (J is unbounded there)."""
+        diameter = np.array([p.diameter for p in self.layout.parameters])
+        turning = np.abs(self.speed) >= 0.05
+        safe = np.where(turning, self.speed, 1.0)
+        return np.asarray(np.where(turning, self.advance_speed / (safe * diameter), np.nan))
+
+    def thruster(self, thruster: int | str) -> PlantRun:
+        """One thruster's signals as a :class:`PlantRun` (0-based index or name).
+
+        ``surge`` holds the thruster's axial speed, so ``V_A = (1 - w)·surge`` as in
+        the single-thruster plant; ``parameters`` are the unfouled ones.
+        """
+        k = self.layout.index(thruster)
+
+        def column(values: FloatArray) -> FloatArray:
+            return np.ascontiguousarray(values[:, k])
+
+        return PlantRun(
+            time=self.time, setpoint=column(self.setpoint), torque=column(self.torque),
+            speed=column(self.speed), surge=column(self.axial_speed),
+            thrust=column(self.thrust), propeller_torque=column(self.propeller_torque),
+            current=column(self.current), voltage=column(self.voltage),
+            parameters=self.layout.parameters[k],
+        )
+
+    def table(
+        self,
+        faults_by_thruster: Mapping[int | str, Iterable[Fault]] | None = None,
+        seed: int = 0,
+    ) -> pd.DataFrame:
+        """Instrument readings of every thruster in one table, columns ``T1.sp_q`` …
+
+        Each thruster is read by :func:`dpfdi.sensors.measure` with its own noise
+        stream derived from ``seed``; ``faults_by_thruster`` maps names or indices
+        to the faults of that thruster's instruments.
+        """
+        from dpfdi.sensors.instruments import COLUMNS, measure
+
+        faults: dict[int, list[Fault]] = {}
+        for key, items in (faults_by_thruster or {}).items():
+            faults.setdefault(self.layout.index(key), []).extend(items)
+        columns: dict[str, FloatArray] = {"time": self.time}
+        for k, name in enumerate(self.layout.names):
+            stream = int(np.random.SeedSequence([seed, k]).generate_state(1)[0])
+            readings = measure(self.thruster(k), faults.get(k, []), seed=stream)
+            for column in COLUMNS[1:]:
+                columns[f"{name}.{column}"] = readings[column].to_numpy()
+        return pd.DataFrame(columns)
+
+
+def _foulings(
+    fouling: Fouling | Sequence[Fouling] | None, layout: ThrusterLayout
+) -> dict[int, Fouling]:
+    if fouling is None:
+        return {}
+    items = [fouling] if isinstance(fouling, Fouling) else list(fouling)
+    chosen: dict[int, Fouling] = {}
+    for item in items:
+        k = layout.index(item.thruster)
+        if k in chosen:
+            raise ConfigError(f"thruster {layout.names[k]} has more than one fouling")
+        chosen[k] = item
+    return chosen
+
+
+def simulate_vessel(
+    duration: float,
+    weather: Weather | str = "moderate",
+    *,
+    sample_rate: float = 10.0,
+    seed: int = 0,
+    fouling: Fouling | Sequence[Fouling] | None = None,
+    vessel: VesselParameters | None = None,
+    layout: ThrusterLayout | None = None,
+    controller: DPController | None = None,
+    steps_per_sample: int = 1,
+) -> VesselRun:
+    """Simulate the vessel keeping station for ``duration`` seconds.
+
+    ``weather`` is a :class:`Weather` or a preset name; ``seed`` draws its gusts
+    and wave groups. Returns a :class:`VesselRun` sampled at ``sample_rate`` Hz.
+
+    >>> run = simulate_vessel(60.0, "moderate", seed=1)
+    >>> run.setpoint.shape, bool(np.abs(run.position[:, :2]).max() < 1.0)
+    ((600, 4), True)
+    >>> list(run.table(seed=2).columns[:4])
+    ['time', 'T1.sp_q', 'T1.ia', 'T1.ia_r']
+    """
+    if not (math.isfinite(duration) and duration > 0):
+        raise ConfigError(f"duration must be positive, got {duration!r}")
+    if not (math.isfinite(sample_rate) and sample_rate > 0):
+        raise ConfigError(f"sample_rate must be positive, got {sample_rate!r}")
+    if steps_per_sample < 1:
+        raise ConfigError(f"steps_per_sample must be at least 1, got {steps_per_sample}")
+    weather = Weather.preset(weather) if isinstance(weather, str) else weather
+    vessel = vessel or VesselParameters()
+    layout = layout or ThrusterLayout()
+    controller = controller or DPController()
+    count = int(round(duration * sample_rate))
+    if count < 2:
+        raise ConfigError("duration must cover at least two samples")
+    time = np.arange(count) / sample_rate
+    interval = 1.0 / sample_rate
+    series = weather_series(weather, time, seed)
+    gains = controller.gains(vessel)
+    allocation = ThrustAllocation(layout)
+    bank = PropellerBank(layout.parameters)
+    dynamics = VesselDynamics(vessel, layout, weather, bank)
+    m = layout.count
+
+    thrust_factor = np.ones((count, m))
+    torque_factor = np.ones((count, m))
+    for k, item in _foulings(fouling, layout).items():
+        thrust_factor[:, k], torque_factor[:, k] = item.factors(time)
+
+    state, integral = _initial_state(weather, vessel, layout, controller, gains, allocation)
+    states = np.empty((count, state.size))
+    setpoints = np.empty((count, m))
+    demands = np.empty((count, 3))
+    wind_speed, envelope = series.wind_speed.tolist(), series.drift_envelope.tolist()
+    h = interval / steps_per_sample
+    for i in range(count):
+        states[i] = state
+        psi = float(state[2])
+        wind = wind_load(wind_speed[i], weather.wind_from, psi, vessel)
+        waves = wave_drift_load(weather, envelope[i], psi, vessel)
+        position = (float(state[0]), float(state[1]), psi)
+        velocity = (float(state[3]), float(state[4]), float(state[5]))
+        tau, error = control_force(position, velocity, integral, controller, gains)
+        if controller.wind_feedforward:
+            tau = (tau[0] - wind[0], tau[1] - wind[1], tau[2] - wind[2])
+        demands[i] = tau
+        setpoint = allocation.torque_setpoints(allocation.allocate(np.array(tau)))
+        setpoints[i] = setpoint
+        integral = clamp_integral(
+            tuple(z + e * interval for z, e in zip(integral, error, strict=True)),  # type: ignore[arg-type]
+            gains,
+        )
+        dynamics.hold(setpoint, (wind[0] + waves[0], wind[1] + waves[1], wind[2] + waves[2]),
+                      thrust_factor[i], torque_factor[i])
+        for _ in range(steps_per_sample):
+            state = dynamics.rk4_step(state, h)
+    return _record(time, states, setpoints, demands, series.wind_speed, series.drift_envelope,
+                   thrust_factor, torque_factor, weather, vessel, layout, bank)
+
+
+def _initial_state(
+    weather: Weather,
+    vessel: VesselParameters,
+    layout: ThrusterLayout,
+    controller: DPController,
+    gains: DPGains,
+    allocation: ThrustAllocation,
+) -> tuple[FloatArray, tuple[float, float, float]]:
+    psi = math.radians(controller.heading)
+    u_c, v_c = current_velocity(weather, psi)
+    wind = wind_load(weather.wind_speed, weather.wind_from, psi, vessel)
+    waves = wave_drift_load(weather, 1.0, psi, vessel)
+    water = current_load(-u_c, -v_c, 0.0, vessel)
+    mean = np.array(wind) + np.array(waves) + np.array(water)
+    held = -mean + (np.array(wind) if controller.wind_feedforward else 0.0)
+    thrust = allocation.allocate(-mean)
+    torque = allocation.torque_setpoints(thrust) * allocation.drive_gain
+    speed = np.array([initial_shaft_speed(q, p) for q, p in zip(torque, layout.parameters,
+                                                                strict=True)])
+    state = np.concatenate(([controller.north, controller.east, psi, 0.0, 0.0, 0.0],
+                            torque, speed))
+    integral_gain = np.array(gains.integral)
+    cosine, sine = math.cos(psi), math.sin(psi)
+    body = held / integral_gain
+    integral = (cosine * body[0] - sine * body[1], sine * body[0] + cosine * body[1], body[2])
+    return state, (float(integral[0]), float(integral[1]), float(integral[2]))
+
+
+def _record(
+    time: FloatArray,
+    states: FloatArray,
+    setpoints: FloatArray,
+    demands: FloatArray,
+    wind_speed: FloatArray,
+    envelope: FloatArray,
+    thrust_factor: FloatArray,
+    torque_factor: FloatArray,
+    weather: Weather,
+    vessel: VesselParameters,
+    layout: ThrusterLayout,
+    bank: PropellerBank,
+) -> VesselRun:
+    m = layout.count
+    psi = states[:, 2]
+    u, v, r = states[:, 3], states[:, 4], states[:, 5]
+    torque, speed = states[:, 6:6 + m], states[:, 6 + m:]
+    relative = math.radians(weather.current_towards) - psi
+    relative_u = u - weather.current_speed * np.cos(relative)
+    relative_v = v - weather.current_speed * np.sin(relative)
+    cosine, sine = layout.directions
+    x = np.asarray(layout.longitudinal)
+    y = np.asarray(layout.lateral)
+    axial = ((relative_u[:, None] - r[:, None] * y) * cosine
+             + (relative_v[:, None] + r[:, None] * x) * sine)
+    wake = np.array([1.0 - p.wake_fraction for p in layout.parameters])
+    advance = axial * wake
+    thrust, load = bank.loads(speed, advance, thrust_factor, torque_factor)
+    per_ampere = np.array([p.torque_per_ampere for p in layout.parameters])
+    emf = np.array([p.emf_per_speed for p in layout.parameters])
+    resistance = np.array([p.armature_resistance for p in layout.parameters])
+    current = torque / per_ampere
+    return VesselRun(
+        time=time, position=states[:, :3].copy(), velocity=states[:, 3:6].copy(),
+        setpoint=setpoints, torque=torque.copy(), speed=speed.copy(), thrust=thrust,
+        propeller_torque=load, current=current, voltage=emf * speed + resistance * current,
+        axial_speed=axial, advance_speed=advance, thrust_factor=thrust_factor,
+        torque_factor=torque_factor, demand=demands,
+        thruster_force=thrust @ layout.effective_configuration.T,
+        wind_force=np.column_stack(wind_load(wind_speed, weather.wind_from, psi, vessel)),
+        wave_force=np.column_stack(wave_drift_load(weather, envelope, psi, vessel)),
+        current_force=np.column_stack(current_load(relative_u, relative_v, r, vessel)),
+        layout=layout, vessel=vessel, weather=weather,
+    )

@@ -83,9 +83,11 @@ def test_alarm_acknowledgment_and_events_query(recording: dict[str, Path], tmp_p
                                                   check=True).stdout.splitlines()]
     assert alarms[0]["state"] == "active-acknowledged"
     assert alarms[0]["acknowledged_by"] == "J. Smith"
-    kinds = [json.loads(line)["kind"] for line in dpfdi("events", "--db", db, "--json",
-                                                         check=True).stdout.splitlines()]
-    assert kinds.count("verdict") == 1 and "state" in kinds and kinds[-1] == "alarm"
+    events = [json.loads(line) for line in dpfdi("events", "--db", db, "--json",
+                                                  check=True).stdout.splitlines()]
+    kinds = [e["kind"] for e in events]
+    assert kinds.count("verdict") == 1 and "state" in kinds and "fault-estimate" in kinds
+    assert any(e["kind"] == "alarm" and "J. Smith acknowledged" in e["message"] for e in events)
     table = dpfdi("events", "--db", db, "--kind", "verdict", check=True).stdout
     assert "ia_r" in table and "bias" in table
 

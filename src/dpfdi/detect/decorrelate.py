@@ -79,9 +79,9 @@ class Whitener:
         autocovariance = np.array(
             [centred[: count - lag] @ centred[lag:] / count for lag in range(MAXIMUM_ORDER + 1)]
         )
-        best: tuple[float, tuple[float, ...], float] = (
-            count * math.log(autocovariance[0]), (), float(autocovariance[0])
-        )
+        # At least AR(1): on short data BIC drops a small lag-1 correlation that, left in,
+        # shortens the run length of every test downstream.
+        best: tuple[float, tuple[float, ...], float] = (math.inf, (), float(autocovariance[0]))
         for order in range(1, MAXIMUM_ORDER + 1):
             phi = solve_toeplitz(autocovariance[:order], autocovariance[1 : order + 1])
             variance = float(autocovariance[0] - phi @ autocovariance[1 : order + 1])
@@ -90,7 +90,11 @@ class Whitener:
             score = count * math.log(variance) + order * math.log(count)
             if score < best[0]:
                 best = (score, tuple(float(c) for c in phi), variance)
-        return cls(block, best[1], math.sqrt(best[2]))
+        # The innovation level is estimated from `count` blocks, to about 1/sqrt(2·count);
+        # it is raised by that standard error, so its uncertainty errs on the side of
+        # fewer false alarms (the run length is very sensitive to the level).
+        innovation = math.sqrt(best[2]) * (1.0 + 1.0 / math.sqrt(2.0 * count))
+        return cls(block, best[1], innovation)
 
     def transform(
         self, residual: FloatArray, valid: BoolArray | None = None

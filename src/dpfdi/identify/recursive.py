@@ -1,16 +1,21 @@
-"""On-line identification: recursive least squares with forgetting on the stacked equations.
+"""On-line identification: recursive least squares on the stacked equations.
 
 :class:`RecursiveLeastSquares` keeps the estimate of :func:`~dpfdi.identify.identify`
-up to date from new data, frame by frame, with exponential forgetting so that a
-slow change of the plant (propeller fouling raising K_Q) is tracked.
-:class:`OnlineIdentifier` builds the frames from table chunks with the same
-equations (8)–(10) as the batch identification: ``X·theta = y``, one block of rows
-per model function compared with the first, the twins' regressors as instruments.
+up to date from new data, frame by frame, so that a slow change of the plant
+(propeller fouling raising K_Q) is tracked. :class:`OnlineIdentifier` builds the
+frames from table chunks with the same equations (8)–(10) as the batch
+identification: ``X·theta = y``, one block of rows per model function compared
+with the first, each set of instruments serving as instrumental variables for
+the equations of its twins.
 
-The estimator works in information form, ``A = sum λ^k·ZᵀX``, ``b = sum λ^k·Zᵀy``:
-with instrumental variables ``ZᵀX`` is not symmetric, so the covariance-form
-recursion (and its Joseph form) does not apply, while a 5×5 solve per frame in
-coordinates whitened by the initial covariance is cheap and well conditioned.
+Forgetting is a random walk of each parameter, not the classical ``P/λ``: on the
+thruster's nearly collinear regressors (at one operating point ``R_a·I²``,
+``n²`` and ``n³`` move together) ``P/λ`` inflates the covariance along its own
+long axis, and a K_Q ramp of +10 % came out as ``R_a`` +400 % and every reactive
+parameter −10 % (also in the exact exponentially weighted batch estimate: it is
+the method, not rounding). A random walk of equal *relative* size for every
+parameter makes the change that explains the data with the smallest relative
+changes the estimate: +10 % on the load term.
 """
 
 from __future__ import annotations
@@ -32,7 +37,8 @@ from dpfdi.identify.model import (
 from dpfdi.redundancy.system import System
 
 __all__ = [
-    "DEFAULT_COVARIANCE_BOUND",
+    "DEFAULT_COVARIANCE_LIMITS",
+    "DEFAULT_DRIFT",
     "DEFAULT_FORGETTING",
     "OnlineIdentifier",
     "RecursiveLeastSquares",
@@ -48,8 +54,6 @@ STATE_FORMAT = "dpfdi-rls/1"
 def forgetting_for_memory(memory: float, frame: float = 1.0) -> float:
     """Forgetting factor ``λ = 1 - frame/memory`` for a memory of ``memory`` seconds.
 
-    Data ``k`` frames old weigh ``λ^k``; the weights sum to ``memory/frame`` frames.
-
     >>> round(forgetting_for_memory(1800.0), 6)
     0.999444
     """
@@ -58,33 +62,40 @@ def forgetting_for_memory(memory: float, frame: float = 1.0) -> float:
     return 1.0 - frame / memory
 
 
-#: One frame per second, a memory of 30 min: K_Q fouling over an hour is followed with a lag
-#: of about 30 min, while the random error of a station-keeping estimate stays a few per cent.
+#: One frame per second and a memory of 30 min: over 30 min a parameter may drift by
+#: :data:`DEFAULT_DRIFT`, which follows fouling of 10 % per hour without lag.
 DEFAULT_FORGETTING = forgetting_for_memory(1800.0)
+
+#: Relative standard deviation of each parameter's random walk over one memory.
+DEFAULT_DRIFT = 0.10
+
+#: Eigenvalues of the covariance relative to the identified one, ``V₀^(-1/2)·P·V₀^(-1/2)``,
+#: are kept in this range: the upper bound stops the wind-up of unexcited directions
+#: (astern in station keeping), the lower one guards the inversion.
+DEFAULT_COVARIANCE_LIMITS = (1e-6, 100.0)
 
 #: How many equations the identified residual variance is worth against new ones.
 PRIOR_RESIDUAL_ROWS = 100.0
 
-#: The covariance never grows beyond this multiple of the initial (identified) covariance.
-DEFAULT_COVARIANCE_BOUND = 100.0
-
 
 class RecursiveLeastSquares:
-    """Recursive (instrumental-variable) least squares with exponential forgetting.
+    """Recursive (instrumental-variable) least squares that tracks drifting parameters.
 
-    Each :meth:`update` takes one frame of equations ``X·theta ≈ y``; the
-    information of the past is multiplied by ``forgetting`` once per frame.
-    ``noise_variance`` (the equations' residual variance s²) and
-    ``correlation_time`` (in rows) fix the weight ``1/(s²·tau)`` of one equation
-    relative to the prior (``theta``, ``covariance``), so that the covariance
-    stays calibrated when the residuals are correlated in time.
-
-    With ``covariance_bound`` the recursion is stabilised: each frame adds the
-    information ``(1 - λ)·V₀⁻¹/bound`` at the current estimate, so in directions the
-    data do not excite (poor excitation in station keeping) the covariance
-    settles at ``bound·V₀`` instead of winding up, and the estimate stays where it is.
-    The residual variance is tracked from the a-priori residuals with the same
-    forgetting and scales the covariance only, never the estimate.
+    Each :meth:`update` takes one frame of equations ``X·theta ≈ y`` (and, when
+    the system has twin instruments, the same equations ``X'·theta ≈ y'`` built
+    from the twins). Before each frame the covariance grows by the random walk
+    ``(1 - λ)·diag(drift·|theta₀|)²``, so that over one memory ``1/(1 - λ)``
+    frames a parameter may move by ``drift`` (relative, one standard deviation);
+    then the frame is learnt in information form, ``P⁻¹ += w·(X'ᵀX + XᵀX')/2``,
+    ``theta += P·w·(X'ᵀ(y - X·theta) + Xᵀ(y' - X'·theta))/2``: each set of
+    instruments is the other's instrumental variables, so noise in the
+    regressors does not bias the estimate and the information stays symmetric.
+    The weight ``w = 1/(s²·tau)`` uses the residual variance ``s²`` of the
+    averaged equation, tracked from the a-priori residuals with the same
+    forgetting, and the residuals' correlation time ``tau`` in rows, so that
+    ``P`` stays a calibrated covariance. After each frame ``P`` is symmetrised and
+    its eigenvalues relative to the initial covariance are clipped to
+    ``covariance_limits`` (``None``: no clipping).
 
     While frozen (:meth:`freeze`) nothing is learnt and nothing forgotten: a
     drifting sensor is not absorbed into the model.
@@ -94,7 +105,7 @@ class RecursiveLeastSquares:
     >>> rng = np.random.default_rng(0)
     >>> x = np.column_stack([np.ones(400), rng.uniform(-1.0, 1.0, 400)])
     >>> y = x @ np.array([2.0, -1.0]) + 0.1 * rng.standard_normal(400)
-    >>> rls = RecursiveLeastSquares(np.zeros(2), 100.0 * np.eye(2), noise_variance=0.01)
+    >>> rls = RecursiveLeastSquares(np.ones(2), np.eye(2), noise_variance=0.01)
     >>> for frame in range(0, 400, 10):
     ...     rls.update(x[frame:frame + 10], y[frame:frame + 10])
     >>> np.round(rls.theta, 1).tolist()
@@ -109,7 +120,8 @@ class RecursiveLeastSquares:
         noise_variance: float,
         correlation_time: float = 1.0,
         forgetting: float = DEFAULT_FORGETTING,
-        covariance_bound: float | None = DEFAULT_COVARIANCE_BOUND,
+        drift: float = DEFAULT_DRIFT,
+        covariance_limits: tuple[float, float] | None = DEFAULT_COVARIANCE_LIMITS,
     ) -> None:
         theta = np.array(theta, dtype=float)
         covariance = np.array(covariance, dtype=float)
@@ -123,27 +135,28 @@ class RecursiveLeastSquares:
             raise ConfigError("covariance must be positive definite") from None
         if not 0.0 < forgetting <= 1.0:
             raise ConfigError(f"forgetting must be in (0, 1], got {forgetting}")
+        if not (math.isfinite(drift) and drift >= 0.0):
+            raise ConfigError(f"drift must be zero or positive, got {drift}")
         if not (math.isfinite(noise_variance) and noise_variance > 0.0):
             raise ConfigError(f"noise_variance must be positive, got {noise_variance}")
         if not correlation_time >= 1.0:
             raise ConfigError(f"correlation_time must be at least one row, got {correlation_time}")
-        if covariance_bound is not None and not covariance_bound >= 1.0:
-            raise ConfigError(f"covariance_bound must be at least 1, got {covariance_bound}")
+        if covariance_limits is not None and not 0.0 < covariance_limits[0] < covariance_limits[1]:
+            raise ConfigError(f"covariance_limits must be 0 < low < high, got {covariance_limits}")
         self.forgetting = float(forgetting)
-        self.covariance_bound = covariance_bound
+        self.drift = float(drift)
+        self.covariance_limits = covariance_limits
+        self.correlation_time = float(correlation_time)
         count = theta.size
         self._origin = theta
         self._scale = scale
-        self._reference_variance = float(noise_variance)
-        self._weight = 1.0 / (float(noise_variance) * float(correlation_time))
-        self._information = np.eye(count)
-        self._vector = np.zeros(count)
-        self._meat = np.eye(count)
-        # The identified residual variance weighs as much as 100 new equations.
+        self._estimate = np.zeros(count)
+        self._normalised = np.eye(count)
         self._residual_count = PRIOR_RESIDUAL_ROWS
-        self._residual_sum = self._reference_variance * self._residual_count
+        self._residual_sum = float(noise_variance) * PRIOR_RESIDUAL_ROWS
         self._reason: str | None = None
         self._rows = 0
+        self._walk = self._random_walk()
 
     @classmethod
     def from_model(
@@ -152,7 +165,8 @@ class RecursiveLeastSquares:
         *,
         correlation_time: float = 1.0,
         forgetting: float = DEFAULT_FORGETTING,
-        covariance_bound: float | None = DEFAULT_COVARIANCE_BOUND,
+        drift: float = DEFAULT_DRIFT,
+        covariance_limits: tuple[float, float] | None = DEFAULT_COVARIANCE_LIMITS,
     ) -> RecursiveLeastSquares:
         """Start from an identified model's parameters, covariance and residual variance."""
         return cls(
@@ -161,26 +175,24 @@ class RecursiveLeastSquares:
             noise_variance=model.residual_variance,
             correlation_time=correlation_time,
             forgetting=forgetting,
-            covariance_bound=covariance_bound,
+            drift=drift,
+            covariance_limits=covariance_limits,
         )
 
     @property
     def theta(self) -> FloatArray:
         """The current parameter estimate."""
-        return np.asarray(self._origin + self._scale @ self._normalised_estimate(), dtype=float)
+        return np.asarray(self._origin + self._scale @ self._estimate, dtype=float)
 
     @property
     def covariance(self) -> FloatArray:
         """The current parameter covariance (symmetric)."""
-        inverse = np.linalg.inv(self._information)
-        normalised = inverse @ self._meat @ inverse.T
-        full = self._scale @ normalised @ self._scale.T
-        ratio = self.noise_variance / self._reference_variance
-        return np.asarray(ratio * (full + full.T) / 2.0, dtype=float)
+        full = self._scale @ self._normalised @ self._scale.T
+        return np.asarray((full + full.T) / 2.0, dtype=float)
 
     @property
     def noise_variance(self) -> float:
-        """Residual variance of the equations, tracked with the same forgetting."""
+        """Residual variance of one (averaged) equation, tracked with the forgetting."""
         return self._residual_sum / self._residual_count
 
     @property
@@ -207,46 +219,49 @@ class RecursiveLeastSquares:
         self._reason = None
 
     def update(
-        self, rows_X: FloatArray, rows_y: FloatArray, instruments: FloatArray | None = None
+        self,
+        rows_X: FloatArray,
+        rows_y: FloatArray,
+        twin_rows_X: FloatArray | None = None,
+        twin_rows_y: FloatArray | None = None,
     ) -> None:
         """Learn one frame of equations ``rows_X·theta ≈ rows_y``; non-finite rows are skipped.
 
-        ``instruments`` (the shape of ``rows_X``) turns the update into
-        instrumental variables; without it, ordinary least squares.
+        ``twin_rows_X``, ``twin_rows_y``: the same equations from the twin
+        instruments (both or neither); without them, ordinary least squares.
         """
         if self.frozen:
             return
         x = np.atleast_2d(np.asarray(rows_X, dtype=float))
         y = np.asarray(rows_y, dtype=float).reshape(-1)
-        z = x if instruments is None else np.atleast_2d(np.asarray(instruments, dtype=float))
-        if x.shape[1] != self._origin.size or len(y) != len(x) or z.shape != x.shape:
+        if (twin_rows_X is None) != (twin_rows_y is None):
+            raise ValueError("give both twin_rows_X and twin_rows_y, or neither")
+        z = x if twin_rows_X is None else np.atleast_2d(np.asarray(twin_rows_X, dtype=float))
+        y_z = y if twin_rows_y is None else np.asarray(twin_rows_y, dtype=float).reshape(-1)
+        if x.shape[1] != self._origin.size or len(y) != len(x) or z.shape != x.shape or (
+            y_z.shape != y.shape
+        ):
             raise ValueError(
                 f"expected rows of {self._origin.size} regressors with one target each, "
-                f"got X {x.shape}, y {y.shape}, instruments {z.shape}"
+                f"got X {x.shape}, y {y.shape}, twin X {z.shape}, twin y {y_z.shape}"
             )
-        finite = np.all(np.isfinite(x), axis=1) & np.isfinite(y) & np.all(np.isfinite(z), axis=1)
-        x, y, z = x[finite], y[finite], z[finite]
+        finite = np.isfinite(x).all(axis=1) & np.isfinite(z).all(axis=1)
+        finite &= np.isfinite(y) & np.isfinite(y_z)
+        x, y, z, y_z = x[finite], y[finite], z[finite], y_z[finite]
         if len(y) == 0:
             return
-        # The a-priori residual also carries the estimate's error, x·V·xᵀ: take it out.
-        residual = y - x @ self.theta
-        spread = np.einsum("ij,jk,ik->i", x, self.covariance, x)
-        variance = self.noise_variance
-        shrink = variance / (variance + spread)
-        estimate = self._normalised_estimate()
-        lam = self.forgetting
-        floor = 0.0 if self.covariance_bound is None else (1.0 - lam) / self.covariance_bound
-        x_n = x @ self._scale
-        z_n = z @ self._scale
-        target = y - x @ self._origin
-        w = self._weight
-        self._information = lam * self._information + floor * np.eye(len(estimate))
-        self._information += w * (z_n.T @ x_n)
-        self._vector = lam * self._vector + floor * estimate + w * (z_n.T @ target)
-        self._meat = lam * self._meat + floor * np.eye(len(estimate)) + w * (z_n.T @ z_n)
-        self._meat = (self._meat + self._meat.T) / 2.0
-        self._residual_sum = lam * self._residual_sum + float(shrink @ residual**2)
-        self._residual_count = lam * self._residual_count + len(y)
+        self._normalised = self._normalised + self._walk
+        theta = self.theta
+        residual, twin_residual = y - x @ theta, y_z - z @ theta
+        self._track_noise((residual + twin_residual) / 2.0, (x + z) / 2.0)
+        weight = 1.0 / (self.noise_variance * self.correlation_time)
+        x_n, z_n = x @ self._scale, z @ self._scale
+        information = np.linalg.inv(self._normalised)
+        information += weight * (z_n.T @ x_n + x_n.T @ z_n) / 2.0
+        gradient = weight * (z_n.T @ residual + x_n.T @ twin_residual) / 2.0
+        covariance = np.linalg.inv((information + information.T) / 2.0)
+        self._normalised = self._bounded((covariance + covariance.T) / 2.0)
+        self._estimate = self._estimate + self._normalised @ gradient
         self._rows += len(y)
 
     def as_model(self, base: IdentifiedModel) -> IdentifiedModel:
@@ -263,11 +278,8 @@ class RecursiveLeastSquares:
             "format": STATE_FORMAT,
             "origin": self._origin.tolist(),
             "scale": self._scale.tolist(),
-            "reference_variance": self._reference_variance,
-            "weight": self._weight,
-            "information": self._information.tolist(),
-            "vector": self._vector.tolist(),
-            "meat": self._meat.tolist(),
+            "estimate": self._estimate.tolist(),
+            "covariance": self._normalised.tolist(),
             "residual_sum": self._residual_sum,
             "residual_count": self._residual_count,
             "frozen": self._reason,
@@ -275,29 +287,48 @@ class RecursiveLeastSquares:
         }
 
     def restore(self, state: dict[str, Any]) -> None:
-        """Resume from :meth:`state`; ``forgetting`` and ``covariance_bound`` stay this one's."""
+        """Resume from :meth:`state`; the constructor's parameters stay this estimator's."""
         if not isinstance(state, dict) or state.get("format") != STATE_FORMAT:
             raise ValueError(f"not a recursive least-squares state (format {STATE_FORMAT!r})")
         count = self._origin.size
-        origin = np.array(state["origin"], dtype=float)
-        matrices = [np.array(state[k], dtype=float) for k in ("scale", "information", "meat")]
-        vector = np.array(state["vector"], dtype=float)
-        if origin.shape != (count,) or vector.shape != (count,) or any(
+        vectors = [np.array(state[k], dtype=float) for k in ("origin", "estimate")]
+        matrices = [np.array(state[k], dtype=float) for k in ("scale", "covariance")]
+        if any(v.shape != (count,) for v in vectors) or any(
             m.shape != (count, count) for m in matrices
         ):
             raise ValueError(f"the state is not one of {count} parameters")
-        self._origin, self._vector = origin, vector
-        self._scale, self._information, self._meat = matrices
-        self._reference_variance = float(state["reference_variance"])
-        self._weight = float(state["weight"])
+        self._origin, self._estimate = vectors
+        self._scale, self._normalised = matrices
         self._residual_sum = float(state["residual_sum"])
         self._residual_count = float(state["residual_count"])
         reason = state["frozen"]
         self._reason = None if reason is None else str(reason)
         self._rows = int(state["rows"])
+        self._walk = self._random_walk()
 
-    def _normalised_estimate(self) -> FloatArray:
-        return np.asarray(np.linalg.solve(self._information, self._vector), dtype=float)
+    def _random_walk(self) -> FloatArray:
+        """Covariance growth per frame, in the coordinates whitened by the initial covariance."""
+        spread = np.sqrt(np.sum(self._scale**2, axis=1))
+        size = self.drift * np.maximum(np.abs(self._origin), spread)
+        inverse = np.linalg.inv(self._scale)
+        walk = (1.0 - self.forgetting) * (inverse * size**2) @ inverse.T
+        return np.asarray((walk + walk.T) / 2.0, dtype=float)
+
+    def _track_noise(self, residual: FloatArray, regressors: FloatArray) -> None:
+        """Update the residual variance; the a-priori residual's share ``x·P·xᵀ`` is taken out."""
+        spread = np.einsum("ij,jk,ik->i", regressors, self.covariance, regressors)
+        variance = self.noise_variance
+        shrink = variance / (variance + spread)
+        lam = self.forgetting
+        self._residual_sum = lam * self._residual_sum + float(shrink @ residual**2)
+        self._residual_count = lam * self._residual_count + len(residual)
+
+    def _bounded(self, covariance: FloatArray) -> FloatArray:
+        if self.covariance_limits is None:
+            return covariance
+        values, vectors = np.linalg.eigh(covariance)
+        values = np.clip(values, *self.covariance_limits)
+        return np.asarray((vectors * values) @ vectors.T, dtype=float)
 
 
 class OnlineIdentifier:
@@ -331,9 +362,10 @@ class OnlineIdentifier:
         system: System,
         model: IdentifiedModel,
         *,
-        forgetting: float = DEFAULT_FORGETTING,
         frame: float = 1.0,
-        covariance_bound: float | None = DEFAULT_COVARIANCE_BOUND,
+        forgetting: float = DEFAULT_FORGETTING,
+        drift: float = DEFAULT_DRIFT,
+        covariance_limits: tuple[float, float] | None = DEFAULT_COVARIANCE_LIMITS,
     ) -> None:
         if model.parameter_names != system.parameter_names:
             raise ConfigError(
@@ -349,14 +381,16 @@ class OnlineIdentifier:
         if len(self._groups) < 2:
             raise ConfigError("on-line identification needs at least two model functions")
         twins = [system.twin_group(g) for g in self._groups]
-        devices = {d for g in [*self._groups, *twins] if g is not None for d in g.devices}
+        self._twins = [t for t in twins if t is not None] if None not in twins else []
+        devices = {d for g in [*self._groups, *self._twins] for d in g.devices}
         self._columns = ["time", *sorted(devices)]
         self._smoother = model.smoother
         self.estimator = RecursiveLeastSquares.from_model(
             model,
             correlation_time=self._correlation_time(),
             forgetting=forgetting,
-            covariance_bound=covariance_bound,
+            drift=drift,
+            covariance_limits=covariance_limits,
         )
         self._tail = pd.DataFrame({column: np.zeros(0) for column in self._columns})
         self._time = math.nan
@@ -408,17 +442,20 @@ class OnlineIdentifier:
             return
         used = frames * self.frame_samples
         window = buffer.iloc[: used + 2 * margin].reset_index(drop=True)
-        x, y, z = _stacked_equations(window, self.system, self._groups, self._smoother)
+        sets = [_stacked_equations(window, self.system, self._groups, self._smoother)[:2]]
+        if self._twins:
+            sets.append(_stacked_equations(window, self.system, self._twins, self._smoother)[:2])
         blocks = len(self._groups) - 1
-        count = x.shape[1]
-        x = x.reshape(blocks, used, count)
-        y = y.reshape(blocks, used)
-        z = x if z is None else z.reshape(blocks, used, count)
+        count = len(self.system.parameter_names)
+        frames_of = [
+            (x.reshape(blocks, used, count), y.reshape(blocks, used)) for x, y in sets
+        ]
         for start in range(0, used, self.frame_samples):
             rows = slice(start, start + self.frame_samples)
-            self.estimator.update(
-                x[:, rows].reshape(-1, count), y[:, rows].reshape(-1), z[:, rows].reshape(-1, count)
-            )
+            equations: list[FloatArray] = []
+            for x, y in frames_of:
+                equations += [x[:, rows].reshape(-1, count), y[:, rows].reshape(-1)]
+            self.estimator.update(*equations)
         self._time = float(window["time"].iloc[margin + used - 1])
         self._tail = buffer.iloc[used:].reset_index(drop=True)
 

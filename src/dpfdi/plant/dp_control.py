@@ -205,6 +205,10 @@ class ThrustAllocation:
         #: Bollard thrust at the largest torque set-point, ahead and astern [N].
         self.ahead_limit = torque_limit / (self.ahead_ratio * self.diameter)
         self.astern_limit = torque_limit / (self.astern_ratio * self.diameter)
+        self.astern_bound = -self.astern_limit
+        # Set-point per newton of thrust, ahead and astern: (K_Q0/K_T0)·D/K_Y.
+        self.ahead_factor = self.ahead_ratio * self.diameter / self.drive_gain
+        self.astern_factor = self.astern_ratio * self.diameter / self.drive_gain
         configuration = layout.effective_configuration
         inverse_weight = np.diag(self.ahead_limit**2)
         normal = configuration @ inverse_weight @ configuration.T
@@ -216,9 +220,9 @@ class ThrustAllocation:
     def allocate(self, force: FloatArray) -> FloatArray:
         """Thrust of each thruster [N] for the demand (X, Y, N), clipped to the limits."""
         thrust = self.pseudo_inverse @ np.asarray(force, dtype=float)
-        return np.asarray(np.clip(thrust, -self.astern_limit, self.ahead_limit))
+        return np.minimum(np.maximum(thrust, self.astern_bound), self.ahead_limit)
 
     def torque_setpoints(self, thrust: FloatArray) -> FloatArray:
         """Torque set-points SP_Q [N·m] by the bollard relation Q = K_Q/K_T·D·T."""
-        ratio = np.where(thrust >= 0.0, self.ahead_ratio, self.astern_ratio)
-        return np.asarray(ratio * self.diameter * thrust / self.drive_gain)
+        factor = np.where(thrust >= 0.0, self.ahead_factor, self.astern_factor)
+        return np.asarray(factor * thrust)

@@ -290,6 +290,15 @@ class PropellerBank:
             [c.thrust_cosine + c.thrust_sine for c in curves],
             [c.torque_cosine + c.torque_sine for c in curves],
         ])
+        # The same as one block matrix from the flattened (propellers × terms) cosines to
+        # (C_T* of each propeller, then C_Q* of each): one product per evaluation.
+        count, terms = self.series.shape[1:]
+        self.block_series = np.zeros((count * terms, 2 * count))
+        for quantity in range(2):
+            for k in range(count):
+                self.block_series[k * terms:(k + 1) * terms, quantity * count + k] = (
+                    self.series[quantity, k]
+                )
 
     def coefficients_at(self, speed: FloatArray, advance_speed: FloatArray) -> FloatArray:
         """``C_T*`` and ``C_Q*`` stacked on a new first axis, eqs. (17)–(20)."""
@@ -338,3 +347,35 @@ class PropellerBank:
         ))
         loads = self.stacked_loads(speed, advance_speed, scales)
         return loads[0], loads[1]
+
+    def load_matrix(self, thrust_factor: ArrayLike, torque_factor: ArrayLike) -> FloatArray:
+        """:attr:`block_series` scaled to give thrust and torque over ``V_r²``.
+
+        ``thrust_factor`` and ``torque_factor`` (one value or one per propeller)
+        multiply C_T* and C_Q*. For :meth:`fast_loads`.
+        """
+        factors = np.empty((2, len(self.parameters)))
+        factors[0] = thrust_factor
+        factors[1] = torque_factor
+        column_scale = (self.scales * factors).reshape(-1)
+        return np.asarray(self.block_series * column_scale)
+
+    def fast_loads(
+        self, speed: FloatArray, advance_speed: FloatArray, load_matrix: FloatArray
+    ) -> FloatArray:
+        """Thrust and torque, shape (2, propellers), for 1-D ``speed`` and ``advance_speed``.
+
+        The vessel simulation's inner loop: the same numbers as :meth:`loads`
+        with a fixed, small number of numpy calls.
+
+        >>> bank = PropellerBank([ThrusterParameters()] * 2)
+        >>> fast = bank.fast_loads(np.array([2.0, -1.0]), np.array([0.5, 0.2]),
+        ...                        bank.load_matrix(1.0, 1.0))
+        >>> bool(np.allclose(fast, bank.loads(np.array([2.0, -1.0]), np.array([0.5, 0.2]))))
+        True
+        """
+        tangential = self.tangential_per_speed * speed
+        beta = np.arctan2(advance_speed, tangential)
+        trig = np.cos(beta[:, None] * self.orders - self.offsets)
+        coefficient = (trig.reshape(-1) @ load_matrix).reshape(2, -1)
+        return np.asarray(coefficient * (advance_speed * advance_speed + tangential * tangential))

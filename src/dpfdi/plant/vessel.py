@@ -56,7 +56,7 @@ from dpfdi.plant.hull import VesselParameters
 from dpfdi.plant.layout import ThrusterLayout
 from dpfdi.plant.quadrants import PropellerBank
 from dpfdi.plant.simulate import PlantRun
-from dpfdi.plant.vessel_dynamics import VesselDynamics, initial_shaft_speed
+from dpfdi.plant.vessel_dynamics import VesselDynamics, steady_speed
 
 if TYPE_CHECKING:
     from dpfdi.sensors.faults import Fault
@@ -277,10 +277,11 @@ def simulate_vessel(
 
     thrust_factor = np.ones((count, m))
     torque_factor = np.ones((count, m))
-    for k, item in _foulings(fouling, layout).items():
+    foulings = _foulings(fouling, layout)
+    for k, item in foulings.items():
         thrust_factor[:, k], torque_factor[:, k] = item.factors(time)
 
-    state, integral = _initial_state(weather, vessel, layout, controller, gains, allocation)
+    state, integral = _initial_state(weather, vessel, controller, gains, allocation, dynamics)
     states = np.empty((count, state.size))
     setpoints = np.empty((count, m))
     demands = np.empty((count, 3))
@@ -303,8 +304,9 @@ def simulate_vessel(
             tuple(z + e * interval for z, e in zip(integral, error, strict=True)),  # type: ignore[arg-type]
             gains,
         )
-        dynamics.hold(setpoint, (wind[0] + waves[0], wind[1] + waves[1], wind[2] + waves[2]),
-                      thrust_factor[i], torque_factor[i])
+        dynamics.hold(setpoint, (wind[0] + waves[0], wind[1] + waves[1], wind[2] + waves[2]))
+        if foulings:
+            dynamics.foul(thrust_factor[i], torque_factor[i])
         for _ in range(steps_per_sample):
             state = dynamics.rk4_step(state, h)
     return _record(time, states, setpoints, demands, series.wind_speed, series.drift_envelope,
@@ -314,29 +316,40 @@ def simulate_vessel(
 def _initial_state(
     weather: Weather,
     vessel: VesselParameters,
-    layout: ThrusterLayout,
     controller: DPController,
     gains: DPGains,
     allocation: ThrustAllocation,
+    dynamics: VesselDynamics,
 ) -> tuple[FloatArray, tuple[float, float, float]]:
+    """Steady state of the DP loop in the mean weather, on the set-point, at rest.
+
+    Finds by fixed-point iteration the demand whose set-points, on shafts in
+    balance at the advance speeds the current gives, deliver the thrust that
+    cancels the mean load; the integral is set to hold that demand.
+    """
     psi = math.radians(controller.heading)
     u_c, v_c = current_velocity(weather, psi)
-    wind = wind_load(weather.wind_speed, weather.wind_from, psi, vessel)
-    waves = wave_drift_load(weather, 1.0, psi, vessel)
-    water = current_load(-u_c, -v_c, 0.0, vessel)
-    mean = np.array(wind) + np.array(waves) + np.array(water)
-    held = -mean + (np.array(wind) if controller.wind_feedforward else 0.0)
-    thrust = allocation.allocate(-mean)
-    torque = allocation.torque_setpoints(thrust) * allocation.drive_gain
-    speed = np.array([initial_shaft_speed(q, p) for q, p in zip(torque, layout.parameters,
-                                                                strict=True)])
+    wind = np.array(wind_load(weather.wind_speed, weather.wind_from, psi, vessel))
+    waves = np.array(wave_drift_load(weather, 1.0, psi, vessel))
+    water = np.array(current_load(-u_c, -v_c, 0.0, vessel))
+    required = -(wind + waves + water)
+    advance = dynamics.advance_matrix @ np.array([-u_c, -v_c, 0.0])
+    demand = required.copy()
+    for _ in range(30):
+        dynamics.hold(allocation.torque_setpoints(allocation.allocate(demand)), (0.0, 0.0, 0.0))
+        torque = dynamics.target_torque
+        speed = steady_speed(dynamics.bank, torque, advance)
+        thrust, _ = dynamics.bank.loads(speed, advance)
+        demand = demand + (required - dynamics.configuration @ thrust)
     state = np.concatenate(([controller.north, controller.east, psi, 0.0, 0.0, 0.0],
                             torque, speed))
-    integral_gain = np.array(gains.integral)
+    # At zero error and velocity the PID gives -K_i·z (body); with feed-forward the
+    # demand is that minus the wind load.
+    body = -(demand + (wind if controller.wind_feedforward else 0.0)) / np.array(gains.integral)
     cosine, sine = math.cos(psi), math.sin(psi)
-    body = held / integral_gain
     integral = (cosine * body[0] - sine * body[1], sine * body[0] + cosine * body[1], body[2])
-    return state, (float(integral[0]), float(integral[1]), float(integral[2]))
+    return state, clamp_integral((float(integral[0]), float(integral[1]), float(integral[2])),
+                                 gains)
 
 
 def _record(

@@ -16,10 +16,9 @@ from numpy.typing import NDArray
 from dpfdi.plant.environment import Weather, current_load
 from dpfdi.plant.hull import VesselParameters
 from dpfdi.plant.layout import ThrusterLayout
-from dpfdi.plant.parameters import ThrusterParameters
 from dpfdi.plant.quadrants import PropellerBank
 
-__all__ = ["VesselDynamics", "initial_shaft_speed"]
+__all__ = ["VesselDynamics", "steady_speed"]
 
 FloatArray = NDArray[np.float64]
 
@@ -39,7 +38,7 @@ class VesselDynamics:
     >>> layout = ThrusterLayout()
     >>> dynamics = VesselDynamics(VesselParameters(), layout, Weather(current_speed=0.0),
     ...                           PropellerBank(layout.parameters))
-    >>> dynamics.hold(np.full(4, 100e3), (0.0, 0.0, 0.0), np.ones(4), np.ones(4))
+    >>> dynamics.hold(np.full(4, 100e3), (0.0, 0.0, 0.0))
     >>> rate = dynamics.derivative(np.zeros(14))
     >>> [round(q) for q in rate[6:10]]
     [200000, 200000, 200000, 200000]
@@ -73,26 +72,22 @@ class VesselDynamics:
         self.sway_yaw_inverse = tuple(float(a) for a in sway_yaw.ravel())
         self.current_towards = math.radians(weather.current_towards)
         self.current_speed = weather.current_speed
-        self.hold(np.zeros(self.count), (0.0, 0.0, 0.0), np.ones(self.count),
-                  np.ones(self.count))
+        self.hold(np.zeros(self.count), (0.0, 0.0, 0.0))
+        self.foul(np.ones(self.count), np.ones(self.count))
 
-    def hold(
-        self,
-        setpoint: FloatArray,
-        environment: tuple[float, float, float],
-        thrust_factor: FloatArray,
-        torque_factor: FloatArray,
-    ) -> None:
+    def hold(self, setpoint: FloatArray, environment: tuple[float, float, float]) -> None:
         """Set the inputs held over the next sample interval.
 
         ``setpoint`` are the torque set-points SP_Q, clipped here to the drive's
-        limit; ``environment`` the wind plus wave load (X, Y, N); the factors
-        multiply each propeller's C_T* and C_Q* (fouling).
+        limit; ``environment`` the wind plus wave load (X, Y, N).
         """
         limited = np.minimum(np.maximum(setpoint, -self.torque_limit), self.torque_limit)
         self.target_torque = self.drive_gain * limited
         self.environment = environment
-        self.scales = self.bank.scales * np.array([thrust_factor, torque_factor])
+
+    def foul(self, thrust_factor: FloatArray, torque_factor: FloatArray) -> None:
+        """Multiply each propeller's C_T* and C_Q* by these factors from now on."""
+        self.load_matrix = self.bank.load_matrix(thrust_factor, torque_factor)
 
     def derivative(self, state: FloatArray) -> FloatArray:
         """Time derivative of the state vector."""
@@ -105,7 +100,7 @@ class VesselDynamics:
         relative_u = u - self.current_speed * math.cos(relative)
         relative_v = v - self.current_speed * math.sin(relative)
         advance = self.advance_matrix @ (relative_u, relative_v, r)
-        thrust, load = self.bank.stacked_loads(speed, advance, self.scales)
+        thrust, load = self.bank.fast_loads(speed, advance, self.load_matrix)
         torque_rate = (self.target_torque - torque) * self.inverse_time_constant
         speed_rate = (torque - self.friction * speed - load) * self.inverse_inertia
         thrust_x, thrust_y, thrust_n = (self.configuration @ thrust).tolist()
@@ -134,17 +129,25 @@ class VesselDynamics:
         return np.asarray(state + (h / 6.0) * (k1 + 2.0 * (k2 + k3) + k4))
 
 
-def initial_shaft_speed(torque: float, parameters: ThrusterParameters) -> float:
-    """Steady shaft speed [rev/s] at drive torque ``Q`` for the propeller at J = 0.
+def steady_speed(
+    bank: PropellerBank, torque: FloatArray, advance_speed: FloatArray
+) -> FloatArray:
+    """Shaft speeds [rev/s] at which each shaft is in balance, eq. (24) with dn/dt = 0.
 
-    Solves ``Q = K_Q0·rho·D⁵·n·|n| + K_F·2·pi·n`` with the ahead or astern K_Q0.
+    Solves ``Q = Q_p(n, V_A) + K_F·2·pi·n`` by bisection on ±10 rev/s, vectorised
+    over the propellers; ``Q_p`` rises with ``n`` at fixed ``V_A``.
 
-    >>> round(initial_shaft_speed(100e3, ThrusterParameters()), 3)
-    1.185
+    >>> bank = PropellerBank(ThrusterLayout().parameters[:2])
+    >>> steady_speed(bank, np.array([100e3, -100e3]), np.zeros(2)).round(3)
+    array([ 1.164, -1.198])
     """
-    p = parameters
-    linear = 2.0 * math.pi * p.friction
-    kq = p.kq0_ahead if torque >= 0 else p.kq0_astern
-    quadratic = kq * p.water_density * p.diameter**5
-    magnitude = (-linear + math.sqrt(linear**2 + 4.0 * quadratic * abs(torque))) / (2 * quadratic)
-    return math.copysign(magnitude, torque)
+    friction = np.array([2.0 * math.pi * p.friction for p in bank.parameters])
+    low = np.full(torque.shape, -10.0)
+    high = np.full(torque.shape, 10.0)
+    for _ in range(60):
+        middle = 0.5 * (low + high)
+        _, load = bank.loads(middle, advance_speed)
+        above = load + friction * middle > torque
+        high = np.where(above, middle, high)
+        low = np.where(above, low, middle)
+    return np.asarray(0.5 * (low + high))

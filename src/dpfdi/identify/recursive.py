@@ -74,31 +74,32 @@ DEFAULT_DRIFT = 0.10
 #: (astern in station keeping), the lower one guards the inversion.
 DEFAULT_COVARIANCE_LIMITS = (1e-6, 100.0)
 
-#: How many equations the identified residual variance is worth against new ones.
-PRIOR_RESIDUAL_ROWS = 100.0
+#: How many equations the identified residual variance and correlation are worth.
+PRIOR_ROWS = 100.0
 
 
 class RecursiveLeastSquares:
     """Recursive (instrumental-variable) least squares that tracks drifting parameters.
 
-    Each :meth:`update` takes one frame of equations ``X·theta ≈ y`` (and, when
+    Each :meth:`update` takes one frame of equations ``X·theta ≈ y`` and, when
     the system has twin instruments, the same equations ``X'·theta ≈ y'`` built
-    from the twins). Before each frame the covariance grows by the random walk
-    ``(1 - λ)·diag(drift·|theta₀|)²``, so that over one memory ``1/(1 - λ)``
-    frames a parameter may move by ``drift`` (relative, one standard deviation);
-    then the frame is learnt in information form, ``P⁻¹ += w·(X'ᵀX + XᵀX')/2``,
-    ``theta += P·w·(X'ᵀ(y - X·theta) + Xᵀ(y' - X'·theta))/2``: each set of
-    instruments is the other's instrumental variables, so noise in the
-    regressors does not bias the estimate and the information stays symmetric.
-    The weight ``w = 1/(s²·tau)`` uses the residual variance ``s²`` of the
-    averaged equation, tracked from the a-priori residuals with the same
-    forgetting, and the residuals' correlation time ``tau`` in rows, so that
-    ``P`` stays a calibrated covariance. After each frame ``P`` is symmetrised and
-    its eigenvalues relative to the initial covariance are clipped to
-    ``covariance_limits`` (``None``: no clipping).
+    from the twins. Before each frame the covariance grows by the random walk
+    ``(1 - λ)·diag(drift·|theta₀|)²``: over one memory, ``1/(1 - λ)`` frames, a
+    parameter may move by ``drift`` (relative, one standard deviation). The frame
+    is then learnt in information form, ``B += w·(X'ᵀX + XᵀX')/2``,
+    ``theta += B⁻¹·w·(X'ᵀ(y - X·theta) + Xᵀ(y' - X'·theta))/2``: each set of
+    instruments is the other's instrumental variables, so regressor noise does
+    not bias the estimate and ``B`` stays symmetric. The covariance is propagated
+    in sandwich form with the meat ``w·(X'ᵀX' + XᵀX)/2``, which counts the
+    instruments' own noise, then symmetrised; its eigenvalues relative to the
+    initial covariance are clipped to ``covariance_limits``.
 
-    While frozen (:meth:`freeze`) nothing is learnt and nothing forgotten: a
-    drifting sensor is not absorbed into the model.
+    The weight ``w = 1/(s²·tau)`` uses the residual variance ``s²`` of the
+    averaged equation and its integrated correlation time ``tau`` (Bartlett
+    window of ``correlation_lags`` rows), both tracked from the a-priori
+    residuals with the same forgetting; ``noise_variance`` and
+    ``correlation_time`` are their prior values. While frozen (:meth:`freeze`)
+    nothing is learnt and nothing forgotten: a drifting sensor is not absorbed.
 
     Examples
     --------
@@ -119,6 +120,7 @@ class RecursiveLeastSquares:
         *,
         noise_variance: float,
         correlation_time: float = 1.0,
+        correlation_lags: int = 0,
         forgetting: float = DEFAULT_FORGETTING,
         drift: float = DEFAULT_DRIFT,
         covariance_limits: tuple[float, float] | None = DEFAULT_COVARIANCE_LIMITS,
@@ -139,21 +141,27 @@ class RecursiveLeastSquares:
             raise ConfigError(f"drift must be zero or positive, got {drift}")
         if not (math.isfinite(noise_variance) and noise_variance > 0.0):
             raise ConfigError(f"noise_variance must be positive, got {noise_variance}")
-        if not correlation_time >= 1.0:
+        if not 1.0 <= correlation_time < math.inf:
             raise ConfigError(f"correlation_time must be at least one row, got {correlation_time}")
+        if correlation_lags < 0:
+            raise ConfigError(f"correlation_lags must not be negative, got {correlation_lags}")
         if covariance_limits is not None and not 0.0 < covariance_limits[0] < covariance_limits[1]:
             raise ConfigError(f"covariance_limits must be 0 < low < high, got {covariance_limits}")
         self.forgetting = float(forgetting)
         self.drift = float(drift)
         self.covariance_limits = covariance_limits
-        self.correlation_time = float(correlation_time)
+        self.correlation_lags = int(correlation_lags)
         count = theta.size
-        self._origin = theta
-        self._scale = scale
+        self._origin, self._scale = theta, scale
         self._estimate = np.zeros(count)
-        self._normalised = np.eye(count)
-        self._residual_count = PRIOR_RESIDUAL_ROWS
-        self._residual_sum = float(noise_variance) * PRIOR_RESIDUAL_ROWS
+        self._gain = np.eye(count)  # B⁻¹ in coordinates whitened by the initial covariance
+        self._normalised = np.eye(count)  # the covariance, same coordinates
+        # Prior lag sums: variance s², and a flat correlation whose Bartlett sum gives tau.
+        window = self._window()
+        flat = (correlation_time - 1.0) / (2.0 * window.sum()) if window.size else 0.0
+        self._lag_sums = noise_variance * PRIOR_ROWS * np.r_[1.0, np.full(window.size, flat)]
+        self._lag_counts = np.full(window.size + 1, PRIOR_ROWS)
+        self._history = np.full((1, self.correlation_lags), np.nan)
         self._reason: str | None = None
         self._rows = 0
         self._walk = self._random_walk()
@@ -164,19 +172,16 @@ class RecursiveLeastSquares:
         model: IdentifiedModel,
         *,
         correlation_time: float = 1.0,
+        correlation_lags: int = 0,
         forgetting: float = DEFAULT_FORGETTING,
         drift: float = DEFAULT_DRIFT,
         covariance_limits: tuple[float, float] | None = DEFAULT_COVARIANCE_LIMITS,
     ) -> RecursiveLeastSquares:
         """Start from an identified model's parameters, covariance and residual variance."""
         return cls(
-            model.theta,
-            model.covariance,
-            noise_variance=model.residual_variance,
-            correlation_time=correlation_time,
-            forgetting=forgetting,
-            drift=drift,
-            covariance_limits=covariance_limits,
+            model.theta, model.covariance, noise_variance=model.residual_variance,
+            correlation_time=correlation_time, correlation_lags=correlation_lags,
+            forgetting=forgetting, drift=drift, covariance_limits=covariance_limits,
         )
 
     @property
@@ -192,8 +197,14 @@ class RecursiveLeastSquares:
 
     @property
     def noise_variance(self) -> float:
-        """Residual variance of one (averaged) equation, tracked with the forgetting."""
-        return self._residual_sum / self._residual_count
+        """Residual variance of one (averaged) equation."""
+        return float(self._lag_sums[0] / self._lag_counts[0])
+
+    @property
+    def correlation_time(self) -> float:
+        """Integrated correlation time of the residuals, in rows (Bartlett window)."""
+        rho = self._lag_sums[1:] / self._lag_counts[1:] / self.noise_variance
+        return max(1.0, 1.0 + 2.0 * float(self._window() @ rho))
 
     @property
     def rows(self) -> int:
@@ -224,44 +235,51 @@ class RecursiveLeastSquares:
         rows_y: FloatArray,
         twin_rows_X: FloatArray | None = None,
         twin_rows_y: FloatArray | None = None,
+        *,
+        series: int = 1,
     ) -> None:
         """Learn one frame of equations ``rows_X·theta ≈ rows_y``; non-finite rows are skipped.
 
         ``twin_rows_X``, ``twin_rows_y``: the same equations from the twin
         instruments (both or neither); without them, ordinary least squares.
+        ``series``: the rows are that many consecutive time series of equal
+        length (one per block of equations), each continuing the previous frame's.
         """
         if self.frozen:
             return
-        x = np.atleast_2d(np.asarray(rows_X, dtype=float))
-        y = np.asarray(rows_y, dtype=float).reshape(-1)
         if (twin_rows_X is None) != (twin_rows_y is None):
             raise ValueError("give both twin_rows_X and twin_rows_y, or neither")
+        x = np.atleast_2d(np.asarray(rows_X, dtype=float))
+        y = np.asarray(rows_y, dtype=float).reshape(-1)
         z = x if twin_rows_X is None else np.atleast_2d(np.asarray(twin_rows_X, dtype=float))
         y_z = y if twin_rows_y is None else np.asarray(twin_rows_y, dtype=float).reshape(-1)
-        if x.shape[1] != self._origin.size or len(y) != len(x) or z.shape != x.shape or (
-            y_z.shape != y.shape
-        ):
+        shapes = (x.shape[1] == self._origin.size, z.shape == x.shape, len(x) % series == 0)
+        if not all(shapes) or not len(y) == len(y_z) == len(x):
             raise ValueError(
-                f"expected rows of {self._origin.size} regressors with one target each, "
-                f"got X {x.shape}, y {y.shape}, twin X {z.shape}, twin y {y_z.shape}"
+                f"expected {series} series of rows of {self._origin.size} regressors, got "
+                f"X {x.shape}, y {y.shape}, twin X {z.shape}, twin y {y_z.shape}"
             )
         finite = np.isfinite(x).all(axis=1) & np.isfinite(z).all(axis=1)
         finite &= np.isfinite(y) & np.isfinite(y_z)
-        x, y, z, y_z = x[finite], y[finite], z[finite], y_z[finite]
-        if len(y) == 0:
+        if not finite.any():
             return
-        self._normalised = self._normalised + self._walk
+        self._gain = self._bounded(self._gain + self._walk)
+        predicted = self._bounded(self._normalised + self._walk)
         theta = self.theta
-        residual, twin_residual = y - x @ theta, y_z - z @ theta
-        self._track_noise((residual + twin_residual) / 2.0, (x + z) / 2.0)
+        residual = np.where(finite, (y - x @ theta + y_z - z @ theta) / 2.0, np.nan)
+        self._track_noise(residual, (x + z)[finite] / 2.0, finite, series)
+        x, y, z, y_z = x[finite], y[finite], z[finite], y_z[finite]
         weight = 1.0 / (self.noise_variance * self.correlation_time)
         x_n, z_n = x @ self._scale, z @ self._scale
-        information = np.linalg.inv(self._normalised)
-        information += weight * (z_n.T @ x_n + x_n.T @ z_n) / 2.0
-        gradient = weight * (z_n.T @ residual + x_n.T @ twin_residual) / 2.0
-        covariance = np.linalg.inv((information + information.T) / 2.0)
+        prior = np.linalg.inv(self._gain)
+        gain = np.linalg.inv(prior + weight * (z_n.T @ x_n + x_n.T @ z_n) / 2.0)
+        gain = (gain + gain.T) / 2.0
+        meat = weight * (z_n.T @ z_n + x_n.T @ x_n) / 2.0
+        covariance = gain @ (prior @ predicted @ prior + meat) @ gain
+        score = weight * (z_n.T @ (y - x @ theta) + x_n.T @ (y_z - z @ theta)) / 2.0
+        self._estimate = self._estimate + gain @ score
+        self._gain = self._bounded(gain)
         self._normalised = self._bounded((covariance + covariance.T) / 2.0)
-        self._estimate = self._estimate + self._normalised @ gradient
         self._rows += len(y)
 
     def as_model(self, base: IdentifiedModel) -> IdentifiedModel:
@@ -274,14 +292,12 @@ class RecursiveLeastSquares:
 
     def state(self) -> dict[str, Any]:
         """The estimator's memory, JSON-ready, for checkpoints (see :meth:`restore`)."""
+        arrays = {name: getattr(self, f"_{name}") for name in _STATE_ARRAYS}
+        history = [[None if math.isnan(v) else v for v in row] for row in self._history.tolist()]
         return {
             "format": STATE_FORMAT,
-            "origin": self._origin.tolist(),
-            "scale": self._scale.tolist(),
-            "estimate": self._estimate.tolist(),
-            "covariance": self._normalised.tolist(),
-            "residual_sum": self._residual_sum,
-            "residual_count": self._residual_count,
+            **{name: value.tolist() for name, value in arrays.items()},
+            "history": history,
             "frozen": self._reason,
             "rows": self._rows,
         }
@@ -290,21 +306,21 @@ class RecursiveLeastSquares:
         """Resume from :meth:`state`; the constructor's parameters stay this estimator's."""
         if not isinstance(state, dict) or state.get("format") != STATE_FORMAT:
             raise ValueError(f"not a recursive least-squares state (format {STATE_FORMAT!r})")
-        count = self._origin.size
-        vectors = [np.array(state[k], dtype=float) for k in ("origin", "estimate")]
-        matrices = [np.array(state[k], dtype=float) for k in ("scale", "covariance")]
-        if any(v.shape != (count,) for v in vectors) or any(
-            m.shape != (count, count) for m in matrices
-        ):
-            raise ValueError(f"the state is not one of {count} parameters")
-        self._origin, self._estimate = vectors
-        self._scale, self._normalised = matrices
-        self._residual_sum = float(state["residual_sum"])
-        self._residual_count = float(state["residual_count"])
-        reason = state["frozen"]
-        self._reason = None if reason is None else str(reason)
+        arrays = {name: np.array(state[name], dtype=float) for name in _STATE_ARRAYS}
+        for name, value in arrays.items():
+            if value.shape != getattr(self, f"_{name}").shape:
+                raise ValueError(f"the state's {name!r} does not fit this estimator")
+        for name, value in arrays.items():
+            setattr(self, f"_{name}", value)
+        rows = [[math.nan if v is None else v for v in row] for row in state["history"]]
+        self._history = np.array(rows, dtype=float).reshape(-1, self.correlation_lags)
+        self._reason = None if state["frozen"] is None else str(state["frozen"])
         self._rows = int(state["rows"])
         self._walk = self._random_walk()
+
+    def _window(self) -> FloatArray:
+        lags = np.arange(1, self.correlation_lags + 1)
+        return np.asarray(1.0 - lags / (self.correlation_lags + 1.0), dtype=float)
 
     def _random_walk(self) -> FloatArray:
         """Covariance growth per frame, in the coordinates whitened by the initial covariance."""
@@ -314,14 +330,27 @@ class RecursiveLeastSquares:
         walk = (1.0 - self.forgetting) * (inverse * size**2) @ inverse.T
         return np.asarray((walk + walk.T) / 2.0, dtype=float)
 
-    def _track_noise(self, residual: FloatArray, regressors: FloatArray) -> None:
-        """Update the residual variance; the a-priori residual's share ``x·P·xᵀ`` is taken out."""
+    def _track_noise(
+        self, residual: FloatArray, regressors: FloatArray, finite: NDArray[np.bool_], series: int
+    ) -> None:
+        """Forgetting sums of the residuals' lag products, the share ``x·V·xᵀ`` taken out."""
         spread = np.einsum("ij,jk,ik->i", regressors, self.covariance, regressors)
-        variance = self.noise_variance
-        shrink = variance / (variance + spread)
-        lam = self.forgetting
-        self._residual_sum = lam * self._residual_sum + float(shrink @ residual**2)
-        self._residual_count = lam * self._residual_count + len(residual)
+        shrunk = residual.copy()
+        shrunk[finite] *= np.sqrt(self.noise_variance / (self.noise_variance + spread))
+        lags = self.correlation_lags
+        if self._history.shape[0] != series:
+            self._history = np.full((series, lags), np.nan)
+        joined = np.concatenate([self._history, shrunk.reshape(series, -1)], axis=1)
+        known = np.isfinite(joined)
+        values = np.where(known, joined, 0.0)
+        new = joined.shape[1] - lags
+        products = np.array([np.sum(values[:, lags:] * values[:, lags - k : lags - k + new])
+                             for k in range(lags + 1)])
+        counts = np.array([np.sum(known[:, lags:] & known[:, lags - k : lags - k + new])
+                           for k in range(lags + 1)])
+        self._lag_sums = self.forgetting * self._lag_sums + products
+        self._lag_counts = self.forgetting * self._lag_counts + counts
+        self._history = joined[:, new:]
 
     def _bounded(self, covariance: FloatArray) -> FloatArray:
         if self.covariance_limits is None:
@@ -329,6 +358,9 @@ class RecursiveLeastSquares:
         values, vectors = np.linalg.eigh(covariance)
         values = np.clip(values, *self.covariance_limits)
         return np.asarray((vectors * values) @ vectors.T, dtype=float)
+
+
+_STATE_ARRAYS = ("origin", "scale", "estimate", "gain", "normalised", "lag_sums", "lag_counts")
 
 
 class OnlineIdentifier:
@@ -388,6 +420,7 @@ class OnlineIdentifier:
         self.estimator = RecursiveLeastSquares.from_model(
             model,
             correlation_time=self._correlation_time(),
+            correlation_lags=4 * self._smoother.margin,
             forgetting=forgetting,
             drift=drift,
             covariance_limits=covariance_limits,
@@ -455,7 +488,7 @@ class OnlineIdentifier:
             equations: list[FloatArray] = []
             for x, y in frames_of:
                 equations += [x[:, rows].reshape(-1, count), y[:, rows].reshape(-1)]
-            self.estimator.update(*equations)
+            self.estimator.update(*equations, series=blocks)
         self._time = float(window["time"].iloc[margin + used - 1])
         self._tail = buffer.iloc[used:].reset_index(drop=True)
 

@@ -309,23 +309,6 @@ class PropellerBank:
         )
         return np.asarray((series * trig).sum(axis=-1))
 
-    def stacked_loads(
-        self, speed: FloatArray, advance_speed: FloatArray, scales: FloatArray
-    ) -> FloatArray:
-        """Thrust and torque stacked on a new first axis, with ``scales`` of shape (2, ...).
-
-        The fast path of the vessel simulation: ``scales`` is :attr:`scales`
-        already multiplied by the fouling factors.
-        """
-        tangential = self.tangential_per_speed * speed
-        relative_squared = advance_speed * advance_speed + tangential * tangential
-        beta = np.arctan2(advance_speed, tangential)
-        trig = np.cos(np.multiply.outer(beta, self.orders) - self.offsets)
-        series = self.series.reshape(
-            (2,) + (1,) * (trig.ndim - 2) + self.series.shape[1:]
-        )
-        return np.asarray((series * trig).sum(axis=-1) * scales * relative_squared)
-
     def loads(
         self,
         speed: FloatArray,
@@ -335,18 +318,18 @@ class PropellerBank:
     ) -> tuple[FloatArray, FloatArray]:
         """Thrust and torque [N, N·m] of each propeller, eqs. (17)–(19).
 
+        The last axis of ``speed`` and ``advance_speed`` runs over the propellers.
         ``thrust_factor`` and ``torque_factor`` multiply ``C_T*`` and ``C_Q*``
-        (fouling); they broadcast against the arrays, whose last axis runs over
-        the propellers.
+        (fouling); they broadcast against the arrays.
         """
         speed = np.asarray(speed, dtype=float)
         advance_speed = np.asarray(advance_speed, dtype=float)
-        scales = np.stack(np.broadcast_arrays(
-            self.scales[0] * np.asarray(thrust_factor, dtype=float),
-            self.scales[1] * np.asarray(torque_factor, dtype=float),
-        ))
-        loads = self.stacked_loads(speed, advance_speed, scales)
-        return loads[0], loads[1]
+        tangential = self.tangential_per_speed * speed
+        relative_squared = advance_speed * advance_speed + tangential * tangential
+        thrust_coefficient, torque_coefficient = self.coefficients_at(speed, advance_speed)
+        thrust = self.scales[0] * np.asarray(thrust_factor, dtype=float) * thrust_coefficient
+        torque = self.scales[1] * np.asarray(torque_factor, dtype=float) * torque_coefficient
+        return thrust * relative_squared, torque * relative_squared
 
     def load_matrix(self, thrust_factor: ArrayLike, torque_factor: ArrayLike) -> FloatArray:
         """:attr:`block_series` scaled to give thrust and torque over ``V_r²``.

@@ -20,9 +20,10 @@ The RK4 integration is vectorised over the thrusters. One step per 0.1 s sample
 is accurate: the fastest time constants (drive 0.5 s, shaft about 0.5 s at full
 speed) give ``h·lambda ≈ 0.2``, a local RK4 error of order 1e-6.
 
-The vessel starts on its set-point with the DP system in steady state for the
-mean weather: the integral holds the mean load and each shaft turns at the
-speed that makes its bollard thrust.
+The vessel starts at rest on its set-point with the DP loop in steady state for
+the mean weather (unfouled): the integral holds the demand whose thrusts cancel
+the mean load, and each shaft turns at its balance speed at the advance speed
+the current gives, so a run has no start-up transient.
 """
 
 from __future__ import annotations
@@ -289,21 +290,18 @@ def simulate_vessel(
     h = interval / steps_per_sample
     for i in range(count):
         states[i] = state
-        psi = float(state[2])
+        north, east, psi, u, v, r = state[:6].tolist()
         wind = wind_load(wind_speed[i], weather.wind_from, psi, vessel)
         waves = wave_drift_load(weather, envelope[i], psi, vessel)
-        position = (float(state[0]), float(state[1]), psi)
-        velocity = (float(state[3]), float(state[4]), float(state[5]))
-        tau, error = control_force(position, velocity, integral, controller, gains)
+        tau, error = control_force((north, east, psi), (u, v, r), integral, controller, gains)
         if controller.wind_feedforward:
             tau = (tau[0] - wind[0], tau[1] - wind[1], tau[2] - wind[2])
         demands[i] = tau
         setpoint = allocation.torque_setpoints(allocation.allocate(np.array(tau)))
         setpoints[i] = setpoint
-        integral = clamp_integral(
-            tuple(z + e * interval for z, e in zip(integral, error, strict=True)),  # type: ignore[arg-type]
-            gains,
-        )
+        integral = clamp_integral((integral[0] + error[0] * interval,
+                                   integral[1] + error[1] * interval,
+                                   integral[2] + error[2] * interval), gains)
         dynamics.hold(setpoint, (wind[0] + waves[0], wind[1] + waves[1], wind[2] + waves[2]))
         if foulings:
             dynamics.foul(thrust_factor[i], torque_factor[i])

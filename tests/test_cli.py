@@ -151,3 +151,15 @@ def test_wrong_sample_rate_is_refused(files: dict[str, Path], tmp_path: Path) ->
     assert dpfdi("simulate", "--out", slow, "--duration", "60", "--rate", "5").returncode == 0
     result = dpfdi("diagnose", slow, "--model", files["model"])
     assert result.returncode == 2 and "expected uniform sampling every 0.1 s" in result.stderr
+
+
+def test_simulate_the_vessel_writes_columns_prefixed_by_thruster(tmp_path: Path) -> None:
+    out = tmp_path / "vessel.csv"
+    result = dpfdi("simulate", "--vessel", "--out", out, "--duration", "60",
+                   "--fault", "T2.n:bias=0.05@30")
+    assert result.returncode == 0, result.stderr
+    header = out.read_text().splitlines()[0].split(",")
+    assert header[0] == "time" and len(header) == 1 + 4 * 7
+    assert header[1:8] == ["T1.sp_q", "T1.ia", "T1.ia_r", "T1.va", "T1.va_r", "T1.n", "T1.n_r"]
+    bad = dpfdi("simulate", "--vessel", "--out", out, "--fault", "n:bias=1@3")
+    assert bad.returncode == 2 and "names its thruster" in bad.stderr

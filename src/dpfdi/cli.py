@@ -59,8 +59,18 @@ def simulate(
         typer.Option(help="Sensor fault SENSOR:TYPE[=VALUE]@START[-END], repeatable."),
     ] = None,
     rate: Annotated[float, typer.Option(help="Sample rate [Hz].")] = 10.0,
+    vessel: Annotated[
+        bool, typer.Option(help="The DP vessel with four thrusters in station keeping.")
+    ] = False,
+    weather: Annotated[str, typer.Option(help="With --vessel: calm, moderate or rough.")] = (
+        "moderate"
+    ),
 ) -> None:
-    """Simulate the thruster with duplicated instruments and write a CSV recording."""
+    """Simulate the thruster (or the DP vessel) with duplicated instruments; write a CSV.
+
+    With ``--vessel`` the columns are prefixed by thruster, ``T1.ia`` …, and a fault names
+    its thruster: ``--fault T2.n:bias=0.05@600``.
+    """
     from dpfdi.plant import make_profile
     from dpfdi.plant import simulate as simulate_plant
     from dpfdi.sensors import COLUMNS, measure, parse_fault
@@ -68,6 +78,9 @@ def simulate(
 
     if duration <= 0 or rate <= 0:
         raise ConfigError("--duration and --rate must be positive")
+    if vessel:
+        _simulate_vessel(out, duration, seed, fault or [], rate, weather)
+        return
     try:
         chosen = make_profile(profile, seed=seed)
     except ValueError as error:
@@ -80,6 +93,32 @@ def simulate(
     except OSError as error:
         raise ConfigError(f"{out}: cannot write: {error.strerror}") from None
     console.print(f"wrote {len(table)} samples ({duration:g} s at {rate:g} Hz) to {out}")
+
+
+def _simulate_vessel(
+    out: Path, duration: float, seed: int, faults: list[str], rate: float, weather: str
+) -> None:
+    from dpfdi.plant.environment import WEATHER_PRESETS
+    from dpfdi.plant.vessel import simulate_vessel
+    from dpfdi.sensors import COLUMNS, parse_fault
+
+    if weather not in WEATHER_PRESETS:
+        raise ConfigError(f"--weather {weather!r}: expected one of {', '.join(WEATHER_PRESETS)}")
+    names = ("T1", "T2", "T3", "T4")
+    by_thruster: dict[str, list[object]] = {}
+    for spec in faults:
+        thruster, dot, rest = spec.partition(".")
+        if not dot or thruster not in names:
+            raise ConfigError(f"fault {spec!r}: with --vessel a fault names its thruster, "
+                              f"e.g. T2.n:bias=0.05@600 (thrusters {', '.join(names)})")
+        by_thruster.setdefault(thruster, []).append(parse_fault(rest, COLUMNS[1:]))
+    run = simulate_vessel(duration, weather, sample_rate=rate, seed=seed)
+    table = run.table(by_thruster, seed=seed)  # type: ignore[arg-type]
+    try:
+        table.to_csv(out, index=False, float_format="%.10g")
+    except OSError as error:
+        raise ConfigError(f"{out}: cannot write: {error.strerror}") from None
+    console.print(f"wrote {len(table)} samples of 4 thrusters ({duration:g} s, {weather}) to {out}")
 
 
 @app.command()

@@ -50,3 +50,18 @@ def test_two_groups_cannot_be_isolated() -> None:
 def test_matrix_must_be_square() -> None:
     with pytest.raises(ValueError, match="square"):
         faulty_group(np.ones((3, 4)))
+
+
+def test_a_device_is_not_blamed_for_model_checks_that_failed_well_before_it() -> None:
+    from dpfdi.redundancy.system import THRUSTER
+    from dpfdi.rules.decision import decide
+
+    pattern = expected_pattern(4, 3)  # MVr' disagrees with everything
+    pairs = [frozenset({"n", "n_r"})]
+    fresh = decide(THRUSTER, pattern, pairs, [], matrix_since=131.0,
+                   device_since={"n": 130.0, "n_r": 130.0})
+    assert (fresh.status, fresh.device) == ("isolated", "n_r")
+    stale = decide(THRUSTER, pattern, pairs, [], matrix_since=100.0,
+                   device_since={"n": 130.0, "n_r": 130.0})
+    assert stale.status == "ambiguous" and stale.device is None
+    assert "before n_r disagreed" in stale.reason

@@ -58,7 +58,8 @@ def supervised_system(config: Any) -> Any:
 
     system = config.system()
     if system.name == THRUSTER.name and system.parameter_names == THRUSTER.parameter_names:
-        return replace(system, variables=THRUSTER.variables, notes=THRUSTER.notes)
+        return replace(system, variables=THRUSTER.variables, notes=THRUSTER.notes,
+                       priors=THRUSTER.priors)
     if not system.variables:
         return replace(system, variables=_variables_from_twins(dict(system.twins)))
     return system

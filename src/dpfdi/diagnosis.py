@@ -135,7 +135,18 @@ def diagnose(
         matrix = evidence.matrix(len(names), index)
         pairs = [frozenset((d, system.twins[d])) for d, v in evidence.twins.items()
                  if not v.consistent_at(index)]
-        decision = decide(system, matrix, set(pairs), evidence.frozen_by(index))
+        pair_alarms = [v.alarm_index for v in evidence.pairs.values()
+                       if v.alarm_index is not None and v.alarm_index <= index]
+        device_since = {d: float(time[v.alarm_index]) for d, v in evidence.twins.items()
+                        if v.alarm_index is not None and v.alarm_index <= index}
+        for d, at in evidence.frozen.items():
+            if at <= index:
+                device_since[d] = min(device_since.get(d, np.inf), float(time[at]))
+        decision = decide(
+            system, matrix, set(pairs), evidence.frozen_by(index),
+            matrix_since=float(time[min(pair_alarms)]) if pair_alarms else None,
+            device_since=device_since,
+        )
         if decision.status == "isolated" and decision.device is not None:
             g = decision.group if decision.group is not None else 0
             return _isolated(

@@ -22,7 +22,7 @@ from scipy.special import ndtri
 from dpfdi.detect.decorrelate import Whitener
 from dpfdi.errors import InputDataError, ModelFileError
 from dpfdi.filters import GaussianSmoother
-from dpfdi.identify.least_squares import fit_least_squares
+from dpfdi.identify.least_squares import LeastSquaresFit, fit_least_squares
 from dpfdi.identify.virtual import VirtualSensor, fit_virtual_sensors
 from dpfdi.redundancy.system import THRUSTER, Group, System
 
@@ -248,20 +248,7 @@ def identify(
     if len(first_groups) < 2:
         raise InputDataError(source, "identification needs at least two different model functions")
     regressors, target, instruments = _stacked_equations(table, system, first_groups, smoother)
-    try:
-        fit = fit_least_squares(
-            regressors, target, instruments, correlation_lags=4 * smoother.margin
-        )
-    except (ValueError, np.linalg.LinAlgError) as error:
-        raise InputDataError(source, f"cannot identify: {error}") from None
-    errors = np.sqrt(np.diag(fit.covariance))
-    for name, value, spread in zip(system.parameter_names, fit.theta, errors, strict=True):
-        if not spread < abs(value):
-            raise InputDataError(
-                source,
-                f"the data do not excite the model: {name} = {value:.4g} ± {spread:.2g} is "
-                "undetermined; record a step test with several levels ahead and astern",
-            )
+    fit = _fit(regressors, target, instruments, system, 4 * smoother.margin, source)
     model = IdentifiedModel(
         parameter_names=system.parameter_names,
         theta=fit.theta,
@@ -274,6 +261,54 @@ def identify(
         system=system.name,
     )
     return _calibrated(model, table, system)
+
+
+def _fit(
+    regressors: FloatArray, target: FloatArray, instruments: FloatArray | None,
+    system: System, lags: int, source: str,
+) -> LeastSquaresFit:
+    """Least squares; a parameter the data do not excite is tied to its prior ratio to
+    another (``system.priors``), else the identification is refused."""
+    names = list(system.parameter_names)
+    scale = np.linalg.norm(regressors, axis=0)
+    tied = {
+        name: system.priors[name] for k, name in enumerate(names)
+        if name in system.priors and scale[k] <= 1e-9 * max(float(scale.max()), 1e-300)
+    }
+    for attempt in range(2):
+        free = [n for n in names if n not in tied]
+        mapping = np.zeros((len(names), len(free)))
+        for k, name in enumerate(names):
+            if name in tied:
+                base, ratio = tied[name]
+                mapping[k, free.index(base)] = ratio
+            else:
+                mapping[k, free.index(name)] = 1.0
+        try:
+            fit = fit_least_squares(
+                regressors @ mapping, target,
+                None if instruments is None else instruments @ mapping, correlation_lags=lags,
+            )
+        except (ValueError, np.linalg.LinAlgError) as error:
+            raise InputDataError(source, f"cannot identify: {error}") from None
+        errors = np.sqrt(np.diag(fit.covariance))
+        loose = [n for n, v, e in zip(free, fit.theta, errors, strict=True) if not e < abs(v)]
+        if not loose:
+            theta = mapping @ fit.theta
+            covariance = mapping @ fit.covariance @ mapping.T
+            return LeastSquaresFit(theta, covariance, fit.residual_variance, fit.samples)
+        untied = [n for n in loose if n not in system.priors]
+        if untied or attempt:
+            name = (untied or loose)[0]
+            k = free.index(name)
+            raise InputDataError(
+                source,
+                f"the data do not excite the model: {name} = {fit.theta[k]:.4g} ± "
+                f"{errors[k]:.2g} is undetermined; record a step test with several levels "
+                "ahead and astern",
+            )
+        tied.update({n: system.priors[n] for n in loose})
+    raise AssertionError("unreachable")  # pragma: no cover
 
 
 def _first_group_of_each_function(system: System) -> list[Group]:

@@ -162,6 +162,8 @@ class RecursiveLeastSquares:
         self._lag_sums = noise_variance * PRIOR_ROWS * np.r_[1.0, np.full(window.size, flat)]
         self._lag_counts = np.full(window.size + 1, PRIOR_ROWS)
         self._history = np.full((1, self.correlation_lags), np.nan)
+        self._prior_variance = float(noise_variance)
+        self._weight = 1.0 / (float(noise_variance) * float(correlation_time))
         self._reason: str | None = None
         self._rows = 0
         self._walk = self._random_walk()
@@ -198,7 +200,7 @@ class RecursiveLeastSquares:
     @property
     def noise_variance(self) -> float:
         """Residual variance of one (averaged) equation."""
-        return float(self._lag_sums[0] / self._lag_counts[0])
+        return max(float(self._lag_sums[0] / self._lag_counts[0]), 1e-12 * self._prior_variance)
 
     @property
     def correlation_time(self) -> float:
@@ -267,16 +269,20 @@ class RecursiveLeastSquares:
         predicted = self._bounded(self._normalised + self._walk)
         theta = self.theta
         residual = np.where(finite, (y - x @ theta + y_z - z @ theta) / 2.0, np.nan)
-        self._track_noise(residual, (x + z)[finite] / 2.0, finite, series)
+        average = ((x + z)[finite] / 2.0) @ self._scale
+        spread = float(np.mean(np.einsum("ij,jk,ik->i", average, predicted, average)))
+        self._track_noise(residual, spread, series)
         x, y, z, y_z = x[finite], y[finite], z[finite], y_z[finite]
-        weight = 1.0 / (self.noise_variance * self.correlation_time)
+        w = self._weight
         x_n, z_n = x @ self._scale, z @ self._scale
         prior = np.linalg.inv(self._gain)
-        gain = np.linalg.inv(prior + weight * (z_n.T @ x_n + x_n.T @ z_n) / 2.0)
+        gain = np.linalg.inv(prior + w * (z_n.T @ x_n + x_n.T @ z_n) / 2.0)
         gain = (gain + gain.T) / 2.0
-        meat = weight * (z_n.T @ z_n + x_n.T @ x_n) / 2.0
+        # The score's spread: the weighted equations' long-run variance is w·s²·tau, not 1/w.
+        long_run = w * self.noise_variance * self.correlation_time
+        meat = long_run * w * (z_n.T @ z_n + x_n.T @ x_n) / 2.0
         covariance = gain @ (prior @ predicted @ prior + meat) @ gain
-        score = weight * (z_n.T @ (y - x @ theta) + x_n.T @ (y_z - z @ theta)) / 2.0
+        score = w * (z_n.T @ (y - x @ theta) + x_n.T @ (y_z - z @ theta)) / 2.0
         self._estimate = self._estimate + gain @ score
         self._gain = self._bounded(gain)
         self._normalised = self._bounded((covariance + covariance.T) / 2.0)
@@ -330,25 +336,21 @@ class RecursiveLeastSquares:
         walk = (1.0 - self.forgetting) * (inverse * size**2) @ inverse.T
         return np.asarray((walk + walk.T) / 2.0, dtype=float)
 
-    def _track_noise(
-        self, residual: FloatArray, regressors: FloatArray, finite: NDArray[np.bool_], series: int
-    ) -> None:
-        """Forgetting sums of the residuals' lag products, the share ``x·V·xᵀ`` taken out."""
-        spread = np.einsum("ij,jk,ik->i", regressors, self.covariance, regressors)
-        shrunk = residual.copy()
-        shrunk[finite] *= np.sqrt(self.noise_variance / (self.noise_variance + spread))
+    def _track_noise(self, residual: FloatArray, spread: float, series: int) -> None:
+        """Forgetting sums of the residuals' lag products, less the estimate error's share."""
         lags = self.correlation_lags
         if self._history.shape[0] != series:
             self._history = np.full((series, lags), np.nan)
-        joined = np.concatenate([self._history, shrunk.reshape(series, -1)], axis=1)
+        joined = np.concatenate([self._history, residual.reshape(series, -1)], axis=1)
         known = np.isfinite(joined)
         values = np.where(known, joined, 0.0)
         new = joined.shape[1] - lags
         products = np.array([np.sum(values[:, lags:] * values[:, lags - k : lags - k + new])
                              for k in range(lags + 1)])
         counts = np.array([np.sum(known[:, lags:] & known[:, lags - k : lags - k + new])
-                           for k in range(lags + 1)])
-        self._lag_sums = self.forgetting * self._lag_sums + products
+                           for k in range(lags + 1)], dtype=float)
+        # The a-priori residual holds x·(theta - theta_true), nearly the same at every lag.
+        self._lag_sums = self.forgetting * self._lag_sums + products - spread * counts
         self._lag_counts = self.forgetting * self._lag_counts + counts
         self._history = joined[:, new:]
 

@@ -47,7 +47,9 @@ class System:
     ``noise`` gives the noise of instruments that have no twin to estimate it from;
     ``notes`` explains, per instrument, why no group reads it; ``variables`` names
     each physical variable and the instruments that measure it (two for physical
-    redundancy; a third one, read by no group, is a spare for reconfiguration).
+    redundancy; a third one, read by no group, is a spare for reconfiguration);
+    ``priors`` ties a parameter the data may not excite to another by a ratio
+    (``name -> (other, ratio)``), used only when the data leave it undetermined.
 
     >>> THRUSTER.parameter_names[0]
     'active.armature_resistance'
@@ -62,6 +64,7 @@ class System:
     noise: Mapping[str, float] = field(default_factory=dict)
     notes: Mapping[str, str] = field(default_factory=dict)
     variables: Mapping[str, tuple[str, ...]] = field(default_factory=dict)
+    priors: Mapping[str, tuple[str, float]] = field(default_factory=dict)
 
     def __post_init__(self) -> None:
         names = [g.name for g in self.groups]
@@ -159,6 +162,9 @@ THRUSTER = System(
         Group("MVr'", "reactive", {"speed": "n_r"}),
     ),
     twins={"ia": "ia_r", "ia_r": "ia", "va": "va_r", "va_r": "va", "n": "n_r", "n_r": "n"},
+    # A thruster that never turned astern during identification: its astern load is taken
+    # as the ahead one times K_Q0 astern / K_Q0 ahead of the reference propeller (0.0628/0.0666).
+    priors={"reactive.load_astern": ("reactive.load_ahead", 0.0628 / 0.0666)},
     variables={
         "armature_current": ("ia", "ia_r"),
         "armature_voltage": ("va", "va_r"),

@@ -34,13 +34,24 @@ class Decision:
     reason: str = ""
 
 
+#: A device is not blamed for model checks that failed this long before its own evidence [s].
+LEAD = 10.0
+
+
 def decide(
     system: System,
     matrix: ArrayLike,
     disagreeing_pairs: Collection[frozenset[str]],
     frozen: Collection[str],
+    *,
+    matrix_since: float | None = None,
+    device_since: Mapping[str, float] | None = None,
 ) -> Decision:
     """Apply the isolation rule to the evidence at one instant.
+
+    ``matrix_since`` (the first model-check alarm) and ``device_since`` (each device's
+    first disagreement with its twin, or freeze) guard against blaming a device for
+    model checks that failed well before it did.
 
     >>> from dpfdi.redundancy.system import THRUSTER
     >>> table_2 = [[1, 1, 0, 1], [1, 1, 0, 1], [0, 0, 1, 0], [1, 1, 0, 1]]
@@ -71,6 +82,14 @@ def decide(
     explained = all(pair & inside for pair in disagreeing_pairs) and frozen <= inside
     if len(candidates) == 1 and explained:
         device = candidates[0]
+        own = (device_since or {}).get(device)
+        if matrix_since is not None and own is not None and matrix_since < own - LEAD:
+            return Decision(
+                "ambiguous", g, None, tuple(sorted(inside)),
+                f"the model checks of {group.name} failed at t = {matrix_since:.1f} s, before "
+                f"{device} disagreed with its twin at t = {own:.1f} s: a change of the plant "
+                "or of the model, not only this device",
+            )
         how = "froze" if device in frozen else "disagrees with its twin"
         return Decision(
             "isolated", g, device, (device,),

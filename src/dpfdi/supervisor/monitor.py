@@ -84,6 +84,8 @@ class Monitor:
                        if d in self.devices}
         self.frozen: dict[str, float] = {}
         self.out_of_range: dict[str, float] = {}
+        self.first_pair_time: float | None = None
+        self.device_since: dict[str, float] = {}
         self.count = 0
         self.processed = 0
         self._buffer: deque[tuple[float, tuple[float, ...]]] = deque(
@@ -154,6 +156,13 @@ class Monitor:
         self.count += 1
         while self.count - self.delay - self.processed >= FRAME:
             found.extend(self._frame())
+        for item in found:
+            if item.kind == "pair":
+                if self.first_pair_time is None or item.time < self.first_pair_time:
+                    self.first_pair_time = item.time
+            else:
+                for device in item.key.split("|"):
+                    self.device_since.setdefault(device, item.time)
         return found
 
     def _evidence(self, kind: str, key: str, alarm: Any, time: float, index: int) -> Evidence:
@@ -216,6 +225,8 @@ class Monitor:
             "freeze": {d: t.get_state() for d, t in self.freeze.items()},
             "frozen": self.frozen,
             "out_of_range": self.out_of_range,
+            "first_pair_time": self.first_pair_time,
+            "device_since": self.device_since,
         }
 
     def set_state(self, state: dict[str, Any]) -> None:
@@ -234,3 +245,5 @@ class Monitor:
             self.freeze[device].set_state(value)
         self.frozen = {k: float(v) for k, v in state["frozen"].items()}
         self.out_of_range = {k: float(v) for k, v in state["out_of_range"].items()}
+        self.first_pair_time = state.get("first_pair_time")
+        self.device_since = {k: float(v) for k, v in state.get("device_since", {}).items()}

@@ -256,7 +256,9 @@ class Supervisor:
         if self.phase is not Phase.FAULT_DETECTED:
             return
         decision = decide(self.system, self.monitor.matrix(), self.monitor.disagreeing_pairs(),
-                          self.monitor.frozen_devices())
+                          self.monitor.frozen_devices(),
+                          matrix_since=self.monitor.first_pair_time,
+                          device_since=self.monitor.device_since)
         if decision.status == "isolated" and decision.device is not None:
             self._isolated(decision.device, time, None, decision.reason)
         elif decision.status == "ambiguous" or (

@@ -79,13 +79,10 @@ class Whitener:
         autocovariance = np.array(
             [centred[: count - lag] @ centred[lag:] / count for lag in range(MAXIMUM_ORDER + 1)]
         )
-        # BIC, except that a lag-1 correlation significant at two standard errors is kept:
-        # on short data BIC drops it, and left in it shortens every test's run length.
-        significant = abs(autocovariance[1] / autocovariance[0]) > 2.0 / math.sqrt(count)
-        first_order = math.inf if significant else count * math.log(autocovariance[0])
-        best: tuple[float, tuple[float, ...], float] = (
-            first_order, (), float(autocovariance[0])
-        )
+        # At least AR(1), the order chosen by BIC above it: on short data BIC drops a small
+        # lag-1 correlation that, left in, shortens the run length of every test downstream
+        # (measured by benchmarks/false_alarms.py).
+        best: tuple[float, tuple[float, ...], float] = (math.inf, (), float(autocovariance[0]))
         for order in range(1, MAXIMUM_ORDER + 1):
             phi = solve_toeplitz(autocovariance[:order], autocovariance[1 : order + 1])
             variance = float(autocovariance[0] - phi @ autocovariance[1 : order + 1])

@@ -37,7 +37,7 @@ from dpfdi.identify.model import (
 from dpfdi.redundancy.system import System
 
 __all__ = [
-    "DEFAULT_COVARIANCE_LIMITS",
+    "DEFAULT_COVARIANCE_BOUND",
     "DEFAULT_DRIFT",
     "DEFAULT_FORGETTING",
     "OnlineIdentifier",
@@ -69,10 +69,10 @@ DEFAULT_FORGETTING = forgetting_for_memory(1800.0)
 #: Relative standard deviation of each parameter's random walk over one memory.
 DEFAULT_DRIFT = 0.10
 
-#: Eigenvalues of the covariance relative to the identified one, ``V₀^(-1/2)·P·V₀^(-1/2)``,
-#: are kept in this range: the upper bound stops the wind-up of unexcited directions
-#: (astern in station keeping), the lower one guards the inversion.
-DEFAULT_COVARIANCE_LIMITS = (1e-6, 100.0)
+#: Largest relative standard deviation of any combination of parameters: the eigenvalues of
+#: ``diag(theta₀)⁻¹·P·diag(theta₀)⁻¹`` are clipped to its square, so that directions the data
+#: do not excite (astern in station keeping) do not wind up.
+DEFAULT_COVARIANCE_BOUND = 0.5
 
 #: How many equations the identified residual variance and correlation are worth.
 PRIOR_ROWS = 100.0
@@ -92,7 +92,7 @@ class RecursiveLeastSquares:
     not bias the estimate and ``B`` stays symmetric. The covariance is propagated
     in sandwich form with the meat ``w·(X'ᵀX' + XᵀX)/2``, which counts the
     instruments' own noise, then symmetrised; its eigenvalues relative to the
-    initial covariance are clipped to ``covariance_limits``.
+    parameters' magnitudes are clipped to ``covariance_bound²``.
 
     The weight ``w = 1/(s²·tau)`` uses the residual variance ``s²`` of the
     averaged equation and its integrated correlation time ``tau`` (Bartlett
@@ -123,7 +123,7 @@ class RecursiveLeastSquares:
         correlation_lags: int = 0,
         forgetting: float = DEFAULT_FORGETTING,
         drift: float = DEFAULT_DRIFT,
-        covariance_limits: tuple[float, float] | None = DEFAULT_COVARIANCE_LIMITS,
+        covariance_bound: float | None = DEFAULT_COVARIANCE_BOUND,
     ) -> None:
         theta = np.array(theta, dtype=float)
         covariance = np.array(covariance, dtype=float)
@@ -145,11 +145,11 @@ class RecursiveLeastSquares:
             raise ConfigError(f"correlation_time must be at least one row, got {correlation_time}")
         if correlation_lags < 0:
             raise ConfigError(f"correlation_lags must not be negative, got {correlation_lags}")
-        if covariance_limits is not None and not 0.0 < covariance_limits[0] < covariance_limits[1]:
-            raise ConfigError(f"covariance_limits must be 0 < low < high, got {covariance_limits}")
+        if covariance_bound is not None and not 0.0 < covariance_bound < math.inf:
+            raise ConfigError(f"covariance_bound must be positive, got {covariance_bound}")
         self.forgetting = float(forgetting)
         self.drift = float(drift)
-        self.covariance_limits = covariance_limits
+        self.covariance_bound = covariance_bound
         self.correlation_lags = int(correlation_lags)
         count = theta.size
         self._origin, self._scale = theta, scale
@@ -177,13 +177,13 @@ class RecursiveLeastSquares:
         correlation_lags: int = 0,
         forgetting: float = DEFAULT_FORGETTING,
         drift: float = DEFAULT_DRIFT,
-        covariance_limits: tuple[float, float] | None = DEFAULT_COVARIANCE_LIMITS,
+        covariance_bound: float | None = DEFAULT_COVARIANCE_BOUND,
     ) -> RecursiveLeastSquares:
         """Start from an identified model's parameters, covariance and residual variance."""
         return cls(
             model.theta, model.covariance, noise_variance=model.residual_variance,
             correlation_time=correlation_time, correlation_lags=correlation_lags,
-            forgetting=forgetting, drift=drift, covariance_limits=covariance_limits,
+            forgetting=forgetting, drift=drift, covariance_bound=covariance_bound,
         )
 
     @property
@@ -276,15 +276,14 @@ class RecursiveLeastSquares:
         w = self._weight
         x_n, z_n = x @ self._scale, z @ self._scale
         prior = np.linalg.inv(self._gain)
-        gain = np.linalg.inv(prior + w * (z_n.T @ x_n + x_n.T @ z_n) / 2.0)
-        gain = (gain + gain.T) / 2.0
+        gain = self._bounded(prior + w * (z_n.T @ x_n + x_n.T @ z_n) / 2.0, information=True)
         # The score's spread: the weighted equations' long-run variance is w·s²·tau, not 1/w.
         long_run = w * self.noise_variance * self.correlation_time
         meat = long_run * w * (z_n.T @ z_n + x_n.T @ x_n) / 2.0
         covariance = gain @ (prior @ predicted @ prior + meat) @ gain
         score = w * (z_n.T @ (y - x @ theta) + x_n.T @ (y_z - z @ theta)) / 2.0
         self._estimate = self._estimate + gain @ score
-        self._gain = self._bounded(gain)
+        self._gain = gain
         self._normalised = self._bounded((covariance + covariance.T) / 2.0)
         self._rows += len(y)
 
@@ -330,10 +329,10 @@ class RecursiveLeastSquares:
 
     def _random_walk(self) -> FloatArray:
         """Covariance growth per frame, in the coordinates whitened by the initial covariance."""
-        spread = np.sqrt(np.sum(self._scale**2, axis=1))
-        size = self.drift * np.maximum(np.abs(self._origin), spread)
+        size = np.maximum(np.abs(self._origin), np.sqrt(np.sum(self._scale**2, axis=1)))
+        self._relative = self._scale / size[:, None]  # whitened → relative coordinates
         inverse = np.linalg.inv(self._scale)
-        walk = (1.0 - self.forgetting) * (inverse * size**2) @ inverse.T
+        walk = (1.0 - self.forgetting) * (inverse * (self.drift * size) ** 2) @ inverse.T
         return np.asarray((walk + walk.T) / 2.0, dtype=float)
 
     def _track_noise(self, residual: FloatArray, spread: float, series: int) -> None:
@@ -349,18 +348,34 @@ class RecursiveLeastSquares:
                              for k in range(lags + 1)])
         counts = np.array([np.sum(known[:, lags:] & known[:, lags - k : lags - k + new])
                            for k in range(lags + 1)], dtype=float)
-        # The a-priori residual holds x·(theta - theta_true), nearly the same at every lag.
+        self._history = joined[:, new:]
+        # The a-priori residual holds x·(theta - theta_true), nearly the same at every lag; a
+        # frame where that share dominates (a vague start) says little about the noise.
+        if counts[0] == 0 or spread > 0.5 * products[0] / counts[0]:
+            return
         self._lag_sums = self.forgetting * self._lag_sums + products - spread * counts
         self._lag_counts = self.forgetting * self._lag_counts + counts
-        self._history = joined[:, new:]
 
-    def _bounded(self, covariance: FloatArray) -> FloatArray:
-        if self.covariance_limits is None:
-            return covariance
-        values, vectors = np.linalg.eigh(covariance)
-        values = np.clip(values, *self.covariance_limits)
-        return np.asarray((vectors * values) @ vectors.T, dtype=float)
+    def _bounded(self, matrix: FloatArray, *, information: bool = False) -> FloatArray:
+        """The covariance (or inverse ``information``) with its relative eigenvalues clipped.
 
+        A direction of negative information (an unfrozen faulty sensor makes the
+        twins' equations disagree) is taken as one without information.
+        """
+        r = self._relative
+        if information:
+            relative = np.linalg.solve(r, np.linalg.solve(r, matrix).T)
+        else:
+            relative = r @ matrix @ r.T
+        values, vectors = np.linalg.eigh((relative + relative.T) / 2.0)
+        if information:
+            values = np.divide(1.0, values, out=np.full_like(values, np.inf), where=values > 0)
+        finite = values[np.isfinite(values)]
+        largest = float(finite.max()) if finite.size else 1.0
+        high = largest if self.covariance_bound is None else self.covariance_bound**2
+        values = np.clip(np.where(np.isfinite(values), values, high), 1e-14 * largest, high)
+        back = np.linalg.solve(r, vectors)
+        return np.asarray((back * values) @ back.T, dtype=float)
 
 _STATE_ARRAYS = ("origin", "scale", "estimate", "gain", "normalised", "lag_sums", "lag_counts")
 
@@ -399,7 +414,7 @@ class OnlineIdentifier:
         frame: float = 1.0,
         forgetting: float = DEFAULT_FORGETTING,
         drift: float = DEFAULT_DRIFT,
-        covariance_limits: tuple[float, float] | None = DEFAULT_COVARIANCE_LIMITS,
+        covariance_bound: float | None = DEFAULT_COVARIANCE_BOUND,
     ) -> None:
         if model.parameter_names != system.parameter_names:
             raise ConfigError(
@@ -425,7 +440,7 @@ class OnlineIdentifier:
             correlation_lags=4 * self._smoother.margin,
             forgetting=forgetting,
             drift=drift,
-            covariance_limits=covariance_limits,
+            covariance_bound=covariance_bound,
         )
         self._tail = pd.DataFrame({column: np.zeros(0) for column in self._columns})
         self._time = math.nan

@@ -22,7 +22,6 @@ import numpy as np
 import pandas as pd
 from numpy.typing import NDArray
 
-from dpfdi.errors import ConfigError
 from dpfdi.sensors.faults import Fault
 from dpfdi.sensors.instruments import Instrument
 
@@ -217,15 +216,6 @@ def measure_pump(
     >>> bool(abs((table.t1 - table.t2)[table.time >= 5.0].mean() - 5.0) < 0.3)
     True
     """
-    rng = np.random.default_rng(seed)
-    names = [instrument.name for instrument in instruments]
-    table = pd.DataFrame({"time": run.time})
-    for instrument in instruments:
-        table[instrument.name] = instrument.read(getattr(run, instrument.signal), rng)
-    for fault in faults:
-        if fault.sensor not in names:
-            raise ConfigError(
-                f"fault on unknown sensor {fault.sensor!r}; expected one of {', '.join(names)}"
-            )
-        table[fault.sensor] = fault.apply(run.time, table[fault.sensor].to_numpy(), rng)
-    return table
+    from dpfdi.sensors.instruments import measure
+
+    return measure(run, faults, instruments=instruments, seed=seed)

@@ -9,6 +9,7 @@ from __future__ import annotations
 
 from collections.abc import Iterable, Sequence
 from dataclasses import dataclass
+from typing import Protocol
 
 import numpy as np
 import pandas as pd
@@ -17,7 +18,7 @@ from dpfdi.errors import ConfigError
 from dpfdi.plant.simulate import PlantRun
 from dpfdi.sensors.faults import Fault
 
-__all__ = ["COLUMNS", "DEFAULT_INSTRUMENTS", "Instrument", "measure"]
+__all__ = ["COLUMNS", "DEFAULT_INSTRUMENTS", "Instrument", "Recordable", "measure"]
 
 #: The CSV schema of a thruster recording, in order.
 COLUMNS = ("time", "sp_q", "ia", "ia_r", "va", "va_r", "n", "n_r")
@@ -67,8 +68,16 @@ DEFAULT_INSTRUMENTS: tuple[Instrument, ...] = (
 )
 
 
+class Recordable(Protocol):
+    """Anything with sample times and the true signals the instruments read, by name."""
+
+    @property
+    def time(self) -> np.ndarray:
+        """Sample times [s]."""
+
+
 def measure(
-    run: PlantRun,
+    run: PlantRun | Recordable,
     faults: Iterable[Fault] = (),
     *,
     instruments: Sequence[Instrument] = DEFAULT_INSTRUMENTS,

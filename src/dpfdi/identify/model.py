@@ -22,7 +22,11 @@ from scipy.special import ndtri
 from dpfdi.detect.decorrelate import Whitener
 from dpfdi.errors import InputDataError, ModelFileError
 from dpfdi.filters import GaussianSmoother
-from dpfdi.identify.least_squares import LeastSquaresFit, fit_least_squares
+from dpfdi.identify.equations import (
+    fit_with_priors,
+    instrument_noise,
+    integrated_correlation_time,
+)
 from dpfdi.identify.virtual import VirtualSensor, fit_virtual_sensors
 from dpfdi.redundancy.system import THRUSTER, Group, System
 
@@ -248,7 +252,7 @@ def identify(
     if len(first_groups) < 2:
         raise InputDataError(source, "identification needs at least two different model functions")
     regressors, target, instruments = _stacked_equations(table, system, first_groups, smoother)
-    fit = _fit(regressors, target, instruments, system, 4 * smoother.margin, source)
+    fit = fit_with_priors(regressors, target, instruments, system, 4 * smoother.margin, source)
     model = IdentifiedModel(
         parameter_names=system.parameter_names,
         theta=fit.theta,
@@ -257,58 +261,10 @@ def identify(
         samples=fit.samples,
         sample_rate=sample_rate,
         smoother_width=smoother_width,
-        noise=_instrument_noise(table, system, source),
+        noise=instrument_noise(table, system, source),
         system=system.name,
     )
     return _calibrated(model, table, system)
-
-
-def _fit(
-    regressors: FloatArray, target: FloatArray, instruments: FloatArray | None,
-    system: System, lags: int, source: str,
-) -> LeastSquaresFit:
-    """Least squares; a parameter the data do not excite is tied to its prior ratio to
-    another (``system.priors``), else the identification is refused."""
-    names = list(system.parameter_names)
-    scale = np.linalg.norm(regressors, axis=0)
-    tied = {
-        name: system.priors[name] for k, name in enumerate(names)
-        if name in system.priors and scale[k] <= 1e-9 * max(float(scale.max()), 1e-300)
-    }
-    for attempt in range(2):
-        free = [n for n in names if n not in tied]
-        mapping = np.zeros((len(names), len(free)))
-        for k, name in enumerate(names):
-            if name in tied:
-                base, ratio = tied[name]
-                mapping[k, free.index(base)] = ratio
-            else:
-                mapping[k, free.index(name)] = 1.0
-        try:
-            fit = fit_least_squares(
-                regressors @ mapping, target,
-                None if instruments is None else instruments @ mapping, correlation_lags=lags,
-            )
-        except (ValueError, np.linalg.LinAlgError) as error:
-            raise InputDataError(source, f"cannot identify: {error}") from None
-        errors = np.sqrt(np.diag(fit.covariance))
-        loose = [n for n, v, e in zip(free, fit.theta, errors, strict=True) if not e < abs(v)]
-        if not loose:
-            theta = mapping @ fit.theta
-            covariance = mapping @ fit.covariance @ mapping.T
-            return LeastSquaresFit(theta, covariance, fit.residual_variance, fit.samples)
-        untied = [n for n in loose if n not in system.priors]
-        if untied or attempt:
-            name = (untied or loose)[0]
-            k = free.index(name)
-            raise InputDataError(
-                source,
-                f"the data do not excite the model: {name} = {fit.theta[k]:.4g} ± "
-                f"{errors[k]:.2g} is undetermined; record a step test with several levels "
-                "ahead and astern",
-            )
-        tied.update({n: system.priors[n] for n in loose})
-    raise AssertionError("unreachable")  # pragma: no cover
 
 
 def _first_group_of_each_function(system: System) -> list[Group]:
@@ -348,49 +304,6 @@ def _stacked_equations(
             instrument_rows.append(twin_reference - block(twins[k])[1])
     instruments = np.vstack(instrument_rows) if use_twins else None
     return np.vstack(rows), np.concatenate(targets), instruments
-
-
-def _instrument_noise(table: pd.DataFrame, system: System, source: str) -> dict[str, float]:
-    """Noise of each instrument: half the variance of its difference with its twin, or declared.
-
-    Two instruments of one variable cannot tell whose noise is whose, so each
-    gets half the variance of their difference.
-    """
-    noise: dict[str, float] = {}
-    for device in system.instruments:
-        twin = system.twins.get(device)
-        if twin is not None and twin in table.columns:
-            difference = table[device].to_numpy(float) - table[twin].to_numpy(float)
-            noise[device] = float(np.std(difference) / np.sqrt(2.0))
-        elif device in system.noise:
-            noise[device] = float(system.noise[device])
-        else:
-            raise InputDataError(
-                source, f"instrument {device!r} has no twin and no declared noise level"
-            )
-    return noise
-
-
-def integrated_correlation_time(series: FloatArray, max_lag: int | None = None) -> float:
-    """Integrated autocorrelation time ``1 + 2·sum(rho_k)`` in samples, Sokal's window.
-
-    >>> rng = np.random.default_rng(0)
-    >>> round(integrated_correlation_time(rng.standard_normal(20000)), 1)
-    1.0
-    """
-    x = np.asarray(series, dtype=float) - np.mean(series)
-    count = len(x)
-    size = 1 << (2 * count - 1).bit_length()
-    spectrum = np.fft.rfft(x, size)
-    autocovariance = np.fft.irfft(spectrum * np.conj(spectrum), size)[:count]
-    rho = autocovariance / autocovariance[0]
-    limit = max_lag or count // 4
-    tau = 1.0
-    for lag in range(1, limit):
-        tau += 2.0 * rho[lag]
-        if lag >= 5.0 * tau:
-            break
-    return max(tau, 1.0)
 
 
 def _calibrated(model: IdentifiedModel, table: pd.DataFrame, system: System) -> IdentifiedModel:

@@ -101,6 +101,7 @@ def _simulate_vessel(
     from dpfdi.plant.environment import WEATHER_PRESETS
     from dpfdi.plant.vessel import simulate_vessel
     from dpfdi.sensors import COLUMNS, parse_fault
+    from dpfdi.sources import write_recording
 
     if weather not in WEATHER_PRESETS:
         raise ConfigError(f"--weather {weather!r}: expected one of {', '.join(WEATHER_PRESETS)}")
@@ -115,7 +116,7 @@ def _simulate_vessel(
     run = simulate_vessel(duration, weather, sample_rate=rate, seed=seed)
     table = run.table(by_thruster, seed=seed)  # type: ignore[arg-type]
     try:
-        table.to_csv(out, index=False, float_format="%.10g")
+        write_recording(table, out)
     except OSError as error:
         raise ConfigError(f"{out}: cannot write: {error.strerror}") from None
     console.print(f"wrote {len(table)} samples of 4 thrusters ({duration:g} s, {weather}) to {out}")

@@ -4,7 +4,7 @@ A sensor fault makes the groups disagree, and the rule matrix points at one of
 them. A change of the plant — propeller fouling raising K_Q by 10 % over an
 hour — keeps every pair of twin groups consistent and moves the model
 parameters instead. :class:`ProcessChangeDetector` keeps the model identified on
-line (:class:`~dpfdi.identify.recursive.OnlineIdentifier`) while the caller
+line (:class:`~dpfdi.identify.online.OnlineIdentifier`) while the caller
 reports no sensor fault, and compares each function's parameters with the
 reference by the Wald statistic
 
@@ -31,7 +31,7 @@ from scipy.stats import chi2
 
 from dpfdi.errors import ConfigError
 from dpfdi.identify.model import IdentifiedModel
-from dpfdi.identify.recursive import OnlineIdentifier
+from dpfdi.identify.online import OnlineIdentifier
 from dpfdi.redundancy.system import THRUSTER, System
 
 __all__ = [

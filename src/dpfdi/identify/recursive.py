@@ -1,13 +1,13 @@
 """On-line identification: recursive least squares on the stacked equations (8)–(10).
 
-:class:`OnlineIdentifier` builds, chunk by chunk, the equations of
-:func:`~dpfdi.identify.identify` from the primary instruments and from their twins;
+:class:`~dpfdi.identify.online.OnlineIdentifier` builds, chunk by chunk, the equations
+of :func:`~dpfdi.identify.identify` from the primary instruments and from their twins;
 :class:`RecursiveLeastSquares` learns them frame by frame, each set of instruments
 the other's instrumental variables. Forgetting is a random walk of every parameter
-of the same *relative* size, not ``P/λ``: at one operating point ``R_a·I²``, ``n²``
-and ``n³`` move together, ``P/λ`` inflates the covariance along that long axis, and
-a K_Q ramp of +10 % came out as ``R_a`` +400 % (steps) to +2000 % (station keeping);
-the exact exponentially weighted batch estimate agrees: it is the method, not rounding.
+of the same *relative* size, not ``P/λ``: at one operating point ``R_a·I²``, ``n²`` and
+``n³`` move together, ``P/λ`` inflates the covariance along that long axis, and a K_Q
+ramp of +10 % came out as ``R_a`` +400 % (steps) to +2000 % (station keeping), as
+the exact exponentially weighted batch estimate does (the method, not rounding).
 """
 
 from __future__ import annotations
@@ -17,22 +17,15 @@ from dataclasses import replace
 from typing import Any
 
 import numpy as np
-import pandas as pd
 from numpy.typing import NDArray
 
-from dpfdi.errors import ConfigError, InputDataError
-from dpfdi.identify.model import (
-    IdentifiedModel,
-    _first_group_of_each_function,
-    _stacked_equations,
-)
-from dpfdi.redundancy.system import System
+from dpfdi.errors import ConfigError
+from dpfdi.identify.model import IdentifiedModel
 
 __all__ = ["DEFAULT_COVARIANCE_BOUND", "DEFAULT_DRIFT", "DEFAULT_FORGETTING", "DEFAULT_GATE",
-           "OnlineIdentifier", "RecursiveLeastSquares", "forgetting_for_memory"]
+           "RecursiveLeastSquares", "forgetting_for_memory"]
 
 FloatArray = NDArray[np.float64]
-
 STATE_FORMAT = "dpfdi-rls/1"  #: identifier and version of RecursiveLeastSquares.state()
 
 
@@ -71,7 +64,8 @@ class RecursiveLeastSquares:
     Each :meth:`update` learns a frame of equations ``X·theta ≈ y`` and the same
     from the twin instruments, ``X'·theta ≈ y'``. The covariance ``P`` first grows
     by the random walk ``(1 - λ)·diag(drift·theta₀)²`` (a parameter may move by
-    ``drift``, relative, over one memory of ``1/(1 - λ)`` frames); then, with
+    ``drift``, relative, one per parameter or one for all, over one memory of
+    ``1/(1 - λ)`` frames); then, with
     ``w = 1/(s₀²·tau)`` (``noise_variance``, ``correlation_time`` in rows) and
     ``B = w·(X'ᵀX + XᵀX')/2``, ``theta += (P⁻¹ + B̄)⁻¹·w·(X'ᵀ(y - X·theta) +
     Xᵀ(y' - X'·theta))/2``: regressor noise does not bias it. ``B̄`` averages ``B``
@@ -96,8 +90,8 @@ class RecursiveLeastSquares:
     def __init__(
         self, theta: FloatArray, covariance: FloatArray, *, noise_variance: float,
         correlation_time: float = 1.0, forgetting: float = DEFAULT_FORGETTING,
-        drift: float = DEFAULT_DRIFT, covariance_bound: float | None = DEFAULT_COVARIANCE_BOUND,
-        gate: float | None = DEFAULT_GATE,
+        drift: float | FloatArray = DEFAULT_DRIFT,
+        covariance_bound: float | None = DEFAULT_COVARIANCE_BOUND, gate: float | None = DEFAULT_GATE,
     ) -> None:
         theta, covariance = np.array(theta, dtype=float), np.array(covariance, dtype=float)
         if theta.ndim != 1 or covariance.shape != (theta.size, theta.size):
@@ -109,7 +103,8 @@ class RecursiveLeastSquares:
         checks = {
             "theta": bool(np.all(np.isfinite(theta))),
             "forgetting": 0.0 < forgetting <= 1.0,
-            "drift": 0.0 <= drift < math.inf,
+            "drift": np.size(drift) in (1, theta.size) and bool(np.all(np.isfinite(drift)))
+            and bool(np.all(np.asarray(drift) >= 0.0)),
             "noise_variance": 0.0 < noise_variance < math.inf,
             "correlation_time": 1.0 <= correlation_time < math.inf,
             "covariance_bound": covariance_bound is None or 0.0 < covariance_bound < math.inf,
@@ -118,7 +113,8 @@ class RecursiveLeastSquares:
         for name, valid in checks.items():
             if not valid:
                 raise ConfigError(f"invalid {name}: {locals()[name]!r}")
-        self.forgetting, self.drift = float(forgetting), float(drift)
+        self.forgetting = float(forgetting)
+        self.drift = np.broadcast_to(np.asarray(drift, dtype=float), theta.shape).copy()
         self.covariance_bound, self.gate = covariance_bound, gate
         self.correlation_time = float(correlation_time)
         self._weight = 1.0 / (float(noise_variance) * self.correlation_time)
@@ -289,108 +285,3 @@ class RecursiveLeastSquares:
 
 
 _STATE_ARRAYS = ("origin", "scale", "estimate", "gain", "error", "average", "noise")
-
-
-class OnlineIdentifier:
-    """Keep a system's model identified on line from consecutive table chunks.
-
-    Each chunk (the system's columns, sample-aligned, continuing the last) gives
-    equations learnt in frames of ``frame`` seconds; a chunk's last samples wait for
-    the next, so every sample gives its equations once whatever the chunking, and
-    equations whose filter window reaches a missing (NaN) input are skipped.
-    ``options`` go to the :attr:`estimator`, which also freezes and unfreezes.
-
-    >>> from dpfdi.identify import identify
-    >>> from dpfdi.plant import StationKeeping, StepTest, simulate
-    >>> from dpfdi.redundancy.system import THRUSTER
-    >>> from dpfdi.sensors import measure
-    >>> model = identify(measure(simulate(StepTest(), 600.0), seed=1))
-    >>> online = OnlineIdentifier(THRUSTER, model)
-    >>> online.update(measure(simulate(StationKeeping(), 120.0), seed=2))
-    >>> online.estimator.rows, round(online.time, 1)
-    (1170, 118.0)
-    """
-
-    def __init__(
-        self, system: System, model: IdentifiedModel, *, frame: float = 1.0, **options: Any
-    ) -> None:
-        if model.parameter_names != system.parameter_names:
-            raise ConfigError(f"the model does not belong to the system {system.name!r}")
-        self.frame_samples = int(round(frame * model.sample_rate))
-        if self.frame_samples < 1:
-            raise ConfigError(f"frame must be at least one sample, got {frame} s")
-        self.system, self.model = system, model
-        self._groups = _first_group_of_each_function(system)
-        if len(self._groups) < 2:
-            raise ConfigError("on-line identification needs at least two model functions")
-        twins = [system.twin_group(g) for g in self._groups]
-        self._twins = [t for t in twins if t is not None] if None not in twins else []
-        devices = {d for g in [*self._groups, *self._twins] for d in g.devices}
-        self._columns = ["time", *sorted(devices)]
-        self._smoother = model.smoother
-        self.estimator = RecursiveLeastSquares.from_model(
-            model, twins=bool(self._twins), correlation_time=self._correlation_time(), **options
-        )
-        self._tail = pd.DataFrame({column: np.zeros(0) for column in self._columns})
-        self._time = math.nan
-
-    @property
-    def time(self) -> float:
-        """Time of the last sample whose equations were processed (NaN before the first)."""
-        return self._time
-
-    def as_model(self) -> IdentifiedModel:
-        """The initial model with the current parameters and covariance."""
-        return self.estimator.as_model(self.model)
-
-    def update(self, chunk: pd.DataFrame, source: str = "<chunk>") -> None:
-        """Learn from the next chunk of samples."""
-        missing = [c for c in self._columns if c not in chunk.columns]
-        if missing:
-            raise InputDataError(source, f"missing columns {', '.join(missing)}")
-        new = chunk[self._columns].astype(float)
-        buffer = pd.concat([self._tail, new], ignore_index=True) if len(self._tail) else new
-        buffer = buffer.reset_index(drop=True)
-        margin = self._smoother.margin
-        used = (len(buffer) - 2 * margin) // self.frame_samples * self.frame_samples
-        if used < 1:
-            self._tail = buffer
-            return
-        window = buffer.iloc[: used + 2 * margin].reset_index(drop=True)
-        blocks, count = len(self._groups) - 1, len(self.system.parameter_names)
-        sets = []
-        for groups in [self._groups, self._twins] if self._twins else [self._groups]:
-            x, y, _ = _stacked_equations(window, self.system, groups, self._smoother)
-            sets.append((x.reshape(blocks, used, count), y.reshape(blocks, used)))
-        for start in range(0, used, self.frame_samples):
-            rows = slice(start, start + self.frame_samples)
-            equations = [
-                part[:, rows].reshape(-1, *part.shape[2:]) for pair in sets for part in pair
-            ]
-            self.estimator.update(*equations, series=blocks)
-        self._time = float(window["time"].iloc[margin + used - 1])
-        self._tail = buffer.iloc[used:].reset_index(drop=True)
-
-    def state(self) -> dict[str, Any]:
-        """The estimator's memory and the samples kept for the next chunk, JSON-ready."""
-        tail = {c: [None if math.isnan(v) else v for v in self._tail[c]] for c in self._columns}
-        time = None if math.isnan(self._time) else self._time
-        return {"estimator": self.estimator.state(), "tail": tail, "time": time}
-
-    def restore(self, state: dict[str, Any]) -> None:
-        """Resume from :meth:`state`."""
-        self.estimator.restore(state["estimator"])
-        self._tail = pd.DataFrame({
-            c: np.array([math.nan if v is None else v for v in state["tail"][c]], dtype=float)
-            for c in self._columns
-        })
-        self._time = math.nan if state["time"] is None else float(state["time"])
-
-    def _correlation_time(self) -> float:
-        """The longest calibrated correlation time of the compared pairs (else ``1/sum(g²)``)."""
-        first = self._groups[0].name
-        pairs = {
-            key for g in self._groups[1:] for key in (f"{first}|{g.name}", f"{g.name}|{first}")
-        }
-        times = [c.correlation_time for key, c in self.model.calibration.items() if key in pairs]
-        return max([1.0, *times] if times else [1.0 / self._smoother.smoothing_gain])

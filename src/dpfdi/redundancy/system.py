@@ -49,7 +49,12 @@ class System:
     each physical variable and the instruments that measure it (two for physical
     redundancy; a third one, read by no group, is a spare for reconfiguration);
     ``priors`` ties a parameter the data may not excite to another by a ratio
-    (``name -> (other, ratio)``), used only when the data leave it undetermined.
+    (``name -> (other, ratio)``), used only when the data leave it undetermined;
+    ``variation`` says how each parameter may vary in operation, ``name ->
+    (adaptation, drift)`` relative to its value: the standard deviation of its change
+    from the identified value to the operating condition (the on-line adaptation's
+    prior), and of its drift over one tracking memory (see
+    :class:`~dpfdi.supervisor.tracking.TrackingOptions`).
 
     >>> THRUSTER.parameter_names[0]
     'active.armature_resistance'
@@ -65,6 +70,7 @@ class System:
     notes: Mapping[str, str] = field(default_factory=dict)
     variables: Mapping[str, tuple[str, ...]] = field(default_factory=dict)
     priors: Mapping[str, tuple[str, float]] = field(default_factory=dict)
+    variation: Mapping[str, tuple[float, float]] = field(default_factory=dict)
 
     def __post_init__(self) -> None:
         names = [g.name for g in self.groups]
@@ -165,6 +171,16 @@ THRUSTER = System(
     # A thruster that never turned astern during identification: its astern load is taken
     # as the ahead one times K_Q0 astern / K_Q0 ahead of the reference propeller (0.0628/0.0666).
     priors={"reactive.load_astern": ("reactive.load_ahead", 0.0628 / 0.0666)},
+    # The inflow of station keeping lowers the load at a given speed (the V_A·n² part
+    # of K_Q(J)·n²·|n| goes to the small friction term, which can change sign); fouling
+    # raises it by 10 % in hours; R_a follows the winding temperature; I_s is constant.
+    variation={
+        "active.armature_resistance": (0.0, 0.02),
+        "reactive.inertia_term": (0.0, 0.0),
+        "reactive.friction_term": (2.0, 0.5),
+        "reactive.load_ahead": (0.2, 0.1),
+        "reactive.load_astern": (0.2, 0.1),
+    },
     variables={
         "armature_current": ("ia", "ia_r"),
         "armature_voltage": ("va", "va_r"),

@@ -10,6 +10,7 @@ from dpfdi.identify.model import IdentifiedModel
 from dpfdi.supervisor.alarms import AlarmManager
 from dpfdi.supervisor.monitor import Monitor
 from dpfdi.supervisor.scheduler import Phase, Supervisor
+from dpfdi.supervisor.tracking import Tracker
 
 __all__ = ["restore_supervisor", "supervisor_state"]
 
@@ -41,6 +42,7 @@ def supervisor_state(supervisor: Supervisor) -> dict[str, Any]:
         "started": s._started,
         "alarms": s.alarms.snapshot(),
         "monitor": None if s.monitor is None else s.monitor.get_state(),
+        "tracker": None if s.tracker is None else s.tracker.state(),
         "history": [[t, [_clean(v) for v in values]] for t, values in s.history],
     }
 
@@ -73,6 +75,11 @@ def restore_supervisor(supervisor: Supervisor, state: dict[str, Any]) -> None:
     if state["monitor"] is not None and s.model is not None:
         s.monitor = Monitor(s.model, s.system, s.settings, s.options.ranges)
         s.monitor.set_state(state["monitor"])
+    s.tracker = None
+    tracked = state.get("tracker")
+    if tracked is not None and s.model is not None and s.options.tracking is not None:
+        s.tracker = Tracker(s.system, s.model, s.options.tracking, adapted=True)
+        s.tracker.restore(tracked)
     s.history = deque(
         (float(t), tuple(math.nan if v is None else float(v) for v in values))
         for t, values in state["history"]

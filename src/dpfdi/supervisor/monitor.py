@@ -119,6 +119,18 @@ class Monitor:
         """Twin pairs whose comparison alarmed."""
         return {frozenset(key.split("|")) for key, s in self.twins.items() if s.alarm is not None}
 
+    def suspicious(self, level: float = 0.5) -> bool:
+        """Whether a sensor looks faulty: any test alarmed, or a statistic of a test that
+        only a sensor can fail (twins, groups of one function) passed ``level`` of its
+        threshold. Groups of different functions also part when the plant changes."""
+        groups = self.system.groups
+        sensor_only = [s for (i, j), s in self.pairs.items()
+                       if groups[i].function == groups[j].function]
+        streams = [*self.pairs.values(), *self.twins.values()]
+        return bool(self.frozen or self.out_of_range) or any(
+            s.alarm is not None for s in streams
+        ) or any(max(s.ratios.values()) > level for s in [*sensor_only, *self.twins.values()])
+
     def frozen_devices(self) -> set[str]:
         """Devices whose freeze test alarmed."""
         return set(self.frozen)

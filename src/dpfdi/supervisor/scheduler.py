@@ -1,7 +1,8 @@
 """The FDI scheduler of the paper's Fig. 2, as an explicit state machine.
 
 identifying (no valid model: learn one from the stream's step test) →
-safe-check (every test consistent for ``confirmation_time``) → supervising →
+[adapting (with on-line identification: the model is fitted to the operating
+condition, see :mod:`~dpfdi.supervisor.tracking`)] → safe-check (every test consistent for ``confirmation_time``) → supervising →
 fault-detected (a test alarmed; the rule matrix and the twins are followed until
 one device explains them, or ``horizon`` passes) → either reconfiguration (the
 variable has a spare instrument: it replaces the faulty one, a low-priority
@@ -31,6 +32,7 @@ from dpfdi.rules.fault_identification import identify_fault
 from dpfdi.supervisor.alarms import AlarmManager, Priority
 from dpfdi.supervisor.events import Event
 from dpfdi.supervisor.monitor import Evidence, Monitor
+from dpfdi.supervisor.tracking import Tracker, TrackingOptions, TrackingUpdate
 from dpfdi.supervisor.validated import ValidatedSignal, validate
 
 __all__ = ["DEFAULT_PRIORITIES", "Phase", "Supervisor", "SupervisorOptions"]
@@ -40,6 +42,7 @@ class Phase(StrEnum):
     """States of the scheduler."""
 
     IDENTIFYING = "identifying"
+    ADAPTING = "adapting"
     SAFE_CHECK = "safe-check"
     SUPERVISING = "supervising"
     FAULT_DETECTED = "fault-detected"
@@ -71,6 +74,7 @@ class SupervisorOptions:
     priorities: Mapping[str, Priority] = field(default_factory=lambda: dict(DEFAULT_PRIORITIES))
     ranges: Mapping[str, tuple[float, float]] = field(default_factory=dict)
     units: Mapping[str, str] = field(default_factory=dict)
+    tracking: TrackingOptions | None = None
 
 
 class Supervisor:
@@ -91,6 +95,7 @@ class Supervisor:
         self.options = options or SupervisorOptions()
         self.alarms = alarms if alarms is not None else AlarmManager()
         self.monitor: Monitor | None = None
+        self.tracker: Tracker | None = None
         self.phase = Phase.IDENTIFYING
         self.substitutions: list[tuple[str, str]] = []
         self.fault_device: str | None = None
@@ -155,6 +160,9 @@ class Supervisor:
                           sensor=alarm.sensor, transition=t.to_dict())
         if self.phase is Phase.AWAITING_REPAIR and alarm.key == self.fault_alarm:
             self._restart(time, f"{operator} acknowledged alarm {alarm_id} after repair")
+        if alarm.key == self._process_key and self.tracker is not None:
+            self.tracker.accept()
+            self._clear(alarm.key, time, f"{operator} accepted the changed plant as the reference")
 
     # -- data --------------------------------------------------------------------------------
     def step(self, time: float, reading: Mapping[str, float]) -> None:
@@ -211,6 +219,10 @@ class Supervisor:
         if self.phase is Phase.IDENTIFYING:
             self._identify(time)
             return
+        if self.tracker is not None:
+            self._track(time, reading)
+            if self.phase is Phase.ADAPTING:
+                return
         assert self.monitor is not None
         for evidence in self.monitor.push(time, reading):
             self._evidence(evidence)
@@ -222,6 +234,42 @@ class Supervisor:
         self.latest = validate(time, self.system.variables, reading, unhealthy,
                                self.phase is Phase.FAULT_DETECTED,
                                self.model.virtual if self.model else {})
+
+    @property
+    def _process_key(self) -> str:
+        return f"{self.options.source}/process-change"
+
+    def _track(self, time: float, reading: Mapping[str, float]) -> None:
+        assert self.tracker is not None
+        suspected = self.phase in (Phase.FAULT_DETECTED, Phase.AWAITING_REPAIR) or (
+            self.monitor is not None and self.monitor.suspicious()
+        )
+        update = self.tracker.push(time, reading, suspected=suspected)
+        if update is None:
+            return
+        self.model = update.model
+        if self.monitor is not None:
+            self.monitor.model = update.model
+        if update.adapted:
+            since = time if self.tracker.started is None else self.tracker.started
+            self.emit(time, "identification", "model adapted to the operating condition over "
+                      f"{time - since:.0f} s",
+                      parameters=update.model.parameters)
+            self._restart(time, "model adapted to the operating condition")
+        self._report_change(time, update)
+
+    def _report_change(self, time: float, update: TrackingUpdate) -> None:
+        change = update.change
+        if update.started and change is not None:
+            lines = change.describe().splitlines()
+            message = "; ".join(line.strip() for line in lines)
+            self.emit(time, "process-change", message, function=change.function,
+                      change=change.to_dict())
+            self._alarm(self._process_key, "process-change", time, lines[0], None)
+        elif update.ended:
+            self.emit(time, "process-change", "the process parameters are back at the reference",
+                      function=None)
+            self._clear(self._process_key, time, "the process parameters are back at the reference")
 
     def _evidence(self, evidence: Evidence) -> None:
         self.emit(evidence.time, "evidence", f"{evidence.kind} {evidence.key}: {evidence.test} "
@@ -294,6 +342,8 @@ class Supervisor:
             self.emit(time, "reconfiguration", f"{device} replaced by {spare}", sensor=device,
                       spare=spare)
             self.monitor = Monitor(self.model, self.system, self.settings, self.options.ranges)  # type: ignore[arg-type]
+            if self.options.tracking is not None and self.model is not None:
+                self.tracker = Tracker(self.system, self.model, self.options.tracking, adapted=True)
             self._enter(Phase.SUPERVISING, time, f"reconfigured: {spare} replaces {device}")
             return
         self.fault_device = device
@@ -338,6 +388,11 @@ class Supervisor:
 
     def _restart(self, time: float, reason: str) -> None:
         assert self.model is not None
+        if self.options.tracking is not None and self.tracker is None:
+            self.tracker = Tracker(self.system, self.model, self.options.tracking)
+            self.monitor = None
+            self._enter(Phase.ADAPTING, time, f"{reason}; adapting it to the operating condition")
+            return
         self.monitor = Monitor(self.model, self.system, self.settings, self.options.ranges)
         self.detected_at = None
         self._enter(Phase.SAFE_CHECK, time, reason)

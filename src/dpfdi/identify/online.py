@@ -1,0 +1,135 @@
+"""On-line identification of a system's model from consecutive table chunks.
+
+The equations are those of :func:`~dpfdi.identify.identify` (8)–(10), on the
+primary instruments and on their twins; :class:`~dpfdi.identify.recursive.RecursiveLeastSquares`
+learns them frame by frame.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Any
+
+import numpy as np
+import pandas as pd
+
+from dpfdi.errors import ConfigError, InputDataError
+from dpfdi.identify.model import (
+    IdentifiedModel,
+    _first_group_of_each_function,
+    _stacked_equations,
+)
+from dpfdi.identify.recursive import RecursiveLeastSquares
+from dpfdi.redundancy.system import System
+
+__all__ = ["OnlineIdentifier"]
+
+
+class OnlineIdentifier:
+    """Keep a system's model identified on line from consecutive table chunks.
+
+    Each chunk (the system's columns, sample-aligned, continuing the last) gives
+    equations learnt in frames of ``frame`` seconds; a chunk's last samples wait for
+    the next, so every sample gives its equations once whatever the chunking, and
+    equations whose filter window reaches a missing (NaN) input are skipped.
+    ``options`` go to the :attr:`estimator`, which also freezes and unfreezes.
+
+    >>> from dpfdi.identify import identify
+    >>> from dpfdi.plant import StationKeeping, StepTest, simulate
+    >>> from dpfdi.redundancy.system import THRUSTER
+    >>> from dpfdi.sensors import measure
+    >>> model = identify(measure(simulate(StepTest(), 600.0), seed=1))
+    >>> online = OnlineIdentifier(THRUSTER, model)
+    >>> online.update(measure(simulate(StationKeeping(), 120.0), seed=2))
+    >>> online.estimator.rows, round(online.time, 1)
+    (1170, 118.0)
+    """
+
+    def __init__(
+        self, system: System, model: IdentifiedModel, *, frame: float = 1.0, **options: Any
+    ) -> None:
+        if model.parameter_names != system.parameter_names:
+            raise ConfigError(f"the model does not belong to the system {system.name!r}")
+        self.frame_samples = int(round(frame * model.sample_rate))
+        if self.frame_samples < 1:
+            raise ConfigError(f"frame must be at least one sample, got {frame} s")
+        self.system, self.model = system, model
+        self._groups = _first_group_of_each_function(system)
+        if len(self._groups) < 2:
+            raise ConfigError("on-line identification needs at least two model functions")
+        twins = [system.twin_group(g) for g in self._groups]
+        self._twins = [t for t in twins if t is not None] if None not in twins else []
+        devices = {d for g in [*self._groups, *self._twins] for d in g.devices}
+        self._columns = ["time", *sorted(devices)]
+        self._smoother = model.smoother
+        self.estimator = RecursiveLeastSquares.from_model(
+            model, twins=bool(self._twins), correlation_time=self._correlation_time(), **options
+        )
+        self._tail = pd.DataFrame({column: np.zeros(0) for column in self._columns})
+        self._time = math.nan
+
+    @property
+    def time(self) -> float:
+        """Time of the last sample whose equations were processed (NaN before the first)."""
+        return self._time
+
+    @property
+    def columns(self) -> tuple[str, ...]:
+        """The columns a chunk must have: ``time`` and the instruments used."""
+        return tuple(self._columns)
+
+    def as_model(self) -> IdentifiedModel:
+        """The initial model with the current parameters and covariance."""
+        return self.estimator.as_model(self.model)
+
+    def update(self, chunk: pd.DataFrame, source: str = "<chunk>") -> None:
+        """Learn from the next chunk of samples."""
+        missing = [c for c in self._columns if c not in chunk.columns]
+        if missing:
+            raise InputDataError(source, f"missing columns {', '.join(missing)}")
+        new = chunk[self._columns].astype(float)
+        buffer = pd.concat([self._tail, new], ignore_index=True) if len(self._tail) else new
+        buffer = buffer.reset_index(drop=True)
+        margin = self._smoother.margin
+        used = (len(buffer) - 2 * margin) // self.frame_samples * self.frame_samples
+        if used < 1:
+            self._tail = buffer
+            return
+        window = buffer.iloc[: used + 2 * margin].reset_index(drop=True)
+        blocks, count = len(self._groups) - 1, len(self.system.parameter_names)
+        sets = []
+        for groups in [self._groups, self._twins] if self._twins else [self._groups]:
+            x, y, _ = _stacked_equations(window, self.system, groups, self._smoother)
+            sets.append((x.reshape(blocks, used, count), y.reshape(blocks, used)))
+        for start in range(0, used, self.frame_samples):
+            rows = slice(start, start + self.frame_samples)
+            equations = [
+                part[:, rows].reshape(-1, *part.shape[2:]) for pair in sets for part in pair
+            ]
+            self.estimator.update(*equations, series=blocks)
+        self._time = float(window["time"].iloc[margin + used - 1])
+        self._tail = buffer.iloc[used:].reset_index(drop=True)
+
+    def state(self) -> dict[str, Any]:
+        """The estimator's memory and the samples kept for the next chunk, JSON-ready."""
+        tail = {c: [None if math.isnan(v) else v for v in self._tail[c]] for c in self._columns}
+        time = None if math.isnan(self._time) else self._time
+        return {"estimator": self.estimator.state(), "tail": tail, "time": time}
+
+    def restore(self, state: dict[str, Any]) -> None:
+        """Resume from :meth:`state`."""
+        self.estimator.restore(state["estimator"])
+        self._tail = pd.DataFrame({
+            c: np.array([math.nan if v is None else v for v in state["tail"][c]], dtype=float)
+            for c in self._columns
+        })
+        self._time = math.nan if state["time"] is None else float(state["time"])
+
+    def _correlation_time(self) -> float:
+        """The longest calibrated correlation time of the compared pairs (else ``1/sum(g²)``)."""
+        first = self._groups[0].name
+        pairs = {
+            key for g in self._groups[1:] for key in (f"{first}|{g.name}", f"{g.name}|{first}")
+        }
+        times = [c.correlation_time for key, c in self.model.calibration.items() if key in pairs]
+        return max([1.0, *times] if times else [1.0 / self._smoother.smoothing_gain])

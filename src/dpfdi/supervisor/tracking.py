@@ -1,0 +1,188 @@
+"""On-line identification inside the supervisor: adapt, track, report process changes.
+
+A model identified on a step test at the quay (no inflow) does not describe a
+thruster in station keeping: the current through the propeller lowers its load
+at a given speed by several per cent, far more than the tests tolerate. The
+:class:`Tracker` therefore first *adapts* the model to the operating condition
+(``adaptation_time`` of recursive least squares started from the model with the
+vague prior the system's ``variation`` gives each parameter),
+then keeps *tracking* it, and the tests always use the tracked parameters. The
+model at the end of the adaptation is the reference of the
+:class:`~dpfdi.identify.process_change.ProcessChangeDetector`: a change all
+redundant groups agree on (fouling) is reported as a process parameter change.
+
+While the caller suspects a sensor fault the estimator is frozen, so that a
+drifting sensor is neither learnt into the model nor reported as a plant change.
+Samples are learnt in chunks of ``period`` seconds; a chunk is frozen if a fault
+was suspected at any of its samples.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Mapping
+from dataclasses import dataclass, replace
+from typing import Any
+
+import numpy as np
+import pandas as pd
+
+from dpfdi.errors import ConfigError
+from dpfdi.identify.model import IdentifiedModel
+from dpfdi.identify.process_change import ProcessChange, ProcessChangeDetector
+from dpfdi.identify.recursive import forgetting_for_memory
+from dpfdi.redundancy.system import System
+
+__all__ = ["Tracker", "TrackingOptions", "TrackingUpdate"]
+
+
+@dataclass(frozen=True)
+class TrackingOptions:
+    """How the supervisor keeps its model identified on line. Times in seconds.
+
+    ``memory`` and ``drift``: the recursion forgets over ``memory`` and lets each
+    parameter move by ``drift`` (relative) over it; ``adaptation_prior`` and ``drift``
+    serve the parameters the system's ``variation`` does not name; ``false_alarm`` and
+    ``persistence``: of the process-change test (see
+    :class:`~dpfdi.identify.process_change.ProcessChangeDetector`).
+    """
+
+    adaptation_time: float = 600.0
+    adaptation_prior: float = 2.0
+    period: float = 10.0
+    memory: float = 1800.0
+    drift: float = 0.10
+    false_alarm: float = 1e-3
+    persistence: float = 180.0
+
+    def __post_init__(self) -> None:
+        for name in ("adaptation_time", "persistence"):
+            value = getattr(self, name)
+            if not (math.isfinite(value) and value >= 0.0):
+                raise ConfigError(f"tracking {name} must be zero or positive seconds, got {value!r}")
+        for name in ("adaptation_prior", "period", "memory", "drift"):
+            value = getattr(self, name)
+            if not (math.isfinite(value) and value > 0.0):
+                raise ConfigError(f"tracking {name} must be positive, got {value!r}")
+        if not 0.0 < self.false_alarm < 1.0:
+            raise ConfigError(f"tracking false_alarm must be in (0, 1), got {self.false_alarm!r}")
+
+
+@dataclass(frozen=True)
+class TrackingUpdate:
+    """What one learnt chunk changed.
+
+    ``model``: the tracked model (also while adapting); ``adapted``: the adaptation
+    ended with this chunk; ``change``: the standing process change (``None`` if none);
+    ``started``/``ended``: a change was newly confirmed / has stayed below its threshold
+for the persistence time (a standing change is not reported twice).
+    """
+
+    model: IdentifiedModel
+    adapted: bool
+    change: ProcessChange | None
+    started: bool
+    ended: bool
+
+
+class Tracker:
+    """The supervisor's on-line identification of one system."""
+
+    def __init__(
+        self, system: System, model: IdentifiedModel, options: TrackingOptions, *,
+        adapted: bool = False,
+    ) -> None:
+        self.system, self.options = system, options
+        default = (options.adaptation_prior, options.drift)
+        variation = np.array([system.variation.get(name, default)
+                              for name in system.parameter_names], dtype=float).reshape(-1, 2)
+        start = model
+        if not adapted:
+            vague = np.diag((variation[:, 0] * model.theta) ** 2)
+            start = replace(model, covariance=model.covariance + vague)
+        frame = 1.0
+        self.detector = ProcessChangeDetector(
+            start, system, false_alarm=options.false_alarm, persistence=options.persistence,
+            frame=frame, forgetting=forgetting_for_memory(options.memory, frame),
+            drift=variation[:, 1],
+        )
+        self.columns = self.detector.identifier.columns
+        self.chunk_samples = max(int(round(options.period * model.sample_rate)), 1)
+        self.adapting = not adapted
+        self.started: float | None = None
+        self._rows: list[tuple[float, tuple[float, ...]]] = []
+        self._suspected = False
+        self._standing = False
+        self._quiet_since: float | None = None
+
+    @property
+    def model(self) -> IdentifiedModel:
+        """The tracked model."""
+        return self.detector.identifier.as_model()
+
+    def push(
+        self, time: float, reading: Mapping[str, float], *, suspected: bool
+    ) -> TrackingUpdate | None:
+        """Take one sample; every ``period`` seconds learn the chunk and report."""
+        if self.started is None:
+            self.started = time
+        values = tuple(float(reading.get(c, math.nan)) for c in self.columns[1:])
+        self._rows.append((time, values))
+        self._suspected |= suspected
+        if len(self._rows) < self.chunk_samples:
+            return None
+        chunk = pd.DataFrame([v for _, v in self._rows], columns=list(self.columns[1:]))
+        chunk.insert(0, "time", [t for t, _ in self._rows])
+        frozen = self._suspected and not self.adapting
+        self._rows, self._suspected = [], False
+        change = self.detector.update(chunk, sensor_fault_suspected=frozen)
+        adapted = False
+        if self.adapting:
+            change = None
+            if time - self.started >= self.options.adaptation_time:
+                self.detector.accept()
+                self.adapting, adapted = False, True
+        started = change is not None and not self._standing
+        if change is not None or frozen:
+            self._quiet_since = None
+        elif self._standing and self._quiet_since is None:
+            self._quiet_since = time
+        ended = self._quiet_since is not None and (
+            time - self._quiet_since >= self.options.persistence
+        )
+        if started:
+            self._standing = True
+        if ended:
+            self._standing, self._quiet_since = False, None
+        return TrackingUpdate(self.model, adapted, change, started, ended)
+
+    def accept(self) -> None:
+        """The plant did change: the tracked model becomes the reference."""
+        self.detector.accept()
+        self._standing, self._quiet_since = False, None
+
+    def state(self) -> dict[str, Any]:
+        """JSON-ready memory, for checkpoints."""
+        return {
+            "detector": self.detector.state(),
+            "adapting": self.adapting,
+            "started": self.started,
+            "rows": [[t, [v if math.isfinite(v) else None for v in values]]
+                     for t, values in self._rows],
+            "suspected": self._suspected,
+            "standing": self._standing,
+            "quiet_since": self._quiet_since,
+        }
+
+    def restore(self, state: dict[str, Any]) -> None:
+        """Resume from :meth:`state`."""
+        self.detector.restore(state["detector"])
+        self.adapting = bool(state["adapting"])
+        self.started = state["started"]
+        self._rows = [
+            (float(t), tuple(math.nan if v is None else float(v) for v in values))
+            for t, values in state["rows"]
+        ]
+        self._suspected = bool(state["suspected"])
+        self._standing = bool(state["standing"])
+        self._quiet_since = state["quiet_since"]

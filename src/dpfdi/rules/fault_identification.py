@@ -10,12 +10,15 @@ type       model of y after t_f            parameters
 bias       b + e                    (1)    b
 drift      a·(t - t_f) + e          (2)    a
 precision  e', var s² + sigma²      (3)    sigma
-gain       (c - 1)·x_twin + e       (4)    c
+gain       (c - 1)·x̄_twin + e"      (4)    c
 stuck      x_faulty = v (no noise)         v
 =========  =============================  =====================
 
-The type with the lowest Bayesian information criterion wins; each parameter
-comes with a 95 % confidence interval. A stuck reading is recognised first, by
+(``x̄_twin``: the twin averaged over ``GAIN_WINDOW`` samples, so that its noise does
+not enter with the regressor; ``e" = c·e_f - e_t``: a gain scales the faulty
+reading's noise too.) The type with the lowest Bayesian information criterion wins
+(of those within ``BIC_MARGIN`` of it, the simplest); each parameter comes with a
+95 % confidence interval. A stuck reading is recognised first, by
 its spread falling far below the instrument's noise.
 """
 
@@ -26,6 +29,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 from numpy.typing import NDArray
+from scipy.ndimage import uniform_filter1d
 from scipy.special import chdtri, ndtri
 
 __all__ = ["FaultEstimate", "identify_fault"]
@@ -33,6 +37,14 @@ __all__ = ["FaultEstimate", "identify_fault"]
 FloatArray = NDArray[np.float64]
 
 _Z95 = float(-ndtri(0.025))
+
+#: Types whose BIC is within this of the lowest are not told apart by the data (a bias
+#: and a gain at a steady operating point): the first of PREFERENCE among them is chosen.
+BIC_MARGIN = 2.0
+PREFERENCE = ("bias", "drift", "gain", "precision")
+
+#: Samples the twin is averaged over as the gain's regressor (1.1 s at 10 Hz).
+GAIN_WINDOW = 11
 
 
 @dataclass(frozen=True)
@@ -106,8 +118,8 @@ def identify_fault(
     """
     t = np.asarray(time, dtype=float)
     x = np.asarray(faulty, dtype=float)
-    reference = np.asarray(twin, dtype=float)
-    y = x - reference
+    y = x - np.asarray(twin, dtype=float)
+    reference = uniform_filter1d(np.asarray(twin, dtype=float), GAIN_WINDOW, mode="nearest")
     variance = noise_faulty**2 + noise_twin**2
     rate = 1.0 / float(np.median(np.diff(t))) if len(t) > 1 else 1.0
     if frozen_index is not None:
@@ -125,14 +137,15 @@ def identify_fault(
         before = y[low:start]
         quiet = _gaussian(before, variance) if before.size else 0.0
         for kind, (log_likelihood, parameters) in _fits(t[start:], y[start:], reference[start:],
-                                                         variance).items():
+                                                         noise_faulty, noise_twin).items():
             total = quiet + log_likelihood
             if kind not in best or total > best[kind][0]:
                 best[kind] = (total, int(start), parameters)
     n = len(y) - low
     count = {"bias": 2, "drift": 3, "gain": 2, "precision": 3}
     criteria = {k: -2.0 * v[0] + count[k] * math.log(n) for k, v in best.items()}
-    kind = min(criteria, key=lambda k: criteria[k])
+    lowest = min(criteria.values())
+    kind = next(k for k in PREFERENCE if k in criteria and criteria[k] <= lowest + BIC_MARGIN)
     _, onset, parameters = best[kind]
     return FaultEstimate(kind, float(t[onset]), parameters, criteria)
 
@@ -143,9 +156,12 @@ def _gaussian(residual: FloatArray, variance: float) -> float:
 
 
 def _fits(
-    t: FloatArray, y: FloatArray, reference: FloatArray, variance: float
+    t: FloatArray, y: FloatArray, reference: FloatArray, noise_faulty: float, noise_twin: float
 ) -> dict[str, tuple[float, dict[str, tuple[float, float, float]]]]:
-    """Log-likelihood and parameters (value, 95 % low, high) of each type after the start."""
+    """Log-likelihood and parameters (value, 95 % low, high) of each type after the start.
+
+    Gain: ``y - (c - 1)·x̄_twin ≈ c·e_f - e_t``, variance ``c²·s_f² + s_t²``."""
+    variance = noise_faulty**2 + noise_twin**2
     n = len(y)
     fits: dict[str, tuple[float, dict[str, tuple[float, float, float]]]] = {}
     bias = float(np.mean(y))
@@ -167,7 +183,7 @@ def _fits(
         half = _Z95 * math.sqrt(variance / (reference @ reference))
         factor = 1.0 + slope
         fits["gain"] = (
-            _gaussian(y - slope * reference, variance),
+            _gaussian(y - slope * reference, (factor * noise_faulty) ** 2 + noise_twin**2),
             {"factor": (factor, factor - half, factor + half)},
         )
     if n > 2:

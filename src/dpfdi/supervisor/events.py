@@ -14,7 +14,9 @@ class Event:
 
     ``kind`` is one of ``state`` (a transition of the scheduler), ``evidence`` (a
     test alarmed), ``verdict``, ``alarm`` (an alarm changed state), ``warning``
-    (bad data handled), ``identification``, ``reconfiguration``.
+    (bad data handled), ``identification`` (a model identified or adapted),
+    ``reconfiguration``, ``process-change`` (the plant's parameters changed while every
+    sensor agreed, or are back at the reference), ``fault-estimate``.
     ``sequence`` orders events of the same time and makes each one's key unique,
     so a replay after a crash writes no event twice.
     """

@@ -1,0 +1,146 @@
+"""Station keeping: one supervisor for the vessel's four thrusters, with on-line identification.
+
+The models come from one step test at the quay (no inflow); in station keeping the
+current through the propellers changes their load, the supervisor adapts the models
+to it, keeps tracking them, and tells a plant change (fouling) from a sensor fault.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping, Sequence
+
+import numpy as np
+import pandas as pd
+import pytest
+
+from dpfdi.diagnosis import diagnose
+from dpfdi.identify import IdentifiedModel
+from dpfdi.plant.vessel import Fouling, VesselRun, simulate_vessel
+from dpfdi.redundancy.system import THRUSTER
+from dpfdi.sensors import parse_fault
+from dpfdi.supervisor.events import Event
+from dpfdi.supervisor.fleet import Fleet
+from dpfdi.supervisor.scheduler import Supervisor, SupervisorOptions
+from dpfdi.supervisor.tracking import Tracker, TrackingOptions
+
+from test_diagnose import GROUP_OF, SENSORS, TYPES, spec
+
+ADAPTED = 600.0  # seconds of fault-free station keeping the models are adapted on
+FAULT_AT = 700.0
+
+
+def supervise(
+    table: pd.DataFrame, model: IdentifiedModel, names: Sequence[str]
+) -> tuple[Fleet, list[Event]]:
+    """Run one fleet of supervisors with on-line identification over the recording."""
+    fleet = Fleet({
+        name: Supervisor(THRUSTER, model,
+                         options=SupervisorOptions(source=name, tracking=TrackingOptions()))
+        for name in names
+    })
+    columns = [c for c in table.columns if c.partition(".")[0] in names]
+    values, times = table[columns].to_numpy(), table["time"].to_numpy()
+    events: list[Event] = []
+    for k in range(len(times)):
+        fleet.step(float(times[k]), dict(zip(columns, values[k].tolist(), strict=True)))
+        events.extend(fleet.drain())
+    return fleet, events
+
+
+def thruster_table(table: pd.DataFrame, name: str) -> pd.DataFrame:
+    columns = [c for c in table.columns if c.startswith(f"{name}.")]
+    part = table[["time", *columns]]
+    return part.rename(columns={c: c.partition(".")[2] for c in columns})
+
+
+@pytest.mark.parametrize("seed", [2])
+def test_a_fault_free_hour_in_moderate_weather_raises_no_alarm(
+    model: IdentifiedModel, seed: int
+) -> None:
+    vessel = simulate_vessel(3600.0, "moderate", seed=seed)
+    # The inflow is real: the bollard model alone does not describe station keeping.
+    first = thruster_table(vessel.table(seed=5), "T1")
+    assert diagnose(first.iloc[:3000], model).status != "healthy"
+    fleet, events = supervise(vessel.table(seed=5), model, vessel.layout.names)
+    assert [a.message for a in fleet.alarms.alarms()] == []
+    assert [e.message for e in events if e.kind in ("verdict", "process-change")] == []
+    adapted = [e.source for e in events if e.kind == "identification"]
+    assert sorted(adapted) == list(vessel.layout.names)
+    assert {s.phase.value for s in fleet.supervisors.values()} == {"supervising"}
+
+
+def test_propeller_fouling_is_a_process_parameter_change_not_a_sensor_fault(
+    model: IdentifiedModel,
+) -> None:
+    fouling = Fouling("T1", torque_increase=0.10, start=ADAPTED, duration=2400.0)
+    vessel = simulate_vessel(3600.0, "moderate", seed=2, fouling=fouling)
+    fleet, events = supervise(vessel.table(seed=5), model, ["T1", "T2"])
+    changes = [e for e in events if e.kind == "process-change"]
+    assert [e.source for e in changes] == ["T1"]
+    change = changes[0].data["change"]
+    assert change["function"] == "reactive"
+    assert ADAPTED < changes[0].time < 3600.0
+    load = next(p for p in change["parameters"] if p["name"] == "reactive.load_ahead")
+    assert load["relative_change"] > 0.0 and load["z"] > 0.0
+    alarms = fleet.alarms.alarms()
+    assert [(a.source, a.kind, a.priority.value) for a in alarms] == [
+        ("T1", "process-change", "low")
+    ]
+    assert not [e for e in events if e.kind == "verdict"]
+    # The operator accepts the fouled propeller as the new reference: the alarm clears.
+    t1 = fleet.supervisors["T1"]
+    fleet.acknowledge(alarms[0].id, operator="chief", time=3600.0)
+    assert fleet.alarms.get(alarms[0].id).state.value == "normal"
+    assert t1.tracker is not None
+    np.testing.assert_allclose(t1.tracker.detector.reference.theta, t1.model.theta)
+
+
+@pytest.fixture(scope="module")
+def station() -> VesselRun:
+    return simulate_vessel(1200.0, "moderate", seed=4)
+
+
+@pytest.fixture(scope="module")
+def adapted(station: VesselRun, model: IdentifiedModel) -> Mapping[str, IdentifiedModel]:
+    """Each thruster's step-test model adapted on its first fault-free minutes."""
+    table = station.table(seed=6)
+    models = {}
+    for name in ("T1", "T3"):
+        tracker = Tracker(THRUSTER, model, TrackingOptions(adaptation_time=ADAPTED - 10.0))
+        part = thruster_table(table[table["time"] < ADAPTED], name)
+        for row in part.to_dict("records"):
+            tracker.push(float(row["time"]), row, suspected=False)
+        assert not tracker.adapting
+        models[name] = tracker.model
+    return models
+
+
+@pytest.mark.parametrize("kind", TYPES)
+@pytest.mark.parametrize("sensor", SENSORS)
+@pytest.mark.parametrize("thruster", ["T1", "T3"])  # a bow tunnel thruster, a stern azimuth
+def test_each_fault_type_on_each_sensor_of_two_thrusters_is_isolated_in_station_keeping(
+    station: VesselRun, adapted: Mapping[str, IdentifiedModel], thruster: str, sensor: str,
+    kind: str,
+) -> None:
+    faults = {thruster: [parse_fault(spec(sensor, kind, FAULT_AT))]}
+    table = station.table(faults, seed=6)
+    recording = thruster_table(table[table["time"] >= ADAPTED], thruster).reset_index(drop=True)
+    verdict = diagnose(recording, adapted[thruster])
+    assert (verdict.status, verdict.faulty_device) == ("isolated", sensor), verdict.explanation
+    assert verdict.faulty_group == GROUP_OF[sensor]
+    assert verdict.detected_at is not None and FAULT_AT - 1.1 <= verdict.detected_at
+    assert verdict.fault is not None and verdict.fault.kind == kind
+
+
+def test_faults_on_two_thrusters_are_each_named_with_their_thruster(
+    model: IdentifiedModel, station: VesselRun
+) -> None:
+    faults = {"T2": [parse_fault("n:drift=0.001@700")], "T4": [parse_fault("va_r:bias=30@800")]}
+    fleet, events = supervise(station.table(faults, seed=6), model, station.layout.names)
+    verdicts = [(e.source, e.sensor, e.data["status"]) for e in events if e.kind == "verdict"]
+    assert verdicts == [("T2", "n", "isolated"), ("T4", "va_r", "isolated")]
+    alarms = [(a.source, a.sensor, a.kind) for a in fleet.alarms.alarms()]
+    assert alarms == [("T2", "n", "sensor-fault"), ("T4", "va_r", "sensor-fault")]
+    assert fleet.supervisors["T1"].phase.value == fleet.supervisors["T3"].phase.value == (
+        "supervising"
+    )

@@ -162,4 +162,4 @@ def test_simulate_the_vessel_writes_columns_prefixed_by_thruster(tmp_path: Path)
     assert header[0] == "time" and len(header) == 1 + 4 * 7
     assert header[1:8] == ["T1.sp_q", "T1.ia", "T1.ia_r", "T1.va", "T1.va_r", "T1.n", "T1.n_r"]
     bad = dpfdi("simulate", "--vessel", "--out", out, "--fault", "n:bias=1@3")
-    assert bad.returncode == 2 and "names its thruster" in bad.stderr
+    assert bad.returncode == 2 and "name its thruster" in bad.stderr

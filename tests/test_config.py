@@ -241,6 +241,20 @@ MALFORMED = {
                      "detection", "give either false_alarms_per_day or arl0, not both"),
     "no target": ("false_alarms_per_day = 0.5", "", "detection", "one is required"),
     "zero horizon": ("horizon = 60.0", "horizon = 0", "detection.horizon", "greater than 0"),
+    "thruster listed twice": ("[alarms.priorities]",
+                              '[vessel]\nthrusters = ["T1", "T1"]\n[alarms.priorities]',
+                              "vessel.thrusters", "thruster 'T1' is listed twice"),
+    "no thrusters": ("[alarms.priorities]", "[vessel]\nthrusters = []\n[alarms.priorities]",
+                     "vessel.thrusters", "at least 1 item"),
+    "negative adaptation": ("[alarms.priorities]",
+                            "[tracking]\nadaptation_time = -1\n[alarms.priorities]",
+                            "tracking.adaptation_time", "greater than or equal to 0"),
+    "unknown tracking field": ("[alarms.priorities]",
+                               "[tracking]\nforget = 0.9\n[alarms.priorities]",
+                               "tracking.forget", "unknown field 'forget'"),
+    "probability as text": ("[alarms.priorities]",
+                            '[tracking]\nfalse_alarm = "rare"\n[alarms.priorities]',
+                            "tracking.false_alarm", "valid number, got 'rare'"),
 }
 
 

@@ -5,6 +5,7 @@ from __future__ import annotations
 from pathlib import Path
 
 import pandas as pd
+import pytest
 
 from dpfdi.identify import IdentifiedModel
 from dpfdi.plant import PlantRun, StepTest, simulate
@@ -15,6 +16,7 @@ from dpfdi.store.sqlite import Store
 from dpfdi.supervisor.fleet import Fleet
 from dpfdi.supervisor.runner import run
 from dpfdi.supervisor.scheduler import Supervisor, SupervisorOptions
+from dpfdi.supervisor.tracking import TrackingOptions
 
 
 def vessel_table(first: PlantRun, second: PlantRun, faults: dict[str, list[str]]) -> pd.DataFrame:
@@ -25,10 +27,10 @@ def vessel_table(first: PlantRun, second: PlantRun, faults: dict[str, list[str]]
     return pd.concat([pd.DataFrame({"time": first.time}), *parts], axis=1)
 
 
-def fleet(model: IdentifiedModel) -> Fleet:
+def fleet(model: IdentifiedModel, tracking: TrackingOptions | None = None) -> Fleet:
     return Fleet({
-        name: Supervisor(THRUSTER, model, options=SupervisorOptions(source=name,
-                                                                    confirmation_time=30.0))
+        name: Supervisor(THRUSTER, model, options=SupervisorOptions(
+            source=name, confirmation_time=30.0, tracking=tracking))
         for name in ("T1", "T2")
     })
 
@@ -60,14 +62,16 @@ def test_events_and_alarms_name_the_thruster_and_the_sensor(
     assert "T1.shaft_speed" in signals and "T2.armature_current" in signals
 
 
+@pytest.mark.parametrize("tracking", [None, TrackingOptions(adaptation_time=60.0)])
 def test_the_fleet_resumes_from_its_checkpoint(
-    model: IdentifiedModel, supervision_run: PlantRun, tmp_path: Path
+    model: IdentifiedModel, supervision_run: PlantRun, tmp_path: Path,
+    tracking: TrackingOptions | None,
 ) -> None:
     other = simulate(StepTest(levels=(0.5, 0.8, 0.3), dwell=40.0), 300.0)
     table = vessel_table(supervision_run, other, {"T1": ["va_r:bias=30@150"]})
     whole = tmp_path / "whole.db"
     with Store(whole) as store:
-        run(samples(table), fleet(model), store)
+        run(samples(table), fleet(model, tracking), store)
     split = tmp_path / "split.db"
 
     def first_half():  # type: ignore[no-untyped-def]
@@ -77,11 +81,15 @@ def test_the_fleet_resumes_from_its_checkpoint(
             yield sample
 
     with Store(split) as store:
-        run(first_half, fleet(model), store)
+        run(first_half, fleet(model, tracking), store)
     with Store(split) as store:
-        summary = run(samples(table), fleet(model), store)
+        summary = run(samples(table), fleet(model, tracking), store)
     assert summary.resumed_from == 1550
     with Store(whole) as a, Store(split) as b:
         assert [(e.time, e.source, e.message) for e in a.events()] == [
             (e.time, e.source, e.message) for e in b.events()]
+        adapted = [e.source for e in a.events() if e.kind == "identification"]
+        assert adapted == ([] if tracking is None else ["T1", "T2"])
+        if tracking is None:
+            assert [(v.source, v.faulty_device) for v in a.verdicts()] == [("T1", "va_r")]
         assert [x.to_dict() for x in a.alarms()] == [x.to_dict() for x in b.alarms()]

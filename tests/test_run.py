@@ -182,3 +182,53 @@ def test_parquet_replay_and_validated_signal_columns(
     late = dict(zip(header, lines[-1].split(","), strict=True))
     assert late["armature_current.origin"] == "ia"  # the faulty ia_r is left out
     assert late["shaft_speed.quality"] == "good"
+
+
+def test_the_vessel_is_supervised_live_and_alarms_name_the_thruster(
+    model: IdentifiedModel, tmp_path: Path
+) -> None:
+    model.save(tmp_path / "model.json")
+    db = tmp_path / "vessel.db"
+    dpfdi("run", "--source", "sim:station", "--vessel", "--model", tmp_path / "model.json",
+          "--duration", "900", "--fault", "T2.n:drift=0.001@700", "--db", db, check=True)
+    alarms = [json.loads(line) for line in
+              dpfdi("alarms", "--db", db, "--json", check=True).stdout.splitlines()]
+    assert [(a["source"], a["sensor"], a["kind"]) for a in alarms] == [("T2", "n", "sensor-fault")]
+    listed = dpfdi("events", "--db", db, "--kind", "identification", "--json", check=True)
+    assert sorted(json.loads(line)["source"] for line in listed.stdout.splitlines()) == [
+        "T1", "T2", "T3", "T4"]
+
+
+def test_a_vessel_recording_is_replayed_for_the_configured_thrusters(
+    model: IdentifiedModel, tmp_path: Path
+) -> None:
+    recording, config = tmp_path / "vessel.csv", tmp_path / "vessel.toml"
+    dpfdi("simulate", "--vessel", "--duration", "700", "--seed", "3", "--out", recording,
+          "--fault", "T3.va:bias=30@500", check=True)
+    dpfdi("config", "init", config, check=True)
+    config.write_text(config.read_text() + '\n[vessel]\nthrusters = ["T3", "T4"]\n'
+                      "\n[tracking]\nadaptation_time = 300.0\n")
+    model.save(tmp_path / "model.json")
+    db = tmp_path / "replay.db"
+    dpfdi("run", "--source", f"csv:{recording}", "--config", config, "--model",
+          f"T3={tmp_path / 'model.json'}", "--model", f"T4={tmp_path / 'model.json'}",
+          "--db", db, check=True)
+    with Store(db) as store:
+        verdicts = [(v.source, v.faulty_device) for v in store.verdicts()]
+        sources = {e.source for e in store.events()}
+    assert verdicts == [("T3", "va")]
+    assert sources == {"T3", "T4"}
+
+
+@pytest.mark.parametrize("arguments, expected", [
+    (["--source", "sim:step", "--vessel"], "the vessel keeps station; use sim:station"),
+    (["--source", "sim:station", "--vessel", "--fault", "n:bias=1@3"], "name its thruster"),
+    (["--source", "sim:station", "--vessel", "--model", "T9=m.json"], "unknown thruster 'T9'"),
+    (["--source", "sim:station", "--thrusters", "T1,T1"], "expected distinct names"),
+])
+def test_bad_vessel_options_are_one_line_and_exit_2(
+    tmp_path: Path, arguments: list[str], expected: str
+) -> None:
+    result = dpfdi("run", *arguments, "--db", tmp_path / "x.db")
+    assert result.returncode == 2
+    assert expected in result.stderr and len(result.stderr.strip().splitlines()) == 1

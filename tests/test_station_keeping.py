@@ -12,6 +12,7 @@ from collections.abc import Mapping, Sequence
 import numpy as np
 import pandas as pd
 import pytest
+from test_diagnose import GROUP_OF, SENSORS, TYPES, spec
 
 from dpfdi.diagnosis import diagnose
 from dpfdi.identify import IdentifiedModel
@@ -22,8 +23,6 @@ from dpfdi.supervisor.events import Event
 from dpfdi.supervisor.fleet import Fleet
 from dpfdi.supervisor.scheduler import Supervisor, SupervisorOptions
 from dpfdi.supervisor.tracking import Tracker, TrackingOptions
-
-from test_diagnose import GROUP_OF, SENSORS, TYPES, spec
 
 ADAPTED = 600.0  # seconds of fault-free station keeping the models are adapted on
 FAULT_AT = 700.0

@@ -99,20 +99,14 @@ def _simulate_vessel(
     out: Path, duration: float, seed: int, faults: list[str], rate: float, weather: str
 ) -> None:
     from dpfdi.plant.environment import WEATHER_PRESETS
+    from dpfdi.plant.layout import ThrusterLayout
     from dpfdi.plant.vessel import simulate_vessel
-    from dpfdi.sensors import COLUMNS, parse_fault
+    from dpfdi.sensors import COLUMNS, parse_thruster_faults
     from dpfdi.sources import write_recording
 
     if weather not in WEATHER_PRESETS:
         raise ConfigError(f"--weather {weather!r}: expected one of {', '.join(WEATHER_PRESETS)}")
-    names = ("T1", "T2", "T3", "T4")
-    by_thruster: dict[str, list[object]] = {}
-    for spec in faults:
-        thruster, dot, rest = spec.partition(".")
-        if not dot or thruster not in names:
-            raise ConfigError(f"fault {spec!r}: with --vessel a fault names its thruster, "
-                              f"e.g. T2.n:bias=0.05@600 (thrusters {', '.join(names)})")
-        by_thruster.setdefault(thruster, []).append(parse_fault(rest, COLUMNS[1:]))
+    by_thruster = parse_thruster_faults(faults, ThrusterLayout().names, COLUMNS[1:])
     run = simulate_vessel(duration, weather, sample_rate=rate, seed=seed)
     table = run.table(by_thruster, seed=seed)  # type: ignore[arg-type]
     try:

@@ -94,7 +94,8 @@ def register(app: typer.Typer, user_errors: Callable[[Any], Any]) -> None:
         source: Annotated[str, typer.Option(help="csv:PATH, parquet:PATH or sim:PROFILE.")],
         db: Annotated[Path, typer.Option(help="SQLite store (created if missing).")],
         config: Annotated[Path | None, typer.Option(help="Configuration file (TOML).")] = None,
-        model: Annotated[Path | None, typer.Option(help="Identified model (JSON).")] = None,
+        model: Annotated[list[str] | None, typer.Option(
+            help="Identified model (JSON); NAME=PATH for one thruster of a vessel.")] = None,
         speed: Annotated[str, typer.Option(help="max, realtime or a factor.")] = "max",
         json_events: Annotated[bool, typer.Option(help="Print each event as JSON.")] = False,
         duration: Annotated[float, typer.Option(help="Length of a sim: source [s].")] = 600.0,
@@ -104,19 +105,35 @@ def register(app: typer.Typer, user_errors: Callable[[Any], Any]) -> None:
         signals: Annotated[
             Path | None, typer.Option(help="CSV of the validated signals at every sample.")
         ] = None,
+        vessel: Annotated[bool, typer.Option(
+            help="With sim:station: the DP vessel's four thrusters.")] = False,
+        weather: Annotated[str, typer.Option(help="With --vessel: calm, moderate or rough.")] = (
+            "moderate"),
+        thrusters: Annotated[str | None, typer.Option(
+            help="Thrusters watched together, e.g. T1,T2: columns T1.ia … "
+            "(default: the configuration's [vessel]).")] = None,
+        tracking: Annotated[bool | None, typer.Option(
+            "--tracking/--no-tracking", help="On-line identification (default: the "
+            "configuration's [tracking]; on for thrusters of a vessel).")] = None,
     ) -> None:
-        """Run the FDI supervisor on a stream and record everything in the store."""
-        from dpfdi.identify import IdentifiedModel
+        """Run the FDI supervisor on a stream and record everything in the store.
+
+        For a vessel (``--thrusters``, ``[vessel]`` or ``--vessel``) one supervisor per
+        thruster runs in this process; events and alarms name the thruster.
+        """
+        from dpfdi.cli_fleet import fleet_columns, load_models, thruster_names, vessel_samples
         from dpfdi.sources.stream import open_source
         from dpfdi.store.sqlite import Store
+        from dpfdi.supervisor.fleet import Fleet
         from dpfdi.supervisor.runner import run
         from dpfdi.supervisor.scheduler import Supervisor, SupervisorOptions
 
         plant = _load(config)
         system = supervised_system(plant)
         factor = _speed(speed)
-        columns = {i.column: i.name for i in plant.instruments}
-        identified = IdentifiedModel.load(model) if model is not None else None
+        names = thruster_names(thrusters, plant, vessel)
+        columns = fleet_columns({i.column: i.name for i in plant.instruments}, names)
+        models = load_models(model or [], names)
         ranges = {i.name: i.range for i in plant.instruments if i.valid_range is not None}
         options = SupervisorOptions(
             source=plant.plant.name,
@@ -125,9 +142,18 @@ def register(app: typer.Typer, user_errors: Callable[[Any], Any]) -> None:
             priorities={k.replace("_", "-"): v for k, v in plant.priorities.items()},
             ranges=ranges,
             units={i.name: i.unit for i in plant.instruments},
+            tracking=_tracking(plant, tracking, bool(names)),
         )
-        supervisor = Supervisor(system, identified, plant.detection(), options)
-        raw = open_source(source, list(columns), _simulated("", duration, seed, fault or []))
+        supervisor: Any = Supervisor(system, models.get(""), plant.detection(), options)
+        if names:
+            supervisor = Fleet({
+                name: Supervisor(system, models.get(name, models.get("")), plant.detection(),
+                                 replace(options, source=name))
+                for name in names
+            })
+        simulated = (vessel_samples(duration, seed, fault or [], weather) if vessel
+                     else _simulated("", duration, seed, fault or []))
+        raw = open_source(source, list(columns), simulated)
 
         def renamed() -> Iterator[Any]:
             for sample in raw():
@@ -175,10 +201,11 @@ def register(app: typer.Typer, user_errors: Callable[[Any], Any]) -> None:
                 sys.stdout.write(json.dumps(record.to_dict()) + "\n")
             return
         table = Table(title=f"Events in {db}")
-        for column in ("time [s]", "kind", "sensor", "message"):
+        for column in ("time [s]", "kind", "source", "sensor", "message"):
             table.add_column(column)
         for record in records:
-            table.add_row(f"{record.time:.1f}", record.kind, record.sensor or "", record.message)
+            table.add_row(f"{record.time:.1f}", record.kind, record.source, record.sensor or "",
+                          record.message)
         console.print(table)
 
     @app.command("alarms")
@@ -198,10 +225,11 @@ def register(app: typer.Typer, user_errors: Callable[[Any], Any]) -> None:
                 sys.stdout.write(json.dumps(alarm.to_dict()) + "\n")
             return
         table = Table(title=f"Alarms in {db}")
-        for column in ("id", "priority", "state", "sensor", "message", "acknowledged by"):
+        for column in ("id", "priority", "state", "source", "sensor", "message",
+                       "acknowledged by"):
             table.add_column(column)
         for alarm in alarms:
-            table.add_row(str(alarm.id), alarm.priority.value, alarm.state.value,
+            table.add_row(str(alarm.id), alarm.priority.value, alarm.state.value, alarm.source,
                           alarm.sensor or "", alarm.message, alarm.acknowledged_by or "")
         console.print(table)
 
@@ -246,6 +274,17 @@ class _SignalWriter:
 
     def close(self) -> None:
         self._handle.close()
+
+
+def _tracking(plant: Any, option: bool | None, vessel: bool) -> Any:
+    """On-line identification: ``--tracking``/``--no-tracking``, else the configuration's."""
+    from dpfdi.supervisor.tracking import TrackingOptions
+
+    if option is None:
+        return plant.tracking_options(default=vessel)
+    if not option:
+        return None
+    return plant.tracking.options() if plant.tracking is not None else TrackingOptions()
 
 
 def _existing(db: Path) -> Path:

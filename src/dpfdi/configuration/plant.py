@@ -27,11 +27,14 @@ from dpfdi.configuration.sections import (
     Problems,
     Section,
     SystemSection,
+    TrackingSection,
+    VesselSection,
 )
 from dpfdi.detect.settings import DAY, DetectionSettings
 from dpfdi.errors import ConfigError
 from dpfdi.redundancy.system import Group, System
 from dpfdi.supervisor.alarms import Priority
+from dpfdi.supervisor.tracking import TrackingOptions
 
 __all__ = ["PlantConfig"]
 
@@ -63,6 +66,8 @@ class PlantConfig(Section):
     groups: list[GroupSection]
     target: DetectionSection = Field(alias="detection")
     alarms: AlarmSection = AlarmSection()
+    vessel: VesselSection | None = None
+    tracking: TrackingSection | None = None
 
     @model_validator(mode="after")
     def _references(self) -> PlantConfig:
@@ -115,6 +120,13 @@ class PlantConfig(Section):
         if target.false_alarms_per_day is not None:
             return DetectionSettings(DAY / target.false_alarms_per_day, horizon=target.horizon)
         return DetectionSettings(run_length=target.arl0, horizon=target.horizon)
+
+    def tracking_options(self, default: bool = False) -> TrackingOptions | None:
+        """The on-line identification's options; without ``[tracking]``, the defaults if
+        ``default`` else none (the model stays as identified)."""
+        if self.tracking is None:
+            return TrackingOptions() if default else None
+        return self.tracking.options() if self.tracking.enabled else None
 
     @property
     def priorities(self) -> dict[str, Priority]:

@@ -19,6 +19,9 @@ from dpfdi.redundancy.expression_function import ExpressionFunction
 from dpfdi.redundancy.functions import ThrusterActive, ThrusterReactive
 from dpfdi.redundancy.model_function import ModelFunction
 from dpfdi.supervisor.alarms import Priority
+from dpfdi.supervisor.tracking import TrackingOptions
+
+_TRACKING = TrackingOptions()
 
 __all__ = [
     "BUILTINS",
@@ -206,6 +209,39 @@ class PrioritySection(Section):
     range: Priority = Field(default=Priority.MEDIUM, strict=False)
     process_change: Priority = Field(default=Priority.LOW, strict=False)
     reconfigured: Priority = Field(default=Priority.LOW, strict=False)
+
+
+class VesselSection(Section):
+    """``[vessel]``: the thrusters supervised together; a recording's columns are the
+    instruments' columns prefixed by the thruster's name and a dot (``T1.ia``)."""
+
+    thrusters: list[Identifier] = Field(min_length=1)
+
+    @model_validator(mode="after")
+    def _unique(self) -> VesselSection:
+        repeated = sorted({t for t in self.thrusters if self.thrusters.count(t) > 1})
+        if repeated:
+            raise Problems((("thrusters",), f"thruster {repeated[0]!r} is listed twice"))
+        return self
+
+
+class TrackingSection(Section):
+    """``[tracking]``: on-line identification (see ``dpfdi.supervisor.tracking``).
+
+    Times in seconds; ``false_alarm`` is the process-change test's probability that a
+    healthy function is above its threshold at a given time."""
+
+    enabled: bool = True
+    adaptation_time: float = Field(default=_TRACKING.adaptation_time, ge=0)
+    period: float = Field(default=_TRACKING.period, gt=0)
+    memory: float = Field(default=_TRACKING.memory, gt=0)
+    false_alarm: float = Field(default=_TRACKING.false_alarm, gt=0, lt=1)
+    persistence: float = Field(default=_TRACKING.persistence, ge=0)
+
+    def options(self) -> TrackingOptions:
+        """The supervisor's tracking options."""
+        fields = self.model_dump(exclude={"enabled"})
+        return TrackingOptions(**fields)
 
 
 class AlarmSection(Section):

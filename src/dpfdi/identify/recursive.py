@@ -91,7 +91,8 @@ class RecursiveLeastSquares:
         self, theta: FloatArray, covariance: FloatArray, *, noise_variance: float,
         correlation_time: float = 1.0, forgetting: float = DEFAULT_FORGETTING,
         drift: float | FloatArray = DEFAULT_DRIFT,
-        covariance_bound: float | None = DEFAULT_COVARIANCE_BOUND, gate: float | None = DEFAULT_GATE,
+        covariance_bound: float | None = DEFAULT_COVARIANCE_BOUND,
+        gate: float | None = DEFAULT_GATE,
     ) -> None:
         theta, covariance = np.array(theta, dtype=float), np.array(covariance, dtype=float)
         if theta.ndim != 1 or covariance.shape != (theta.size, theta.size):

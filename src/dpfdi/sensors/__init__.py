@@ -11,6 +11,7 @@ from dpfdi.sensors.faults import (
     Precision,
     Stuck,
     parse_fault,
+    parse_thruster_faults,
 )
 from dpfdi.sensors.instruments import COLUMNS, DEFAULT_INSTRUMENTS, Instrument, measure
 
@@ -27,4 +28,5 @@ __all__ = [
     "Stuck",
     "measure",
     "parse_fault",
+    "parse_thruster_faults",
 ]

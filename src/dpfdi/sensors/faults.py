@@ -227,3 +227,28 @@ def parse_fault(spec: str, sensors: tuple[str, ...] | None = None) -> Fault:
     if kind == "gain":
         return Gain(sensor, start, end, factor=1.0 if value is None else value)
     return Stuck(sensor, start, end, value=value)
+
+
+def parse_thruster_faults(
+    specs: list[str], thrusters: tuple[str, ...], sensors: tuple[str, ...] | None = None
+) -> dict[str, list[Fault]]:
+    """Faults of a vessel's sensors, each naming its thruster: ``THRUSTER.SENSOR:...``.
+
+    >>> parse_thruster_faults(["T2.n:bias=0.05@600"], ("T1", "T2"))
+    {'T2': [Bias(sensor='n', start=600.0, end=None, size=0.05)]}
+    >>> parse_thruster_faults(["n:bias=0.05@600"], ("T1", "T2"))  # doctest: +ELLIPSIS
+    Traceback (most recent call last):
+    ...
+    dpfdi.errors.ConfigError: fault 'n:bias=0.05@600': name its thruster, e.g. T1.n:bias=...
+    """
+    faults: dict[str, list[Fault]] = {}
+    for spec in specs:
+        thruster, dot, rest = spec.partition(".")
+        if not dot or ":" in thruster:
+            raise ConfigError(f"fault {spec!r}: name its thruster, e.g. {thrusters[0]}.{spec} "
+                              f"(thrusters {', '.join(thrusters)})")
+        if thruster not in thrusters:
+            raise ConfigError(f"fault {spec!r}: unknown thruster {thruster!r}; expected one of "
+                              f"{', '.join(thrusters)}")
+        faults.setdefault(thruster, []).append(parse_fault(rest, sensors))
+    return faults

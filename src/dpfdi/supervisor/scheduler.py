@@ -2,7 +2,8 @@
 
 identifying (no valid model: learn one from the stream's step test) →
 [adapting (with on-line identification: the model is fitted to the operating
-condition, see :mod:`~dpfdi.supervisor.tracking`)] → safe-check (every test consistent for ``confirmation_time``) → supervising →
+condition, see :mod:`~dpfdi.supervisor.tracking`)] → safe-check (every test
+consistent for ``confirmation_time``) → supervising →
 fault-detected (a test alarmed; the rule matrix and the twins are followed until
 one device explains them, or ``horizon`` passes) → either reconfiguration (the
 variable has a spare instrument: it replaces the faulty one, a low-priority
@@ -20,7 +21,6 @@ from dataclasses import dataclass, field
 from enum import StrEnum
 from typing import Any
 
-import numpy as np
 import pandas as pd
 
 from dpfdi.detect.settings import DetectionSettings
@@ -28,8 +28,8 @@ from dpfdi.errors import DpfdiError
 from dpfdi.identify.model import IdentifiedModel, identify
 from dpfdi.redundancy.system import System
 from dpfdi.rules.decision import decide
-from dpfdi.rules.fault_identification import identify_fault
 from dpfdi.supervisor.alarms import AlarmManager, Priority
+from dpfdi.supervisor.estimate import estimate_fault
 from dpfdi.supervisor.events import Event
 from dpfdi.supervisor.monitor import Evidence, Monitor
 from dpfdi.supervisor.tracking import Tracker, TrackingOptions, TrackingUpdate
@@ -353,22 +353,8 @@ class Supervisor:
         self._enter(Phase.AWAITING_REPAIR, time, f"{device} isolated; waiting for repair")
 
     def _identify_fault(self, device: str) -> Any:
-        twin = self.system.twins.get(device)
-        if twin is None or self.model is None or len(self.history) < 20:
-            return None
-        times = np.array([t for t, _ in self.history])
-        data = np.array([v for _, v in self.history])
-        x = data[:, self.columns.index(device)]
-        y = data[:, self.columns.index(twin)]
-        ok = np.isfinite(x) & np.isfinite(y)
-        if ok.sum() < 20 or self.detected_at is None:
-            return None
-        start = int(np.searchsorted(times[ok], self.detected_at))
-        frozen = self.monitor.frozen.get(device) if self.monitor else None
-        frozen_index = None if frozen is None else int(np.searchsorted(times[ok], frozen))
-        return identify_fault(times[ok], x[ok], y[ok], self.model.noise[device],
-                              self.model.noise[twin], start, frozen_index=frozen_index,
-                              detected_index=int(ok.sum()) - 1)
+        return estimate_fault(device, self.system, self.model, self.monitor, self.history,
+                              self.columns, self.detected_at)
 
     def _identify(self, time: float) -> None:
         if time - self.history[0][0] < self.options.identification_time:

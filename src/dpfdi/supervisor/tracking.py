@@ -59,7 +59,8 @@ class TrackingOptions:
         for name in ("adaptation_time", "persistence"):
             value = getattr(self, name)
             if not (math.isfinite(value) and value >= 0.0):
-                raise ConfigError(f"tracking {name} must be zero or positive seconds, got {value!r}")
+                raise ConfigError(f"tracking {name} must be zero or positive seconds, "
+                                  f"got {value!r}")
         for name in ("adaptation_prior", "period", "memory", "drift"):
             value = getattr(self, name)
             if not (math.isfinite(value) and value > 0.0):

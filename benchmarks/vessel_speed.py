@@ -4,7 +4,12 @@ Prints, best of three runs each, the wall-clock seconds of
 ``simulate_vessel(3600.0, "moderate")`` (hull, weather, DP loop and four
 thrusters, RK4 at 10 Hz vectorised over the thrusters) and of
 ``dpfdi.plant.simulate(StationKeeping(), 3600.0)`` (one thruster, five scalar
-RK4 steps per 0.1 s sample), with the speed-up over real time of each.
+RK4 steps per 0.1 s sample), with the speed-up over real time of each; then
+the seconds one supervisor process takes to watch the four thrusters over
+``SUPERVISED`` seconds of that hour, with on-line identification (adapting,
+tracking, the tests of every pair and twin), sample by sample as live data
+arrive, against the same with the model kept as identified (which does not describe
+station keeping: its tests alarm at once and the isolation logic runs on every sample).
 """
 
 from __future__ import annotations
@@ -12,10 +17,17 @@ from __future__ import annotations
 import time
 from collections.abc import Callable
 
-from dpfdi.plant import StationKeeping, simulate
+from dpfdi.identify import identify
+from dpfdi.plant import StationKeeping, StepTest, simulate
 from dpfdi.plant.vessel import simulate_vessel
+from dpfdi.redundancy.system import THRUSTER
+from dpfdi.sensors import measure
+from dpfdi.supervisor.fleet import Fleet
+from dpfdi.supervisor.scheduler import Supervisor, SupervisorOptions
+from dpfdi.supervisor.tracking import TrackingOptions
 
 DURATION = 3600.0
+SUPERVISED = 900.0
 REPEATS = 3
 
 
@@ -39,6 +51,32 @@ def main() -> None:
     ):
         print(f"{name:<44}{seconds:>10.2f}{DURATION / seconds:>14.0f}")
     print(f"vessel / single thruster: {vessel / single:.2f}")
+    supervise()
+
+
+def supervise() -> None:
+    model = identify(measure(simulate(StepTest(), 600.0), seed=11))
+    table = simulate_vessel(SUPERVISED, "moderate", seed=1).table(seed=5)
+    columns = list(table.columns[1:])
+    values = table[columns].to_numpy().tolist()
+    rows = [dict(zip(columns, row, strict=True)) for row in values]
+    times = table["time"].to_list()
+    results = {}
+    for name, tracking in (("with on-line identification", TrackingOptions()),
+                           ("model as identified (alarms: isolation runs)", None)):
+        fleet = Fleet({
+            n: Supervisor(THRUSTER, model, options=SupervisorOptions(source=n, tracking=tracking))
+            for n in ("T1", "T2", "T3", "T4")
+        })
+        start = time.perf_counter()
+        for t, reading in zip(times, rows, strict=True):
+            fleet.step(t, reading)
+            fleet.drain()
+        results[name] = time.perf_counter() - start
+    print(f"\nsupervising the 4 thrusters over {SUPERVISED:g} s of station keeping (one pass)")
+    print(f"{'supervisor':<44}{'seconds':>10}{'× real time':>14}")
+    for name, seconds in results.items():
+        print(f"{name:<44}{seconds:>10.2f}{SUPERVISED / seconds:>14.0f}")
 
 
 if __name__ == "__main__":

@@ -13,12 +13,14 @@ import numpy as np
 import pandas as pd
 import pytest
 from test_diagnose import GROUP_OF, SENSORS, TYPES, spec
+from test_recursive import fouling_run
 
 from dpfdi.diagnosis import diagnose
 from dpfdi.identify import IdentifiedModel
+from dpfdi.plant import StationKeeping
 from dpfdi.plant.vessel import Fouling, VesselRun, simulate_vessel
 from dpfdi.redundancy.system import THRUSTER
-from dpfdi.sensors import parse_fault
+from dpfdi.sensors import measure, parse_fault
 from dpfdi.supervisor.events import Event
 from dpfdi.supervisor.fleet import Fleet
 from dpfdi.supervisor.scheduler import Supervisor, SupervisorOptions
@@ -52,20 +54,39 @@ def thruster_table(table: pd.DataFrame, name: str) -> pd.DataFrame:
     return part.rename(columns={c: c.partition(".")[2] for c in columns})
 
 
-@pytest.mark.parametrize("seed", [2])
-def test_a_fault_free_hour_in_moderate_weather_raises_no_alarm(
-    model: IdentifiedModel, seed: int
-) -> None:
-    vessel = simulate_vessel(3600.0, "moderate", seed=seed)
+def test_a_fault_free_hour_in_moderate_weather_raises_no_alarm(model: IdentifiedModel) -> None:
+    vessel = simulate_vessel(3600.0, "moderate", seed=3)
     # The inflow is real: the bollard model alone does not describe station keeping.
     first = thruster_table(vessel.table(seed=5), "T1")
     assert diagnose(first.iloc[:3000], model).status != "healthy"
     fleet, events = supervise(vessel.table(seed=5), model, vessel.layout.names)
     assert [a.message for a in fleet.alarms.alarms()] == []
     assert [e.message for e in events if e.kind in ("verdict", "process-change")] == []
-    adapted = [e.source for e in events if e.kind == "identification"]
+    adapted = [e.source for e in events if e.kind == "identification" and e.time < ADAPTED + 60]
     assert sorted(adapted) == list(vessel.layout.names)
+    # In this hour T3's speed leaves the range it was adapted on (0.75-0.95 rev/s) for
+    # 0.99 rev/s: the functions part while every twin agrees, and the model is adapted anew.
+    again = [(e.source, e.time) for e in events if e.data.get("reason") == "model mismatch"]
+    assert [source for source, _ in again] == ["T3"]
     assert {s.phase.value for s in fleet.supervisors.values()} == {"supervising"}
+
+
+def test_a_sudden_change_of_the_load_is_a_model_mismatch_not_a_sensor_fault(
+    model: IdentifiedModel,
+) -> None:
+    # K_Q +6 % within 10 s at t = 900 s (a rope in the propeller): every twin still agrees.
+    run = fouling_run(StationKeeping(seed=5), 1500.0, 900.0, 910.0, 0.06)
+    table = measure(run, seed=8)
+    watcher = Supervisor(THRUSTER, model, options=SupervisorOptions(
+        tracking=TrackingOptions(adaptation_time=300.0)))
+    columns = list(table.columns[1:])
+    for values in table[["time", *columns]].to_numpy().tolist():
+        watcher.step(values[0], dict(zip(columns, values[1:], strict=True)))
+    events = watcher.drain()
+    again = [e for e in events if e.data.get("reason") == "model mismatch"]
+    assert len(again) == 1 and 900.0 < again[0].time < 1100.0
+    assert [e for e in events if e.kind == "verdict"] == []
+    assert watcher.alarms.alarms() == []
 
 
 def test_propeller_fouling_is_a_process_parameter_change_not_a_sensor_fault(

@@ -131,6 +131,17 @@ class Monitor:
             s.alarm is not None for s in streams
         ) or any(max(s.ratios.values()) > level for s in [*sensor_only, *self.twins.values()])
 
+    def model_mismatch(self) -> bool:
+        """Some pair alarmed, but only pairs of different functions: no twin comparison,
+        freeze or range alarm and no two groups of one function disagree (a sensor fault
+        always parts its group from the twin group of the same function)."""
+        groups = self.system.groups
+        latched = [(i, j) for (i, j), s in self.pairs.items() if s.alarm is not None]
+        devices = any(s.alarm is not None for s in self.twins.values())
+        return bool(latched) and not (devices or self.frozen or self.out_of_range) and all(
+            groups[i].function != groups[j].function for i, j in latched
+        )
+
     def frozen_devices(self) -> set[str]:
         """Devices whose freeze test alarmed."""
         return set(self.frozen)

@@ -96,6 +96,7 @@ class Supervisor:
         self.alarms = alarms if alarms is not None else AlarmManager()
         self.monitor: Monitor | None = None
         self.tracker: Tracker | None = None
+        self._process_key = f"{self.options.source}/process-change"
         self.phase = Phase.IDENTIFYING
         self.substitutions: list[tuple[str, str]] = []
         self.fault_device: str | None = None
@@ -227,6 +228,9 @@ class Supervisor:
         for evidence in self.monitor.push(time, reading):
             self._evidence(evidence)
         self._advance(time)
+        if self.monitor is None:  # re-adapting the model: no tests, no validated signals
+            self.latest = []
+            return
         unhealthy = {d for d, _ in self.substitutions}
         if self.fault_device is not None:
             unhealthy.add(self.fault_device)
@@ -234,10 +238,6 @@ class Supervisor:
         self.latest = validate(time, self.system.variables, reading, unhealthy,
                                self.phase is Phase.FAULT_DETECTED,
                                self.model.virtual if self.model else {})
-
-    @property
-    def _process_key(self) -> str:
-        return f"{self.options.source}/process-change"
 
     def _track(self, time: float, reading: Mapping[str, float]) -> None:
         assert self.tracker is not None
@@ -312,6 +312,9 @@ class Supervisor:
         elif decision.status == "ambiguous" or (
             self.detected_at is not None and time - self.detected_at > self.settings.horizon
         ):
+            if self.tracker is not None and self.monitor.model_mismatch():
+                self._readapt(time)
+                return
             candidates = ", ".join(decision.candidates) or "unknown"
             reason = decision.reason or "no single device explains the evidence"
             self.emit(time, "verdict", f"ambiguous: {reason}", status="ambiguous",
@@ -320,6 +323,18 @@ class Supervisor:
             self._alarm(self.fault_alarm, "sensor-fault", time,
                         f"sensor fault, device not isolable (candidates: {candidates})", None)
             self._enter(Phase.AWAITING_REPAIR, time, "ambiguous verdict")
+
+    def _readapt(self, time: float) -> None:
+        """Only groups of different functions disagree, every sensor with its twin agrees:
+        the model, not a sensor, left the operating point it was adapted to."""
+        assert self.model is not None and self.options.tracking is not None
+        reason = ("model mismatch: the functions disagree while each agrees with its twin "
+                  "group and every sensor with its twin")
+        self.emit(time, "identification", f"{reason}; adapting the model to this operating "
+                  "point", reason="model mismatch")
+        self.tracker = Tracker(self.system, self.model, self.options.tracking)
+        self.monitor = self.detected_at = None
+        self._enter(Phase.ADAPTING, time, reason)
 
     def _isolated(self, device: str, time: float, kind: str | None, reason: str) -> None:
         assert self.monitor is not None

@@ -137,6 +137,7 @@ class Stream:
     block: int
     ends: IntArray
     innovations: FloatArray
+    whitener: Whitener | None = None
 
     @property
     def samples(self) -> int:
@@ -145,7 +146,7 @@ class Stream:
 
     def scaled(self, factor: float) -> Stream:
         """The same stream with innovations divided by ``factor``."""
-        return Stream(self.name, self.block, self.ends, self.innovations / factor)
+        return Stream(self.name, self.block, self.ends, self.innovations / factor, self.whitener)
 
 
 @dataclass(frozen=True)
@@ -216,7 +217,7 @@ def whitened(
     """Block-average and prewhiten a normalised residual, keeping the finite innovations."""
     ends, innovations = whitener.transform(normalised, valid)
     finite = np.isfinite(innovations)
-    return Stream(name, whitener.block, ends[finite], innovations[finite])
+    return Stream(name, whitener.block, ends[finite], innovations[finite], whitener)
 
 
 def recording_streams(
@@ -310,10 +311,12 @@ def union_alarms(streams: Sequence[Stream], tests: Sequence[dict[str, Sequential
     return np.asarray(alarms, dtype=np.int64)
 
 
-def build_tests(block: int, target: float) -> dict[str, SequentialTest]:
-    """The three tests at the thresholds for ``target`` raw samples, as ``test_residual`` sets."""
-    blocks_run_length = max(target / block, 2.0)
-    return {name: factory(blocks_run_length) for name, factory in TEST_FACTORIES.items()}
+def build_tests(stream: Stream, target: float) -> dict[str, SequentialTest]:
+    """The three tests at the thresholds for ``target`` raw samples, as ``test_residual`` sets
+    (through the stream's whitener, which allows for its estimation error)."""
+    whitener = stream.whitener or Whitener(stream.block, (), 1.0)
+    return {name: factory(whitener.run_length(target, name))
+            for name, factory in TEST_FACTORIES.items()}
 
 
 def count_alarms(
@@ -328,12 +331,12 @@ def count_alarms(
     """
     key = f"{target:g}"
     for stream in pairs:
-        for name, test in build_tests(stream.block, target).items():
+        for name, test in build_tests(stream, target).items():
             found = len(alarms_with_restart(test, stream.innovations))
             tally.add((label, key, name), stream.samples, found)
             tally.add((label, key, stream.name, name), stream.samples, found)
             tally.add((label, key, recording.run, name), stream.samples, found)
-    union = union_alarms(pairs, [build_tests(stream.block, target) for stream in pairs])
+    union = union_alarms(pairs, [build_tests(stream, target) for stream in pairs])
     tally.add((label, key, "union"), recording.valid_samples, len(union))
     tally.add((label, key, recording.run, "union"), recording.valid_samples, len(union))
     if histogram is not None and len(union):
@@ -358,7 +361,7 @@ def white_union(blocks: Sequence[int], target: float, seed: int) -> tuple[float,
             count = samples // block
             ends = np.arange(1, count + 1, dtype=np.int64) * block - 1
             streams.append(Stream("white", block, ends, rng.standard_normal(count)))
-        found = union_alarms(streams, [build_tests(stream.block, target) for stream in streams])
+        found = union_alarms(streams, [build_tests(stream, target) for stream in streams])
         alarms += len(found)
     total = REFERENCE_RECORDINGS * samples
     return (total / alarms if alarms else math.inf), alarms
@@ -452,7 +455,7 @@ def main() -> None:
             count_alarms(recording, recording.pairs, target, tally, "as is", histogram)
             count_alarms(recording, rescaled, target, tally, "rescaled")
             for stream in recording.twins:
-                for name, test in build_tests(stream.block, target).items():
+                for name, test in build_tests(stream, target).items():
                     found = len(alarms_with_restart(test, stream.innovations))
                     tally.add(("as is", f"{target:g}", stream.name, name), stream.samples, found)
     tests_done = time.perf_counter()

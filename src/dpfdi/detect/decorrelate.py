@@ -8,6 +8,15 @@ information about a mean or variance change — and the block means are
 prewhitened by an autoregressive model fitted on fault-free data (Yule–Walker,
 order by BIC). The innovations are white with unit variance; a shift ``mu`` of
 the residual's mean shifts them by ``mu·gain``.
+
+The level and the AR coefficients are estimated from the identification's few
+hundred blocks, to a few per cent, and a test's run length is exponential in the
+scale of what it sees: ``log ARL ≈ a·(σ̂/σ)²`` with ``a = log ARL0``, so with a
+relative error ``ε ~ N(0, s²)`` of the scale the *mean* false-alarm rate is
+``exp(2·a²·s²)`` times the nominal one. :meth:`Whitener.run_length` sets each
+test for the run length that makes the averaged rate the target: the variance
+test with ``s`` of the innovation level, the mean and drift tests with ``s`` of
+the long-run scale ``σ_e/(1 - Σφ)``, which the AR coefficients' error enters.
 """
 
 from __future__ import annotations
@@ -37,6 +46,8 @@ class Whitener:
     block : samples averaged into one block.
     coefficients : AR coefficients ``phi_1..phi_p`` of the block means.
     innovation : standard deviation of the AR innovations (residual units).
+    level_error : relative standard error of ``innovation``, ``1/sqrt(2·blocks)``.
+    long_run_error : relative standard error of the long-run scale ``innovation/(1 - Σφ)``.
 
     Examples
     --------
@@ -53,6 +64,8 @@ class Whitener:
     block: int
     coefficients: tuple[float, ...]
     innovation: float
+    level_error: float = 0.0
+    long_run_error: float = 0.0
 
     @property
     def gain(self) -> float:
@@ -91,11 +104,33 @@ class Whitener:
             score = count * math.log(variance) + order * math.log(count)
             if score < best[0]:
                 best = (score, tuple(float(c) for c in phi), variance)
-        # The innovation level is estimated from `count` blocks, to about 1/sqrt(2·count);
-        # it is raised by that standard error, so its uncertainty errs on the side of
-        # fewer false alarms (the run length is very sensitive to the level).
-        innovation = math.sqrt(best[2]) * (1.0 + 1.0 / math.sqrt(2.0 * count))
-        return cls(block, best[1], innovation)
+        phi, variance = np.array(best[1]), best[2]
+        level_error = 1.0 / math.sqrt(2.0 * count)
+        # Yule–Walker: cov(phi) ≈ variance·Γ⁻¹/count, Γ the order's autocovariance matrix.
+        gamma = np.array([[autocovariance[abs(i - j)] for j in range(phi.size)]
+                          for i in range(phi.size)])
+        sum_variance = float(np.sum(np.linalg.inv(gamma))) * variance / count
+        persistence = max(1.0 - float(phi.sum()), 1e-3)
+        long_run_error = math.sqrt(level_error**2 + sum_variance / persistence**2)
+        # The level is also raised by its standard error: measured in operation
+        # (benchmarks/false_alarms.py), the innovations' spread is 0-8 % above the step
+        # test's, as the predicted spread misses part of its change with the operating point.
+        innovation = math.sqrt(variance) * (1.0 + level_error)
+        return cls(block, best[1], innovation, level_error, long_run_error)
+
+    def run_length(self, run_length: float, test: str) -> float:
+        """The ARL0 in blocks to set ``test`` (mean, variance or drift) for, so that its
+        false-alarm rate averaged over this whitener's estimation error is one per
+        ``run_length`` raw samples.
+
+        >>> Whitener(10, (0.2,), 1.0).run_length(1e5, "mean")
+        10000.0
+        >>> round(Whitener(10, (0.2,), 1.0, 0.04, 0.08).run_length(1e5, "mean"))
+        29619
+        """
+        blocks = max(run_length / self.block, 2.0)
+        error = self.level_error if test == "variance" else self.long_run_error
+        return blocks * math.exp(2.0 * (math.log(blocks) * error) ** 2)
 
     def transform(
         self, residual: FloatArray, valid: BoolArray | None = None

@@ -60,6 +60,8 @@ class PairCalibration:
             "block": self.whitener.block,
             "coefficients": list(self.whitener.coefficients),
             "innovation": self.whitener.innovation,
+            "level_error": self.whitener.level_error,
+            "long_run_error": self.whitener.long_run_error,
         }
 
     @classmethod
@@ -69,6 +71,8 @@ class PairCalibration:
             int(data["block"]),
             tuple(float(c) for c in data["coefficients"]),
             float(data["innovation"]),
+            float(data.get("level_error", 0.0)),
+            float(data.get("long_run_error", 0.0)),
         )
         return cls(float(data["scale"]), float(data["correlation_time"]), whitener)
 

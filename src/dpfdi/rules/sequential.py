@@ -59,11 +59,10 @@ def test_residual(
     ends, innovations = whitener.transform(normalised, valid)
     usable = np.isfinite(innovations)
     clean = np.where(usable, innovations, 0.0)
-    blocks_run_length = max(run_length / whitener.block, 2.0)
     tests = {
-        "mean": MeanCusum.for_run_length(blocks_run_length),
-        "variance": VarianceCusum.for_run_length(blocks_run_length),
-        "drift": DriftGlr.for_run_length(blocks_run_length),
+        "mean": MeanCusum.for_run_length(whitener.run_length(run_length, "mean")),
+        "variance": VarianceCusum.for_run_length(whitener.run_length(run_length, "variance")),
+        "drift": DriftGlr.for_run_length(whitener.run_length(run_length, "drift")),
     }
     alarm_block: int | None = None
     alarm_test: str | None = None

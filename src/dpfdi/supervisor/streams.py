@@ -43,11 +43,10 @@ class ResidualStream:
 
     def __init__(self, whitener: Whitener, run_length: float) -> None:
         self.whitener = whitener
-        blocks = max(run_length / whitener.block, 2.0)
         self.tests = {
-            "mean": MeanCusum.for_run_length(blocks),
-            "variance": VarianceCusum.for_run_length(blocks),
-            "drift": DriftGlr.for_run_length(blocks),
+            "mean": MeanCusum.for_run_length(whitener.run_length(run_length, "mean")),
+            "variance": VarianceCusum.for_run_length(whitener.run_length(run_length, "variance")),
+            "drift": DriftGlr.for_run_length(whitener.run_length(run_length, "drift")),
         }
         self.index = 0
         self._sum = 0.0

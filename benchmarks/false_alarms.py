@@ -6,7 +6,10 @@ The thresholds come from :mod:`dpfdi.detect.calibration`, which measures each te
 white N(0, 1) noise. This benchmark checks that they hold on the residuals the product actually
 tests: fault-free recordings of the simulated thruster, with transients.
 
-1. One model is identified on a fault-free, seeded 600 s :class:`~dpfdi.plant.StepTest`.
+1. Models are identified on a fault-free 600 s :class:`~dpfdi.plant.StepTest`, each from its
+   own instrument-noise seed (``IDENTIFICATION_SEEDS``): a user's identification is one draw
+   of the estimation error the thresholds allow for on average, so realisation ``k`` of every
+   plant run is tested with model ``k mod len(IDENTIFICATION_SEEDS)``.
 2. A handful of distinct 1-hour plant runs with transients are simulated (station keeping with
    large demand variations, one of them crossing zero thrust; the default ramps; a slow step
    test). Simulating is the slow part, so each plant run is read by many independent
@@ -92,7 +95,7 @@ TARGETS: tuple[float, ...] = (1e5, 1e6)
 TOLERANCE = 0.30
 SAMPLE_RATE = 10.0
 IDENTIFICATION_SECONDS = 600.0
-IDENTIFICATION_SEED = 1
+IDENTIFICATION_SEEDS = (1, 2, 3, 4, 5, 6, 7, 8)
 RUN_SECONDS = 3600.0
 REALISATIONS = 56
 #: Realisations of each plant run also diagnosed whole (diagnose() is the costly step).
@@ -414,7 +417,8 @@ def print_main_table(target: float, tally: Tally, label: str, title: str) -> Non
 def main() -> None:
     started = time.perf_counter()
     identification = simulate(StepTest(), IDENTIFICATION_SECONDS, sample_rate=SAMPLE_RATE)
-    model = identify(measure(identification, seed=IDENTIFICATION_SEED))
+    models = [identify(measure(identification, seed=seed)) for seed in IDENTIFICATION_SEEDS]
+    model = models[0]
     recordings: list[Recording] = []
     moments: dict[str, Moments] = defaultdict(Moments)
     run_moments: dict[str, Moments] = defaultdict(Moments)
@@ -428,6 +432,7 @@ def main() -> None:
         residual_sum = np.zeros((6, len(run.time)))
         for realisation in range(REALISATIONS):
             table = measure(run, seed=10_000 * (run_index + 1) + realisation)
+            model = models[realisation % len(models)]
             recording, normalised = recording_streams(run_name, table, model)
             recordings.append(recording)
             residual_sum += normalised
@@ -462,8 +467,9 @@ def main() -> None:
 
     samples = REALISATIONS * len(RUNS) * int(RUN_SECONDS * SAMPLE_RATE)
     print("False-alarm ARL0 of dpfdi's tests on fault-free simulated recordings with transients")
-    print(f"model: identified on one fault-free {IDENTIFICATION_SECONDS:.0f} s StepTest() "
-          f"(noise seed {IDENTIFICATION_SEED}); whitener block of each pair: "
+    print(f"models: {len(models)} identifications on a fault-free {IDENTIFICATION_SECONDS:.0f} s "
+          f"StepTest() (noise seeds {', '.join(map(str, IDENTIFICATION_SEEDS))}); realisation k "
+          f"uses model k mod {len(models)}; whitener block of each pair (first model): "
           + ", ".join(f"{name} {stream.block}" for name, stream in
                       zip(pair_names, recordings[0].pairs, strict=True)))
     print(f"data: {len(RUNS)} plant runs × {REALISATIONS} noise realisations × "
@@ -529,7 +535,7 @@ def main() -> None:
           + "".join(f"{f'{name} {t:.0e}':>16}" for t, name in columns))
     for name in pair_names + twin_names:
         m = moments[name]
-        block = model.pair(*name.split("|")).whitener.block
+        block = models[0].pair(*name.split("|")).whitener.block
         cells = "".join(f"{tally.cell(('as is', f'{t:g}', name, test), t):>16}"
                         for t, test in columns)
         print(f"{name:<11}{block:>6}{m.std:>7.3f}{m.lag1 / m.square:>7.3f}"

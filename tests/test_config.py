@@ -31,6 +31,7 @@ from dpfdi.redundancy import THRUSTER, ThrusterActive, ThrusterReactive
 from dpfdi.redundancy.expression_function import ExpressionFunction
 from dpfdi.sensors import COLUMNS, DEFAULT_INSTRUMENTS
 from dpfdi.supervisor.alarms import Priority
+from dpfdi.supervisor.tracking import TrackingOptions
 
 #: A valid configuration the malformed cases below are made from, one edit each.
 BASE = """\
@@ -370,6 +371,20 @@ def test_check_summarises_the_thruster(tmp_path: Path, cli: typer.Typer) -> None
         "ia", "va", "n", "ia_r", "va_r", "n_r", "sp_q"]
     assert all("not detectable" not in line for line in report[:6])
     assert "sp_q: not detectable" in report[6]
+
+
+def test_check_summarises_the_vessel_and_the_tracking(tmp_path: Path, cli: typer.Typer) -> None:
+    path = tmp_path / "vessel.toml"
+    CliRunner().invoke(cli, ["config", "init", str(path)])
+    path.write_text(path.read_text(encoding="utf-8") + '\n[vessel]\nthrusters = ["T1", "T2"]\n'
+                    "[tracking]\nadaptation_time = 300.0\n", encoding="utf-8")
+    result = CliRunner().invoke(cli, ["config", "check", str(path)])
+    assert result.exit_code == 0, result.stderr
+    lines = result.stdout.splitlines()
+    assert "vessel: thrusters T1, T2 (columns T1.<column> …)" in lines
+    assert ("on-line identification: adapted over 300 s, memory 1800 s, process change at "
+            "0.001 held 180 s") in lines
+    assert load_config(path).tracking_options() == TrackingOptions(adaptation_time=300.0)
 
 
 def test_init_refuses_to_overwrite_without_force(tmp_path: Path, cli: typer.Typer) -> None:

@@ -119,9 +119,25 @@ def summary_lines(config: PlantConfig) -> list[str]:
         f"groups ({len(groups)}): " + ", ".join(groups),
         f"twins ({len(twins)}): " + (", ".join(f"{a} = {b}" for a, b in twins) or "none"),
         f"detection: {goal}, horizon {target.horizon:g} s",
+        *_vessel_lines(config),
         "isolability of single sensor faults:",
         *(f"  {line}" for line in isolability_lines(config)),
     ]
+
+
+def _vessel_lines(config: PlantConfig) -> list[str]:
+    """The ``[vessel]`` and ``[tracking]`` tables, when present."""
+    lines = []
+    if config.vessel is not None:
+        names = config.vessel.thrusters
+        lines.append(f"vessel: thrusters {', '.join(names)} (columns {names[0]}.<column> …)")
+    tracking = config.tracking
+    if tracking is not None:
+        lines.append("on-line identification: " + (
+            f"adapted over {tracking.adaptation_time:g} s, memory {tracking.memory:g} s, "
+            f"process change at {tracking.false_alarm:g} held {tracking.persistence:g} s"
+            if tracking.enabled else "off"))
+    return lines
 
 
 def isolability_lines(config: PlantConfig) -> list[str]:

@@ -11,7 +11,7 @@ from dpfdi.identify import IdentifiedModel
 from dpfdi.plant import PlantRun, StepTest, simulate
 from dpfdi.redundancy.system import THRUSTER
 from dpfdi.sensors import measure, parse_fault
-from dpfdi.sources.stream import Sample
+from dpfdi.sources.stream import table_samples
 from dpfdi.store.sqlite import Store
 from dpfdi.supervisor.fleet import Fleet
 from dpfdi.supervisor.runner import run
@@ -36,11 +36,7 @@ def fleet(model: IdentifiedModel, tracking: TrackingOptions | None = None) -> Fl
 
 
 def samples(table: pd.DataFrame):  # type: ignore[no-untyped-def]
-    def generate():  # type: ignore[no-untyped-def]
-        for row, record in enumerate(table.to_dict("records"), start=1):
-            time = float(record.pop("time"))
-            yield Sample(row, time, {str(k): float(v) for k, v in record.items()})
-    return generate
+    return lambda: table_samples(table)
 
 
 def test_events_and_alarms_name_the_thruster_and_the_sensor(

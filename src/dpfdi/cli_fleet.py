@@ -84,7 +84,7 @@ def vessel_samples(
         from dpfdi.plant.layout import ThrusterLayout
         from dpfdi.plant.vessel import simulate_vessel
         from dpfdi.sensors import COLUMNS, parse_thruster_faults
-        from dpfdi.sources.stream import Sample
+        from dpfdi.sources.stream import table_samples
 
         if profile != "station":
             raise ConfigError(f"--source sim:{profile}: the vessel keeps station; use sim:station")
@@ -92,11 +92,8 @@ def vessel_samples(
             raise ConfigError(f"--weather {weather!r}: expected one of "
                               f"{', '.join(WEATHER_PRESETS)}")
         by_thruster = parse_thruster_faults(faults, ThrusterLayout().names, COLUMNS[1:])
-        table = simulate_vessel(duration, weather, seed=seed).table(
+        yield from table_samples(simulate_vessel(duration, weather, seed=seed).table(
             by_thruster, seed=seed  # type: ignore[arg-type]
-        )
-        for row, record in enumerate(table.to_dict("records"), start=1):
-            time = float(record.pop("time"))
-            yield Sample(row, time, {str(k): float(v) for k, v in record.items()})
+        ))
 
     return generate

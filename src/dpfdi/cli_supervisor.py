@@ -70,17 +70,14 @@ def _simulated(profile: str, duration: float, seed: int, faults: list[str]) -> C
     def generate(name: str) -> Iterator[Any]:
         from dpfdi.plant import make_profile, simulate
         from dpfdi.sensors import COLUMNS, measure, parse_fault
-        from dpfdi.sources.stream import Sample
+        from dpfdi.sources.stream import table_samples
 
         try:
             chosen = make_profile(name, seed=seed)
         except ValueError as error:
             raise ConfigError(f"--source sim:{name}: {error}") from None
         specs = [parse_fault(spec, COLUMNS[1:]) for spec in faults]
-        table = measure(simulate(chosen, duration), specs, seed=seed)
-        for row, record in enumerate(table.to_dict("records"), start=1):
-            time = float(record.pop("time"))
-            yield Sample(row, time, {str(k): float(v) for k, v in record.items()})
+        yield from table_samples(measure(simulate(chosen, duration), specs, seed=seed))
 
     return generate
 

@@ -13,10 +13,11 @@ import math
 from collections.abc import Callable, Iterator, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import Any
 
 from dpfdi.errors import ConfigError, InputDataError
 
-__all__ = ["Sample", "csv_samples", "open_source", "parquet_samples"]
+__all__ = ["Sample", "csv_samples", "open_source", "parquet_samples", "table_samples"]
 
 
 @dataclass(frozen=True)
@@ -98,6 +99,18 @@ def parquet_samples(path: str | Path, columns: Sequence[str]) -> Iterator[Sample
             values = {c: math.nan if data[c][k] is None else float(data[c][k]) for c in needed}
             time = values.pop("time")
             yield Sample(row, time, values)
+
+
+def table_samples(table: Any) -> Iterator[Sample]:
+    """Stream a table in memory (a simulation's): a ``time`` column and the readings.
+
+    >>> import pandas as pd
+    >>> next(table_samples(pd.DataFrame({"time": [0.0], "ia": [1.0]})))
+    Sample(row=1, time=0.0, reading={'ia': 1.0}, problems=())
+    """
+    for row, record in enumerate(table.to_dict("records"), start=1):
+        time = float(record.pop("time"))
+        yield Sample(row, time, {str(k): float(v) for k, v in record.items()})
 
 
 def open_source(

@@ -24,6 +24,7 @@ from dpfdi.detect.freeze import MINIMUM_REPEATS, FreezeTest
 from dpfdi.detect.range import RangeCheck
 from dpfdi.detect.settings import DetectionSettings
 from dpfdi.identify.model import IdentifiedModel
+from dpfdi.identify.process_change import groups_disagree
 from dpfdi.redundancy.groups import evaluate_groups
 from dpfdi.redundancy.system import System
 from dpfdi.rules.residuals import pair_residuals
@@ -79,6 +80,11 @@ class Monitor:
             f"{a}|{b}": ResidualStream(self._twin_whitener(a, b), run_length)
             for a, b in self.twin_keys
         }
+        groups = system.groups
+        #: Tests only a sensor fault fails: twins, and pairs of groups of one function.
+        self._sensor_only = [s for (i, j), s in self.pairs.items()
+                             if groups[i].function == groups[j].function]
+        self._sensor_only += list(self.twins.values())
         self.freeze = {d: FreezeTest(self._repeats(d, run_length)) for d in self.devices}
         self.ranges = {d: RangeCheck(*span) for d, span in (ranges or {}).items()
                        if d in self.devices}
@@ -123,23 +129,19 @@ class Monitor:
         """Whether a sensor looks faulty: any test alarmed, or a statistic of a test that
         only a sensor can fail (twins, groups of one function) passed ``level`` of its
         threshold. Groups of different functions also part when the plant changes."""
-        groups = self.system.groups
-        sensor_only = [s for (i, j), s in self.pairs.items()
-                       if groups[i].function == groups[j].function]
         streams = [*self.pairs.values(), *self.twins.values()]
         return bool(self.frozen or self.out_of_range) or any(
             s.alarm is not None for s in streams
-        ) or any(max(s.ratios.values()) > level for s in [*sensor_only, *self.twins.values()])
+        ) or any(max(s.ratios.values()) > level for s in self._sensor_only)
 
     def model_mismatch(self) -> bool:
         """Some pair alarmed, but only pairs of different functions: no twin comparison,
         freeze or range alarm and no two groups of one function disagree (a sensor fault
         always parts its group from the twin group of the same function)."""
-        groups = self.system.groups
-        latched = [(i, j) for (i, j), s in self.pairs.items() if s.alarm is not None]
+        matrix = self.matrix()
         devices = any(s.alarm is not None for s in self.twins.values())
-        return bool(latched) and not (devices or self.frozen or self.out_of_range) and all(
-            groups[i].function != groups[j].function for i, j in latched
+        return bool((matrix == 0).any()) and not (
+            devices or self.frozen or self.out_of_range or groups_disagree(matrix, self.system)
         )
 
     def frozen_devices(self) -> set[str]:

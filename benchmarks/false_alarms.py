@@ -73,6 +73,7 @@ from numpy.typing import NDArray
 
 from dpfdi.detect import DetectionSettings, DriftGlr, MeanCusum, VarianceCusum, first_alarm
 from dpfdi.detect.base import SequentialTest
+from dpfdi.detect.block_noise import NoiseWeights
 from dpfdi.detect.calibration import TESTS, measure_run_length, threshold_for
 from dpfdi.detect.decorrelate import Whitener
 from dpfdi.diagnosis import diagnose
@@ -81,7 +82,7 @@ from dpfdi.plant import Profile, Ramp, StationKeeping, StepTest, simulate
 from dpfdi.redundancy.groups import evaluate_groups
 from dpfdi.redundancy.system import THRUSTER
 from dpfdi.rules.devices import twin_difference
-from dpfdi.rules.residuals import pair_residuals
+from dpfdi.rules.residuals import normalised_pair
 from dpfdi.rules.sequential import RESIDUAL_TESTS
 from dpfdi.sensors import measure
 
@@ -215,10 +216,11 @@ class Moments:
 
 
 def whitened(
-    name: str, normalised: FloatArray, valid: NDArray[np.bool_] | None, whitener: Whitener
+    name: str, normalised: FloatArray, valid: NDArray[np.bool_] | None, whitener: Whitener,
+    weights: NoiseWeights | None = None,
 ) -> Stream:
     """Block-average and prewhiten a normalised residual, keeping the finite innovations."""
-    ends, innovations = whitener.transform(normalised, valid)
+    ends, innovations = whitener.transform(normalised, valid, weights)
     finite = np.isfinite(innovations)
     return Stream(name, whitener.block, ends[finite], innovations[finite], whitener)
 
@@ -234,12 +236,11 @@ def recording_streams(
     pairs: list[Stream] = []
     normalised_all = []
     for i, j in combinations(range(len(THRUSTER.groups)), 2):
-        residual, noise_variance, _ = pair_residuals(outputs, model, i, j)
         calibration = model.pair(outputs.names[i], outputs.names[j])
-        normalised = residual / (calibration.scale * np.sqrt(noise_variance))
+        normalised, weights = normalised_pair(outputs, model, i, j, calibration.scale)
         normalised_all.append(np.where(outputs.valid, normalised, 0.0))
         name = f"{outputs.names[i]}|{outputs.names[j]}"
-        pairs.append(whitened(name, normalised, outputs.valid, calibration.whitener))
+        pairs.append(whitened(name, normalised, outputs.valid, calibration.whitener, weights))
     twins: list[Stream] = []
     seen: set[frozenset[str]] = set()
     for device in THRUSTER.instruments:

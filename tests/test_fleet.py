@@ -84,8 +84,15 @@ def test_the_fleet_resumes_from_its_checkpoint(
     with Store(whole) as a, Store(split) as b:
         assert [(e.time, e.source, e.message) for e in a.events()] == [
             (e.time, e.source, e.message) for e in b.events()]
-        adapted = [e.source for e in a.events() if e.kind == "identification"]
-        assert adapted == ([] if tracking is None else ["T1", "T2"])
+        adapted = [(e.source, e.data.get("reason")) for e in a.events()
+                   if e.kind == "identification"]
+        if tracking is None:
+            assert adapted == []
+        else:
+            # Both adapt first; T2, adapted for 60 s on its first level, meets its second
+            # level (0.8) and its functions part with every twin agreeing: adapted anew.
+            assert sorted(adapted[:2]) == [("T1", None), ("T2", None)]
+            assert {source for source, reason in adapted if reason == "model mismatch"} <= {"T2"}
         if tracking is None:
             assert [(v.source, v.faulty_device) for v in a.verdicts()] == [("T1", "va_r")]
         assert [x.to_dict() for x in a.alarms()] == [x.to_dict() for x in b.alarms()]

@@ -65,10 +65,11 @@ def test_a_fault_free_hour_in_moderate_weather_raises_no_alarm(model: Identified
     adapted = [e.source for e in events if e.kind == "identification" and e.time < ADAPTED + 60]
     assert sorted(adapted) == list(vessel.layout.names)
     # In this hour T3's speed leaves the range it was adapted on (0.75-0.95 rev/s) for
-    # 0.99 rev/s: the functions part while every twin agrees, and the model is adapted anew,
-    # without an alarm; the other thrusters keep supervising or adapt anew once at most.
+    # 0.99 rev/s; the tracked parameters' covariance widens the spread of the functions'
+    # comparison there. Where the functions still part while every twin agrees, the model is
+    # adapted anew without an alarm, once per thruster at most.
     again = [e.source for e in events if e.data.get("reason") == "model mismatch"]
-    assert "T3" in again and len(again) == len(set(again)) <= 2
+    assert len(again) == len(set(again)) <= 2
     assert {s.phase.value for s in fleet.supervisors.values()} <= {"supervising", "adapting"}
 
 

@@ -17,7 +17,7 @@ from dpfdi.redundancy.system import THRUSTER, System
 from dpfdi.rules.decision import decide
 from dpfdi.rules.devices import compare_twins, freeze_alarms
 from dpfdi.rules.fault_identification import FaultEstimate, identify_fault
-from dpfdi.rules.residuals import pair_residuals
+from dpfdi.rules.residuals import normalised_pair
 from dpfdi.rules.sequential import RESIDUAL_TESTS, ResidualVerdict, test_residual
 
 __all__ = ["Diagnosis", "check_sampling", "diagnose"]
@@ -184,11 +184,10 @@ def _gather(
     run_length = settings.test_run_length(tests, model.sample_rate)
     verdicts = {}
     for i, j in pairs:
-        residual, noise_variance, _ = pair_residuals(outputs, model, i, j)
         calibration = model.pair(outputs.names[i], outputs.names[j])
-        normalised = residual / (calibration.scale * np.sqrt(noise_variance))
+        normalised, weights = normalised_pair(outputs, model, i, j, calibration.scale)
         verdicts[(i, j)] = test_residual(
-            normalised, outputs.valid, calibration.whitener, run_length
+            normalised, outputs.valid, calibration.whitener, run_length, weights
         )
     twins = compare_twins(table, model, devices, system.twins, run_length)
     frozen = freeze_alarms(table, model, devices, run_length)

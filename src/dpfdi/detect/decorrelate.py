@@ -17,6 +17,16 @@ relative error ``ε ~ N(0, s²)`` of the scale the *mean* false-alarm rate is
 test for the run length that makes the averaged rate the target: the variance
 test with ``s`` of the innovation level, the mean and drift tests with ``s`` of
 the long-run scale ``σ_e/(1 - Σφ)``, which the AR coefficients' error enters.
+
+Where the residual is the instruments' white noise seen through the group functions'
+kernels, its block means' covariance is known at each block from the sensitivities at
+the operating point (:mod:`dpfdi.detect.block_noise`): it changes with the mix of
+smoothed and differentiated noise (for MVr, the load term's slope against the inertia
+term's) and inside a block where the speed crosses zero. The whitener then first
+predicts each block mean from the previous ones under that covariance (stage 1,
+nothing estimated), then applies an AR model fitted on what stage 1 leaves (stage 2:
+model error; the identity for residuals the instruments' noise alone makes, when the
+identification data agree).
 """
 
 from __future__ import annotations
@@ -28,26 +38,36 @@ import numpy as np
 from numpy.typing import NDArray
 from scipy.linalg import solve_toeplitz
 
-__all__ = ["Whitener"]
+from dpfdi.detect.block_noise import NoiseWeights, covariance_rows, predict
+
+__all__ = ["NOISE_KINDS", "NOISE_ORDER", "Whitener"]
 
 FloatArray = NDArray[np.float64]
 BoolArray = NDArray[np.bool_]
 
 #: Highest autoregressive order tried on the block means.
 MAXIMUM_ORDER = 4
+#: Order of the stage-1 predictor of the block means' noise (nothing is estimated, so a
+#: higher order costs no precision; a block mean of differentiated noise needs it).
+NOISE_ORDER = 8
+#: Stage-1 kinds: the residual's noise through the group functions' kernels (needs
+#: :class:`~dpfdi.detect.block_noise.NoiseWeights`), or raw white noise.
+NOISE_KINDS = ("kernels", "white")
 
 
 @dataclass(frozen=True)
 class Whitener:
-    """Block averaging and autoregressive prewhitening fitted on fault-free data.
+    """Block averaging and prewhitening, the AR part fitted on fault-free data.
 
     Attributes
     ----------
     block : samples averaged into one block.
-    coefficients : AR coefficients ``phi_1..phi_p`` of the block means.
-    innovation : standard deviation of the AR innovations (residual units).
-    level_error : relative standard error of ``innovation``, ``1/sqrt(2·blocks)``.
+    coefficients : AR coefficients ``phi_1..phi_p`` of what stage 1 leaves (of the block
+        means themselves without ``noise``).
+    innovation : standard deviation of the AR innovations.
+    level_error : relative standard error of ``innovation``.
     long_run_error : relative standard error of the long-run scale ``innovation/(1 - Σφ)``.
+    noise : stage 1, one of :data:`NOISE_KINDS`, or None.
 
     Examples
     --------
@@ -66,57 +86,76 @@ class Whitener:
     innovation: float
     level_error: float = 0.0
     long_run_error: float = 0.0
+    noise: str | None = None
 
     @property
     def gain(self) -> float:
-        """Shift of the innovations per unit shift of the residual's mean."""
+        """Shift of the innovations per unit shift of the residual's mean (stage 2 alone)."""
         return (1.0 - sum(self.coefficients)) / self.innovation
 
     @property
     def variance_gain(self) -> float:
-        """Innovation variance per unit residual variance, for white extra noise in a block."""
+        """Innovation variance per unit residual variance, for white extra noise in a block
+        (stage 2 alone)."""
         return (1.0 + sum(c * c for c in self.coefficients)) / (self.block * self.innovation**2)
 
     @classmethod
     def fit(
-        cls, residual: FloatArray, correlation_time: float, valid: BoolArray | None = None
+        cls, residual: FloatArray, correlation_time: float, valid: BoolArray | None = None,
+        *, noise: str | None = None, weights: NoiseWeights | None = None,
+        exact: bool = False, noise_error: float = 0.0,
     ) -> Whitener:
-        """Fit on a fault-free normalised residual."""
+        """Fit on a fault-free normalised residual.
+
+        ``noise`` turns stage 1 on (``"kernels"`` with the residual's ``weights``, or
+        ``"white"``). ``exact``: the residual is the instruments' noise alone (two groups
+        of one function, a device and its twin); stage 2 is then the identity unless the
+        data reject it (BIC), and the only estimation error is the noise levels',
+        ``noise_error`` (relative, of the standard deviation).
+        """
         block = max(1, int(math.ceil(2.0 * correlation_time)))
-        means = _block_means(np.asarray(residual, dtype=float), block, valid)
+        whitener = cls(block, (), 1.0, noise=noise)
+        means = whitener._stage_one(np.asarray(residual, dtype=float), valid, weights)
         means = means[np.isfinite(means)]
         if means.size < 10 * (MAXIMUM_ORDER + 1):
             raise ValueError(f"need at least {10 * (MAXIMUM_ORDER + 1)} blocks to whiten")
+        count = means.size
         centred = means - means.mean()
-        count = centred.size
         autocovariance = np.array(
             [centred[: count - lag] @ centred[lag:] / count for lag in range(MAXIMUM_ORDER + 1)]
         )
-        # At least AR(1), the order chosen by BIC above it: on short data BIC drops a small
-        # lag-1 correlation that, left in, shortens the run length of every test downstream
-        # (measured by benchmarks/false_alarms.py).
+        # At least AR(1), the order chosen by BIC above it (on short data
+        # BIC drops a small lag-1 correlation that, left in, shortens the run length of every
+        # test downstream; measured by benchmarks/false_alarms.py).
+        lowest = 1
         best: tuple[float, tuple[float, ...], float] = (math.inf, (), float(autocovariance[0]))
-        for order in range(1, MAXIMUM_ORDER + 1):
-            phi = solve_toeplitz(autocovariance[:order], autocovariance[1 : order + 1])
+        for order in range(lowest, MAXIMUM_ORDER + 1):
+            phi = solve_toeplitz(autocovariance[:order], autocovariance[1 : order + 1]) \
+                if order else np.zeros(0)
             variance = float(autocovariance[0] - phi @ autocovariance[1 : order + 1])
             if variance <= 0:
                 break
-            score = count * math.log(variance) + order * math.log(count)
+            score = count * math.log(variance) + (order + 1) * math.log(count)
             if score < best[0]:
                 best = (score, tuple(float(c) for c in phi), variance)
+        if exact and noise is not None:
+            # Theory: white with unit variance, nothing estimated (-2·log L + 0 parameters).
+            # The fitted model's -2·log L is count·log(variance) + count.
+            if float(means @ means) < best[0] + count:
+                return cls(block, (), 1.0, noise_error, noise_error, noise)
         phi, variance = np.array(best[1]), best[2]
         level_error = 1.0 / math.sqrt(2.0 * count)
         # Yule–Walker: cov(phi) ≈ variance·Γ⁻¹/count, Γ the order's autocovariance matrix.
         gamma = np.array([[autocovariance[abs(i - j)] for j in range(phi.size)]
                           for i in range(phi.size)])
-        sum_variance = float(np.sum(np.linalg.inv(gamma))) * variance / count
+        sum_variance = float(np.sum(np.linalg.inv(gamma))) * variance / count if phi.size else 0.0
         persistence = max(1.0 - float(phi.sum()), 1e-3)
         long_run_error = math.sqrt(level_error**2 + sum_variance / persistence**2)
         # The level is also raised by its standard error: measured in operation
         # (benchmarks/false_alarms.py), the innovations' spread is 0-8 % above the step
         # test's, as the predicted spread misses part of its change with the operating point.
         innovation = math.sqrt(variance) * (1.0 + level_error)
-        return cls(block, best[1], innovation, level_error, long_run_error)
+        return cls(block, best[1], innovation, level_error, long_run_error, noise)
 
     def run_length(self, run_length: float, test: str) -> float:
         """The ARL0 in blocks to set ``test`` (mean, variance or drift) for, so that its
@@ -133,21 +172,40 @@ class Whitener:
         return blocks * math.exp(2.0 * (math.log(blocks) * error) ** 2)
 
     def transform(
-        self, residual: FloatArray, valid: BoolArray | None = None
+        self, residual: FloatArray, valid: BoolArray | None = None,
+        weights: NoiseWeights | None = None,
     ) -> tuple[NDArray[np.int64], FloatArray]:
         """Innovations of the block means: ``(index of each block's last sample, e)``.
 
-        A block with an invalid sample, and the blocks whose AR history contains
-        one, give NaN.
+        ``weights`` describe the residual's noise, for a whitener whose stage 1 is
+        ``"kernels"``. A block with an invalid sample, and the blocks whose history
+        contains one, give NaN.
         """
-        means = _block_means(np.asarray(residual, dtype=float), self.block, valid)
+        means = self._stage_one(np.asarray(residual, dtype=float), valid, weights)
         ends = np.arange(1, len(means) + 1) * self.block - 1
-        innovations = means.copy()
-        for lag, phi in enumerate(self.coefficients, start=1):
-            previous = np.full_like(means, np.nan)
-            previous[lag:] = means[:-lag]
-            innovations = innovations - phi * previous
-        return ends, innovations / self.innovation
+        return ends, _apply_ar(means, self.coefficients) / self.innovation
+
+    def _stage_one(
+        self, residual: FloatArray, valid: BoolArray | None, weights: NoiseWeights | None
+    ) -> FloatArray:
+        means = _block_means(residual, self.block, valid)
+        if self.noise == "white":
+            return means * math.sqrt(self.block)
+        if self.noise == "kernels":
+            if weights is None:
+                raise ValueError("this whitener needs the residual's noise weights")
+            return predict(covariance_rows(weights, self.block, NOISE_ORDER), means, NOISE_ORDER)
+        return means
+
+
+def _apply_ar(values: FloatArray, coefficients: tuple[float, ...]) -> FloatArray:
+    """``x_m - Σ_k c_k·x_(m-k)``, NaN where the history is missing."""
+    out = values.copy()
+    for lag, phi in enumerate(coefficients, start=1):
+        previous = np.full_like(values, np.nan)
+        previous[lag:] = values[:-lag]
+        out = out - phi * previous
+    return out
 
 
 def _block_means(values: FloatArray, block: int, valid: BoolArray | None) -> FloatArray:

@@ -19,7 +19,7 @@ import pandas as pd
 from numpy.typing import NDArray
 from scipy.special import ndtri
 
-from dpfdi.detect.decorrelate import Whitener
+from dpfdi.detect.decorrelate import NOISE_KINDS, Whitener
 from dpfdi.errors import InputDataError, ModelFileError
 from dpfdi.filters import GaussianSmoother
 from dpfdi.identify.equations import (
@@ -62,6 +62,7 @@ class PairCalibration:
             "innovation": self.whitener.innovation,
             "level_error": self.whitener.level_error,
             "long_run_error": self.whitener.long_run_error,
+            "noise": self.whitener.noise,
         }
 
     @classmethod
@@ -73,8 +74,15 @@ class PairCalibration:
             float(data["innovation"]),
             float(data.get("level_error", 0.0)),
             float(data.get("long_run_error", 0.0)),
+            _noise_kind(data.get("noise")),
         )
         return cls(float(data["scale"]), float(data["correlation_time"]), whitener)
+
+
+def _noise_kind(value: Any) -> str | None:
+    if value is None or value in NOISE_KINDS:
+        return value if value is None else str(value)
+    raise ValueError(f"noise must be one of {', '.join(NOISE_KINDS)} or null, got {value!r}")
 
 
 @dataclass(frozen=True)
@@ -312,16 +320,24 @@ def _stacked_equations(
 
 def _calibrated(model: IdentifiedModel, table: pd.DataFrame, system: System) -> IdentifiedModel:
     from dpfdi.redundancy.groups import evaluate_groups
-    from dpfdi.rules.residuals import pair_residuals
+    from dpfdi.rules.residuals import normalised_pair
 
     outputs = evaluate_groups(table, model, system)
     calibration: dict[str, PairCalibration] = {}
+    # The noise levels come from the twins' differences over the whole record.
+    noise_error = 1.0 / np.sqrt(2.0 * len(table))
     for i, j in combinations(range(len(system.groups)), 2):
-        residual, variance, _ = pair_residuals(outputs, model, i, j)
-        normalised = residual / np.sqrt(variance)
-        scale = max(float(np.sqrt(np.mean(normalised[outputs.valid] ** 2))), 1.0)
+        normalised, weights = normalised_pair(outputs, model, i, j, 1.0)
+        # With the functions' sensitivities the spread is predicted whole (the noise and
+        # the parameters' covariance); otherwise a scale absorbs what the noise misses.
+        scale = 1.0 if weights is not None else max(
+            float(np.sqrt(np.mean(normalised[outputs.valid] ** 2))), 1.0
+        )
         tau = integrated_correlation_time(normalised[outputs.valid] / scale)
-        whitener = Whitener.fit(normalised / scale, tau, outputs.valid)
+        whitener = Whitener.fit(
+            normalised / scale, tau, outputs.valid, weights=weights, exact=weights is not None,
+            noise=None if weights is None else "kernels", noise_error=noise_error,
+        )
         key = f"{outputs.names[i]}|{outputs.names[j]}"
         calibration[key] = PairCalibration(scale, tau, whitener)
     for device in system.instruments:
@@ -331,7 +347,9 @@ def _calibrated(model: IdentifiedModel, table: pd.DataFrame, system: System) -> 
         spread = np.hypot(model.noise[device], model.noise[twin])
         difference = (table[device].to_numpy(float) - table[twin].to_numpy(float)) / spread
         tau = integrated_correlation_time(difference)
-        calibration[f"{device}|{twin}"] = PairCalibration(1.0, tau, Whitener.fit(difference, tau))
+        whitener = Whitener.fit(difference, tau, noise="white", exact=True,
+                                noise_error=noise_error)
+        calibration[f"{device}|{twin}"] = PairCalibration(1.0, tau, whitener)
     repeats = {}
     for device in system.instruments:
         values = table[device].to_numpy(float)

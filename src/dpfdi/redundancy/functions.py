@@ -35,6 +35,7 @@ __all__ = [
     "active_terms",
     "reactive_power",
     "reactive_power_variance",
+    "reactive_sensitivities",
     "reactive_regressors",
 ]
 
@@ -133,6 +134,22 @@ def reactive_power_variance(
     return first_order + second_order
 
 
+def reactive_sensitivities(
+    speed: FloatArray, theta: FloatArray, speed_noise: float, smoother: GaussianSmoother
+) -> dict[str, tuple[FloatArray, FloatArray]]:
+    """The sensitivities of MVr to the speed noise through ``g`` and ``g'`` (the terms of
+    :func:`reactive_power_variance`): ``speed`` the first order, ``speed²`` the second
+    (the white ``e² - σ²``, of variance ``2·σ⁴``)."""
+    n = smoother.smooth(np.asarray(speed, dtype=float))
+    load = np.where(n >= 0, theta[3], theta[4])
+    static = 2.0 * theta[2] * n + 3.0 * load * n * np.abs(n)
+    square = np.full_like(n, speed_noise**2)
+    return {
+        "speed": (static * speed_noise, theta[1] * n * speed_noise),
+        "speed²": (np.sqrt(2.0) * theta[2] * square, theta[1] / np.sqrt(2.0) * square),
+    }
+
+
 class ThrusterActive(ModelFunction):
     """MVa: mechanical power from the drive's electrical side, ``g*(V_a·I_a) - R_a·g*(I_a²)``."""
 
@@ -157,6 +174,21 @@ class ThrusterActive(ModelFunction):
             inputs["current"], inputs["voltage"], full, noise["current"], noise["voltage"], smoother
         )
 
+    def sensitivities(
+        self,
+        inputs: Mapping[str, FloatArray],
+        theta: FloatArray,
+        noise: Mapping[str, float],
+        smoother: GaussianSmoother,
+    ) -> dict[str, tuple[FloatArray, FloatArray]]:
+        i = np.asarray(inputs["current"], dtype=float)
+        v = np.asarray(inputs["voltage"], dtype=float)
+        zero = np.zeros_like(i)
+        return {
+            "current": ((v - 2.0 * theta[0] * i) * noise["current"], zero),
+            "voltage": (i * noise["voltage"], zero),
+        }
+
 
 class ThrusterReactive(ModelFunction):
     """MVr: power the shaft and propeller absorb at the measured speed n."""
@@ -179,3 +211,13 @@ class ThrusterReactive(ModelFunction):
     ) -> FloatArray:
         full = np.concatenate([[0.0], theta])
         return reactive_power_variance(inputs["speed"], full, noise["speed"], smoother)
+
+    def sensitivities(
+        self,
+        inputs: Mapping[str, FloatArray],
+        theta: FloatArray,
+        noise: Mapping[str, float],
+        smoother: GaussianSmoother,
+    ) -> dict[str, tuple[FloatArray, FloatArray]]:
+        full = np.concatenate([[0.0], theta])
+        return reactive_sensitivities(inputs["speed"], full, noise["speed"], smoother)

@@ -10,6 +10,8 @@ import numpy as np
 import pandas as pd
 from numpy.typing import NDArray
 
+from dpfdi.detect.block_noise import NoiseWeights
+from dpfdi.filters import GaussianSmoother
 from dpfdi.redundancy.system import THRUSTER, System
 
 if TYPE_CHECKING:
@@ -30,7 +32,9 @@ class GroupOutputs:
     samples away from the record's ends, where the filters are fully supported.
     ``shared_variances`` holds, for pairs of groups that read a common instrument,
     the predicted variance of their difference — the shared noise cancels in it,
-    so it is not the sum of the two groups' variances.
+    so it is not the sum of the two groups' variances. ``sensitivities`` holds each
+    group's linearised response to each instrument's noise, by device (``device²``
+    for a second-order term; None for a function that cannot give it).
     """
 
     names: tuple[str, ...]
@@ -40,6 +44,30 @@ class GroupOutputs:
     gradients: FloatArray
     valid: NDArray[np.bool_]
     shared_variances: dict[tuple[int, int], FloatArray] = field(default_factory=dict)
+    sensitivities: tuple[dict[str, tuple[FloatArray, FloatArray]] | None, ...] = ()
+
+    def noise_weights(
+        self, first: int, second: int, normaliser: FloatArray, smoother: GaussianSmoother
+    ) -> NoiseWeights | None:
+        """The noise of ``normaliser·(MV_first - MV_second)``, from both groups'
+        sensitivities (an instrument they share cancels), or None when a function
+        cannot give them."""
+        if len(self.sensitivities) <= max(first, second):
+            return None
+        one, other = self.sensitivities[first], self.sensitivities[second]
+        if one is None or other is None:
+            return None
+        zero = np.zeros(len(self.time))
+        smooth, cross, derivative = zero.copy(), zero.copy(), zero.copy()
+        for source in set(one) | set(other):
+            a1, b1 = one.get(source, (zero, zero))
+            a2, b2 = other.get(source, (zero, zero))
+            a, b = a1 - a2, b1 - b2
+            smooth += a * a
+            cross += a * b
+            derivative += b * b
+        return NoiseWeights(np.asarray(normaliser, dtype=float), smooth, cross, derivative,
+                            smoother)
 
 
 def group_inputs(table: pd.DataFrame, sensors: dict[str, str]) -> dict[str, FloatArray]:
@@ -64,6 +92,7 @@ def evaluate_groups(
     samples = len(table)
     values = []
     variances = []
+    sensitivities: list[dict[str, tuple[FloatArray, FloatArray]] | None] = []
     gradients = []
     for group in system.groups:
         function = system.functions[group.function]
@@ -74,6 +103,11 @@ def evaluate_groups(
         values.append(constant + regressors @ theta if theta.size else constant)
         noise = {role: model.noise[device] for role, device in group.sensors.items()}
         variances.append(function.variance(inputs, theta, noise, smoother))
+        response = function.sensitivities(inputs, theta, noise, smoother)
+        sensitivities.append(None if response is None else {
+            group.sensors[source.rstrip("²")] + source[len(source.rstrip("²")):]: value
+            for source, value in response.items()
+        })
         gradient = np.zeros((samples, len(model.theta)))
         gradient[:, where] = regressors
         gradients.append(gradient)
@@ -90,6 +124,7 @@ def evaluate_groups(
         names=tuple(g.name for g in system.groups), time=time,
         values=np.vstack(values), variances=np.vstack(variances),
         gradients=np.stack(gradients), valid=valid, shared_variances=shared,
+        sensitivities=tuple(sensitivities),
     )
 
 

@@ -79,3 +79,22 @@ class ModelFunction(ABC):
         kernel = np.ones(width) / width
         padded = np.pad(total, smoother.margin, mode="edge")
         return np.convolve(padded, kernel, mode="valid")
+
+    def sensitivities(
+        self,
+        inputs: Mapping[str, FloatArray],
+        theta: FloatArray,
+        noise: Mapping[str, float],
+        smoother: GaussianSmoother,
+    ) -> dict[str, tuple[FloatArray, FloatArray]] | None:
+        """The linearised response to the inputs' noise, or None when the function cannot
+        give it.
+
+        ``{source: (a, b)}``: the value's change is ``g*(a·e) + g'*(b·e)`` for unit white
+        noise ``e`` of each source (an input role, or ``role²`` for a second-order term),
+        the noise level included in ``a`` and ``b``. It fixes the covariance of the
+        residual's block means at each operating point
+        (:mod:`dpfdi.detect.block_noise`); without it the whitener fits that covariance
+        on the identification data, for every operating point alike.
+        """
+        return None

@@ -2,17 +2,19 @@
 
 from __future__ import annotations
 
+from dataclasses import replace
 from typing import TYPE_CHECKING
 
 import numpy as np
 from numpy.typing import NDArray
 
+from dpfdi.detect.block_noise import NoiseWeights
 from dpfdi.redundancy.groups import GroupOutputs
 
 if TYPE_CHECKING:
     from dpfdi.identify.model import IdentifiedModel
 
-__all__ = ["pair_residuals"]
+__all__ = ["normalised_pair", "pair_residuals"]
 
 FloatArray = NDArray[np.float64]
 
@@ -35,3 +37,17 @@ def pair_residuals(
     gradient = outputs.gradients[first] - outputs.gradients[second]
     parameter_variance = np.einsum("tp,pq,tq->t", gradient, model.covariance, gradient)
     return residual, np.maximum(noise_variance, floor), np.maximum(parameter_variance, 0.0)
+
+
+def normalised_pair(
+    outputs: GroupOutputs, model: IdentifiedModel, first: int, second: int, scale: float
+) -> tuple[FloatArray, NoiseWeights | None]:
+    """The residual over ``scale`` times its predicted noise spread, and its noise weights
+    for the whitener (None when a function cannot give its sensitivities)."""
+    residual, noise_variance, _ = pair_residuals(outputs, model, first, second)
+    normaliser = 1.0 / (scale * np.sqrt(noise_variance))
+    weights = outputs.noise_weights(first, second, normaliser, model.smoother)
+    if weights is not None:
+        gradient = outputs.gradients[first] - outputs.gradients[second]
+        weights = replace(weights, gradient=gradient, covariance=model.covariance)
+    return residual * normaliser, weights

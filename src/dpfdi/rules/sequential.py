@@ -8,6 +8,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from dpfdi.detect.base import first_alarm
+from dpfdi.detect.block_noise import NoiseWeights
 from dpfdi.detect.cusum import MeanCusum
 from dpfdi.detect.decorrelate import Whitener
 from dpfdi.detect.glr import DriftGlr
@@ -48,15 +49,17 @@ class ResidualVerdict:
 
 
 def test_residual(
-    normalised: FloatArray, valid: BoolArray, whitener: Whitener, run_length: float
+    normalised: FloatArray, valid: BoolArray, whitener: Whitener, run_length: float,
+    weights: NoiseWeights | None = None,
 ) -> ResidualVerdict:
     """Run the mean, variance and drift tests on a residual of unit variance.
 
     ``run_length`` is each test's ARL0 in raw samples; the tests see one whitened
-    value per block, so their thresholds use ``run_length / block``.
+    value per block, so their thresholds use ``run_length / block``. ``weights``
+    describe the residual's noise, for a whitener whose stage 1 needs them.
     """
     samples = len(normalised)
-    ends, innovations = whitener.transform(normalised, valid)
+    ends, innovations = whitener.transform(normalised, valid, weights)
     usable = np.isfinite(innovations)
     clean = np.where(usable, innovations, 0.0)
     tests = {

@@ -27,7 +27,7 @@ from dpfdi.identify.model import IdentifiedModel
 from dpfdi.identify.process_change import groups_disagree
 from dpfdi.redundancy.groups import evaluate_groups
 from dpfdi.redundancy.system import System
-from dpfdi.rules.residuals import pair_residuals
+from dpfdi.rules.residuals import normalised_pair
 from dpfdi.rules.sequential import RESIDUAL_TESTS
 from dpfdi.supervisor.streams import ResidualStream
 
@@ -224,12 +224,14 @@ class Monitor:
         found = []
         names = outputs.names
         for (i, j), stream in self.pairs.items():
-            residual, noise_variance, _ = pair_residuals(outputs, self.model, i, j)
             scale = self.model.pair(names[i], names[j]).scale
-            z = (residual / (scale * np.sqrt(noise_variance)))[inner]
+            normalised, weights = normalised_pair(outputs, self.model, i, j, scale)
+            z = normalised[inner]
             ok = group_ok[i] & group_ok[j]
             before = stream.index
-            alarm = stream.push(z, ok)
+            alarm = stream.push(
+                z, ok, None if weights is None else weights.piece(inner.start, inner.stop)
+            )
             if alarm is not None:
                 time = float(times[inner][alarm.index - before])
                 change_offset = alarm.change_index - before

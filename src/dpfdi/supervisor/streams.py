@@ -15,10 +15,12 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
+from dpfdi.detect.block_noise import NoiseWeights, covariance_rows, predict, window_blocks
 from dpfdi.detect.cusum import MeanCusum
-from dpfdi.detect.decorrelate import Whitener
+from dpfdi.detect.decorrelate import NOISE_ORDER, Whitener
 from dpfdi.detect.glr import DriftGlr
 from dpfdi.detect.variance import VarianceCusum
+from dpfdi.filters import GaussianSmoother
 
 __all__ = ["ResidualAlarm", "ResidualStream"]
 
@@ -51,14 +53,26 @@ class ResidualStream:
         self.index = 0
         self._sum = 0.0
         self._valid = True
+        #: Stage 1 on kernels: the last samples' noise weights, and the last blocks' means
+        #: and covariance rows; stage 2: the last stage-1 values.
+        self._weights: list[deque[Any]] = [deque() for _ in range(5)]
+        self._smoother: GaussianSmoother | None = None
+        self._covariance: FloatArray | None = None
+        self._means: deque[float] = deque(maxlen=NOISE_ORDER + 1)
+        self._rows: deque[list[float]] = deque(maxlen=NOISE_ORDER + 1)
         self._history: deque[float] = deque(maxlen=max(len(whitener.coefficients), 1))
         self._since_zero = {"mean": 0, "variance": 0}
         self.alarm: ResidualAlarm | None = None
         self.ratios = {name: 0.0 for name in self.tests}
 
-    def push(self, values: FloatArray, valid: NDArray[np.bool_]) -> ResidualAlarm | None:
-        """Consume samples; return the alarm if it happens in them (it latches)."""
+    def push(
+        self, values: FloatArray, valid: NDArray[np.bool_], weights: NoiseWeights | None = None
+    ) -> ResidualAlarm | None:
+        """Consume samples (with their noise ``weights`` when the whitener's stage 1 needs
+        them); return the alarm if it happens in them (it latches)."""
         raised = None
+        if self.whitener.noise == "kernels":
+            self._remember(weights, len(values))
         for value, ok in zip(np.asarray(values, dtype=float), valid, strict=True):
             self._sum += float(value) if ok else 0.0
             self._valid &= bool(ok) and math.isfinite(float(value))
@@ -72,7 +86,56 @@ class ResidualStream:
                 raised = alarm
         return raised
 
+    def _remember(self, weights: NoiseWeights | None, count: int) -> None:
+        """Keep the last samples' weights (zeros for samples pushed without)."""
+        if weights is not None:
+            self._covariance = weights.covariance  # the tracked model's, as it stands
+        if weights is not None and self._smoother is None:
+            self._smoother = weights.smoother
+            blocks = window_blocks(weights.smoother, self.whitener.block, NOISE_ORDER)
+            size = blocks * self.whitener.block
+            self._weights = [deque(memory, maxlen=size) for memory in self._weights]
+        if weights is None:
+            for memory in self._weights[:4]:
+                memory.extend([0.0] * count)
+            self._weights[4].extend([None] * count)
+            return
+        gradient = weights.gradient if weights.gradient is not None else [None] * count
+        for memory, series in zip(self._weights, (weights.normaliser, weights.smooth,
+                                                  weights.cross, weights.derivative), strict=False):
+            memory.extend(float(x) for x in series)
+        self._weights[4].extend(None if g is None else [float(x) for x in g] for g in gradient)
+
+    def _stage_one(self, mean: float) -> float:
+        """Stage 1 of the block that just ended, as :meth:`Whitener.transform` computes it."""
+        noise = self.whitener.noise
+        if noise == "white":
+            return mean * math.sqrt(self.whitener.block)
+        if noise != "kernels":
+            return mean
+        if self._smoother is None:
+            if math.isfinite(mean):
+                raise ValueError("this residual's whitener needs its noise weights")
+            # Blocks before any weights arrived hold no reading: no covariance either.
+            self._rows.append([0.0] * (NOISE_ORDER + 1))
+            self._means.append(mean)
+            return math.nan
+        normaliser, smooth, cross, derivative = (np.array(m) for m in self._weights[:4])
+        gradient = None
+        if self._covariance is not None:
+            width = len(self._covariance)
+            gradient = np.array([[0.0] * width if g is None else g for g in self._weights[4]])
+        weights = NoiseWeights(normaliser, smooth, cross, derivative, self._smoother,
+                               gradient, self._covariance)
+        row = covariance_rows(weights, self.whitener.block, NOISE_ORDER, last=True)[-1]
+        self._rows.append([float(x) for x in row])
+        self._means.append(mean)
+        if len(self._rows) <= NOISE_ORDER:
+            return math.nan
+        return float(predict(np.array(self._rows), np.array(self._means), NOISE_ORDER)[-1])
+
     def _block(self, mean: float) -> ResidualAlarm | None:
+        mean = self._stage_one(mean)
         coefficients = self.whitener.coefficients
         lags = list(self._history)[::-1]
         if math.isfinite(mean) and len(lags) >= len(coefficients) and all(
@@ -123,6 +186,9 @@ class ResidualStream:
         """JSON-ready memory."""
         return {
             "index": self.index, "sum": self._sum, "valid": self._valid,
+            "weights": [list(memory) for memory in self._weights],
+            "means": [x if math.isfinite(x) else None for x in self._means],
+            "rows": [list(row) for row in self._rows],
             "history": [x if math.isfinite(x) else None for x in self._history],
             "since_zero": dict(self._since_zero),
             "alarm": None if self.alarm is None else vars(self.alarm).copy(),
@@ -133,6 +199,13 @@ class ResidualStream:
         """Restore :meth:`get_state` output."""
         self.index = int(state["index"])
         self._sum = float(state["sum"])
+        for memory, values in zip(self._weights, state.get("weights", [[]] * 5), strict=True):
+            memory.clear()
+            memory.extend(values)
+        self._means.clear()
+        self._means.extend(math.nan if x is None else float(x) for x in state.get("means", []))
+        self._rows.clear()
+        self._rows.extend([float(x) for x in row] for row in state.get("rows", []))
         self._valid = bool(state["valid"])
         self._history.clear()
         self._history.extend(math.nan if x is None else float(x) for x in state["history"])

@@ -1,0 +1,224 @@
+"""The covariance of a residual's block means from its instruments' noise, block by block.
+
+A group function passes each instrument's white noise through the smoothing kernel
+``g`` and the derivative kernel ``g'``, weighted by sensitivities that follow the
+operating point (``docs/equations.md``)::
+
+    δMV(t) = Σ_s Σ_j (g_j·a_s(t+j) + g'_j·b_s(t+j))·ε_s(t+j),    ε_s unit white noise
+
+with the instrument's noise level inside ``a_s`` and ``b_s``. The tests see the means of
+blocks of the normalised residual ``z(t) = w(t)·r(t)``, so block ``m``'s mean is
+``Σ_s Σ_u (a_s(u)·P_m(u) + b_s(u)·Q_m(u))·ε_s(u)`` with ``P_m(u) = Σ_(t in m) w(t)·g_(u-t)/B``
+and ``Q_m`` the same with ``g'``, and::
+
+    Cov(x_m, x_k) = Σ_u A(u)·P_m·P_k + C(u)·(P_m·Q_k + Q_m·P_k) + D(u)·Q_m·Q_k
+
+with ``A = Σ_s a_s²``, ``C = Σ_s a_s·b_s``, ``D = Σ_s b_s²``. It holds at every operating
+point for the linearised noise, transients and zero crossings included — where ``b``
+changes sign inside a block, and the mean of differentiated noise is no longer the
+difference of its ends.
+
+The identified parameters' error ``δθ`` (covariance ``V``, eq. (10)) adds the same bias
+``d(t)·δθ`` to every sample, ``d`` the residual's gradient with respect to the
+parameters: block means then also share ``d̄_m·V·d̄_k`` at every lag, ``d̄_m`` the
+block mean of ``w·d``. It is largest where the noise is smallest (a thruster near zero
+speed), and the prediction from the previous blocks then follows it instead of taking
+it for a fault.
+
+On line, block ``m`` is whitened at its last sample, before the sensitivities of the
+next ``margin`` samples are known, so every row of :func:`covariance_rows` takes the
+sensitivities beyond block ``m``'s end equal to those of its last sample — on line and
+in batch alike, so both give the same numbers.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+from numpy.typing import NDArray
+
+from dpfdi.filters import GaussianSmoother
+
+__all__ = ["NoiseWeights", "covariance_rows", "lags_for", "predict", "window_blocks"]
+
+FloatArray = NDArray[np.float64]
+
+
+@dataclass(frozen=True)
+class NoiseWeights:
+    """Per-sample description of a normalised residual's noise.
+
+    ``normaliser`` is ``w(t)``, the factor the residual was multiplied by; ``smooth``,
+    ``cross`` and ``derivative`` are ``A``, ``C`` and ``D`` (residual units squared);
+    ``gradient`` (samples, parameters) is ``d`` and ``covariance`` is ``V``, or None.
+    """
+
+    normaliser: FloatArray
+    smooth: FloatArray
+    cross: FloatArray
+    derivative: FloatArray
+    smoother: GaussianSmoother
+    gradient: FloatArray | None = None
+    covariance: FloatArray | None = None
+
+    def __len__(self) -> int:
+        return len(self.normaliser)
+
+    def piece(self, start: int, stop: int) -> NoiseWeights:
+        """Samples ``start`` to ``stop - 1``."""
+        gradient = None if self.gradient is None else self.gradient[start:stop]
+        return NoiseWeights(self.normaliser[start:stop], self.smooth[start:stop],
+                            self.cross[start:stop], self.derivative[start:stop], self.smoother,
+                            gradient, self.covariance)
+
+
+def lags_for(smoother: GaussianSmoother, block: int) -> int:
+    """Lags over which two block means share noise: the kernels reach ``margin`` samples."""
+    return 2 * math.ceil(smoother.margin / block)
+
+
+def window_blocks(smoother: GaussianSmoother, block: int, lags: int) -> int:
+    """Blocks of samples the last row of :func:`covariance_rows` depends on."""
+    return max(lags_for(smoother, block) + math.ceil(smoother.margin / block), lags) + 1
+
+
+def covariance_rows(
+    weights: NoiseWeights, block: int, lags: int | None = None, *, last: bool = False
+) -> FloatArray:
+    """``rows[m, L] = Cov(x_m, x_(m-L))`` for every whole block ``m``, ``L = 0..lags``
+    (by default the lags over which the noise reaches); ``last``: the last block's row
+    alone (shape (1, lags + 1)), as a stream needs it.
+
+    Samples before the first are taken as absent; beyond block ``m``'s end, row ``m``
+    holds the sensitivities of its last sample.
+
+    >>> s = GaussianSmoother()
+    >>> n = 400
+    >>> w = NoiseWeights(np.ones(n), np.ones(n), np.zeros(n), np.zeros(n), s)
+    >>> rows = covariance_rows(w, 10)
+    >>> round(float(rows[20, 0] / s.smoothing_gain), 3), round(float(rows[20, 1] / rows[20, 0]), 3)
+    (0.708, 0.249)
+    >>> bool(np.allclose(covariance_rows(w, 10, last=True), rows[-1:]))
+    True
+    """
+    smoother = weights.smoother
+    margin = smoother.margin
+    count = len(weights) // block
+    reach = math.ceil(margin / block)
+    lags = 2 * reach if lags is None else lags
+    if count == 0:
+        return np.zeros((0, lags + 1))
+    inside = count * block
+    normaliser = np.nan_to_num(np.asarray(weights.normaliser[:inside], dtype=float)) / block
+    first_u = (count - 1) * block - margin if last else -margin
+    u = np.arange(first_u, inside + margin)
+    u_block = u // block
+    p, q = _spread(normaliser, u, block, smoother)
+    present = (u >= 0) & (u < inside)
+    sample = np.clip(u, 0, inside - 1)
+    ends = (np.arange(count) + 1) * block - 1
+
+    def values(series: FloatArray) -> tuple[FloatArray, FloatArray]:
+        full = np.nan_to_num(np.asarray(series[:inside], dtype=float))
+        return np.where(present, full[sample], 0.0), full[ends]
+
+    (a_u, a_end), (c_u, c_end), (d_u, d_end) = (
+        values(weights.smooth), values(weights.cross), values(weights.derivative)
+    )
+    rows = np.zeros((count, lags + 1))
+    for k in range(2 * reach + 1):
+        m = u_block + k - reach
+        keep = (m >= (count - 1 if last else 0)) & (m < count)
+        if not keep.any():
+            continue
+        if k >= reach:  # u inside or before block m: its own sensitivities
+            a, c, d = a_u[keep], c_u[keep], d_u[keep]
+        else:  # u after block m's end: held at its last sample
+            a, c, d = a_end[m[keep]], c_end[m[keep]], d_end[m[keep]]
+        pk, qk = p[keep, k], q[keep, k]
+        for lag in range(0, min(k, lags) + 1):
+            other = k - lag
+            pl, ql = p[keep, other], q[keep, other]
+            term = a * pk * pl + c * (pk * ql + qk * pl) + d * qk * ql
+            rows[:, lag] += np.bincount(m[keep], weights=term, minlength=count)
+    if weights.gradient is not None and weights.covariance is not None:
+        gradient = np.nan_to_num(np.asarray(weights.gradient[:inside], dtype=float))
+        means = (normaliser[:, None] * gradient).reshape(count, block, -1).sum(axis=1)
+        spread = means @ np.asarray(weights.covariance, dtype=float)
+        for lag in range(min(lags, count - 1) + 1):
+            rows[lag:, lag] += np.sum(spread[lag:] * means[: count - lag], axis=1)
+    return rows[-1:] if last else rows
+
+
+def _spread(
+    normaliser: FloatArray, u: NDArray[np.int64], block: int, smoother: GaussianSmoother
+) -> tuple[FloatArray, FloatArray]:
+    """``P`` and ``Q`` at each ``u``, one column per block from ``u``'s own minus ``reach``
+    to plus ``reach``: ``Σ_(t in that block) w(t)·g_(u-t)`` (and with ``g'``).
+
+    With ``ρ = u mod block``, the block of ``t = u - j`` relative to ``u``'s is
+    ``floor((ρ - j)/block)`` whatever ``u``'s block, so the samples of one residue share
+    one (window × columns) matrix.
+    """
+    margin = smoother.margin
+    reach = math.ceil(margin / block)
+    inside = len(normaliser)
+    extended = np.zeros(inside + 4 * margin)
+    extended[2 * margin : 2 * margin + inside] = normaliser
+    windows = np.lib.stride_tricks.sliding_window_view(extended, 2 * margin + 1)
+    rows = windows[u + margin]  # rows[., i] = w(u - margin + i), i.e. j = margin - i
+    offsets = np.arange(-margin, margin + 1)[::-1]  # j of each window column
+    p = np.zeros((len(u), 2 * reach + 1))
+    q = np.zeros((len(u), 2 * reach + 1))
+    g = smoother.smoothing_kernel[offsets + margin]
+    h = smoother.derivative_kernel[offsets + margin]
+    residue = u % block
+    for rho in range(block):
+        where = np.flatnonzero(residue == rho)
+        if where.size == 0:
+            continue
+        column = (rho - offsets) // block + reach
+        smooth = np.zeros((len(offsets), 2 * reach + 1))
+        derivative = np.zeros_like(smooth)
+        smooth[np.arange(len(offsets)), column] = g
+        derivative[np.arange(len(offsets)), column] = h
+        p[where] = rows[where] @ smooth
+        q[where] = rows[where] @ derivative
+    return p, q
+
+
+def predict(rows: FloatArray, means: FloatArray, order: int) -> FloatArray:
+    """Stage-1 innovations: each block mean minus its best linear prediction from the
+    ``order`` previous ones under the covariance ``rows``, over the prediction error's
+    standard deviation. NaN where a mean in the history is missing or the covariance
+    is degenerate."""
+    count = len(means)
+    lags = rows.shape[1] - 1
+    sigma = np.zeros((count, order + 1, order + 1))
+    for i in range(order + 1):
+        for j in range(i, order + 1):
+            if j - i > lags:
+                continue
+            entry = np.full(count, np.nan)
+            entry[i:] = rows[: count - i, j - i]
+            sigma[:, i, j] = sigma[:, j, i] = entry
+    history = np.full((count, order), np.nan)
+    for k in range(1, order + 1):
+        history[k:, k - 1] = means[:-k]
+    usable = np.isfinite(means) & np.all(np.isfinite(history), axis=1) & np.all(
+        np.isfinite(sigma.reshape(count, -1)), axis=1
+    ) & (sigma[:, 0, 0] > 0.0)
+    out = np.full(count, np.nan)
+    if not usable.any():
+        return out
+    past = sigma[usable, 1:, 1:]
+    cross = sigma[usable, 1:, 0]
+    ridge = 1e-12 * np.trace(past, axis1=1, axis2=2)[:, None, None] * np.eye(order)
+    phi = np.linalg.solve(past + ridge, cross[..., None])[..., 0]
+    variance = sigma[usable, 0, 0] - np.sum(phi * cross, axis=1)
+    error = means[usable] - np.sum(phi * history[usable], axis=1)
+    good = variance > 1e-12 * sigma[usable, 0, 0]
+    out[np.flatnonzero(usable)[good]] = error[good] / np.sqrt(variance[good])
+    return out

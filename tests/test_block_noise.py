@@ -1,0 +1,92 @@
+"""Stage 1 of the whitener: block-mean covariance from the noise sensitivities."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from dpfdi.detect import Whitener
+from dpfdi.detect.block_noise import NoiseWeights, covariance_rows
+from dpfdi.filters import GaussianSmoother
+from dpfdi.identify import identify
+from dpfdi.plant import StationKeeping, StepTest, simulate
+from dpfdi.redundancy.groups import evaluate_groups
+from dpfdi.redundancy.system import THRUSTER
+from dpfdi.rules.residuals import normalised_pair
+from dpfdi.rules.sequential import RESIDUAL_TESTS
+from dpfdi.rules.sequential import test_residual as batch_tests
+from dpfdi.sensors import measure
+from dpfdi.supervisor.streams import ResidualStream
+
+SMOOTHER = GaussianSmoother()
+SAMPLES = 120_000
+
+
+def _mixed_noise(seed: int) -> tuple[np.ndarray, NoiseWeights, np.ndarray]:
+    """White noise through g and g' with sensitivities that change over time, the
+    derivative one changing sign (a shaft speed crossing zero); and the smooth share."""
+    rng = np.random.default_rng(seed)
+    t = np.arange(SAMPLES)
+    a = 1.0 + 0.9 * np.sin(2 * np.pi * t / 6000.0)
+    b = 3.0 * np.cos(2 * np.pi * t / 2500.0)
+    e = rng.standard_normal(SAMPLES)
+    residual = SMOOTHER.smooth(a * e) + SMOOTHER.derivative(b * e)
+    normaliser = 1.0 / np.sqrt(SMOOTHER.propagate(a, b))
+    weights = NoiseWeights(normaliser, a * a, a * b, b * b, SMOOTHER)
+    share = a**2 * SMOOTHER.smoothing_gain
+    return residual * normaliser, weights, share / (share + b**2 * SMOOTHER.derivative_gain)
+
+
+def test_block_covariance_matches_the_simulated_block_means() -> None:
+    block = 10
+    rows = covariance_rows(_mixed_noise(0)[1], block)
+    means = np.array([_mixed_noise(seed)[0][: 400 * block].reshape(-1, block).mean(axis=1)
+                      for seed in range(300)])
+    empirical = np.mean(means[:, 100:] ** 2, axis=0)
+    lag1 = np.mean(means[:, 100:] * means[:, 99:-1], axis=0)
+    assert np.mean(empirical / rows[100:400, 0]) == pytest.approx(1.0, abs=0.03)
+    assert np.mean(lag1) == pytest.approx(np.mean(rows[100:400, 1]), abs=0.01)
+
+
+def test_kernel_whitener_stays_white_at_every_mix_where_a_fixed_ar_model_does_not() -> None:
+    z, weights, share = _mixed_noise(1)
+    fit = slice(0, 30_000)
+    kernels = Whitener.fit(z[fit], 5.0, noise="kernels", weights=weights.piece(0, 30_000),
+                           exact=True)
+    fixed = Whitener.fit(z[fit], 5.0)
+    assert kernels.coefficients == () and kernels.innovation == 1.0
+    _, e_kernels = kernels.transform(z, weights=weights)
+    _, e_fixed = fixed.transform(z)
+    block_share = share[: len(e_kernels) * kernels.block].reshape(-1, kernels.block).mean(axis=1)
+    spreads = {"kernels": [], "fixed": []}
+    for low, high in ((0.0, 0.2), (0.2, 0.5), (0.5, 0.8), (0.8, 1.0)):
+        where = (block_share >= low) & (block_share < high)
+        for name, e in (("kernels", e_kernels), ("fixed", e_fixed)):
+            values = e[where & np.isfinite(e)]
+            spreads[name].append(float(np.std(values)))
+    assert all(abs(s - 1.0) < 0.04 for s in spreads["kernels"]), spreads
+    assert max(abs(s - 1.0) for s in spreads["fixed"]) > 0.08, spreads
+    finite = e_kernels[np.isfinite(e_kernels)]
+    assert abs(np.corrcoef(finite[:-1], finite[1:])[0, 1]) < 0.03
+
+
+def test_the_stream_gives_the_batch_numbers_with_kernel_weights() -> None:
+    model = identify(measure(simulate(StepTest(), 600.0), seed=1))
+    run = simulate(StationKeeping(demand=0.2, variation=0.3, correlation=10.0, seed=12), 240.0)
+    table = measure(run, seed=5)
+    outputs = evaluate_groups(table, model, THRUSTER)
+    calibration = model.pair("MVa", "MVr")
+    assert calibration.whitener.noise == "kernels"
+    z, weights = normalised_pair(outputs, model, 0, 1, calibration.scale)
+    assert weights is not None
+    batch = batch_tests(z, outputs.valid, calibration.whitener, 1e3, weights)
+    stream = ResidualStream(calibration.whitener, 1e3)
+    held = {name: np.zeros(len(z)) for name in RESIDUAL_TESTS}
+    for k in range(len(z)):
+        stream.push(z[k : k + 1], outputs.valid[k : k + 1], weights.piece(k, k + 1))
+        for name in RESIDUAL_TESTS:
+            held[name][k] = stream.ratios[name]
+    assert batch.alarm_index is not None and stream.alarm is not None
+    assert stream.alarm.index == batch.alarm_index
+    for name in RESIDUAL_TESTS:
+        assert np.allclose(held[name], batch.ratios[name], atol=1e-9), name

@@ -20,10 +20,12 @@ difference of its ends.
 
 The identified parameters' error ``δθ`` (covariance ``V``, eq. (10)) adds the same bias
 ``d(t)·δθ`` to every sample, ``d`` the residual's gradient with respect to the
-parameters: block means then also share ``d̄_m·V·d̄_k`` at every lag, ``d̄_m`` the
-block mean of ``w·d``. It is largest where the noise is smallest (a thruster near zero
-speed), and the prediction from the previous blocks then follows it instead of taking
-it for a fault.
+parameters, largest where the noise is smallest (a thruster near zero speed): after the
+noise predictor, the block means are ``h_m·δθ`` plus white noise, ``h_m`` the block
+means of ``w·d`` through the same predictor, and :func:`parameter_filter` learns ``δθ``
+from the blocks so far (recursive least squares from the prior ``V``): its innovations
+are white over minutes as over seconds, where a fixed predictor would leave the slow
+bias to the drift test.
 
 On line, block ``m`` is whitened at its last sample, before the sensitivities of the
 next ``margin`` samples are known, so every row of :func:`covariance_rows` takes the
@@ -41,7 +43,10 @@ from numpy.typing import NDArray
 
 from dpfdi.filters import GaussianSmoother
 
-__all__ = ["NoiseWeights", "covariance_rows", "lags_for", "predict", "window_blocks"]
+__all__ = [
+    "NoiseWeights", "covariance_rows", "gradient_means", "lags_for", "parameter_filter",
+    "predict", "window_blocks",
+]
 
 FloatArray = NDArray[np.float64]
 
@@ -143,13 +148,53 @@ def covariance_rows(
             pl, ql = p[keep, other], q[keep, other]
             term = a * pk * pl + c * (pk * ql + qk * pl) + d * qk * ql
             rows[:, lag] += np.bincount(m[keep], weights=term, minlength=count)
-    if weights.gradient is not None and weights.covariance is not None:
-        gradient = np.nan_to_num(np.asarray(weights.gradient[:inside], dtype=float))
-        means = (normaliser[:, None] * gradient).reshape(count, block, -1).sum(axis=1)
-        spread = means @ np.asarray(weights.covariance, dtype=float)
-        for lag in range(min(lags, count - 1) + 1):
-            rows[lag:, lag] += np.sum(spread[lag:] * means[: count - lag], axis=1)
     return rows[-1:] if last else rows
+
+
+def gradient_means(weights: NoiseWeights, block: int) -> FloatArray | None:
+    """``d̄_m``, the block means of ``w·d`` (None without a gradient)."""
+    if weights.gradient is None or weights.covariance is None:
+        return None
+    count = len(weights) // block
+    inside = count * block
+    normaliser = np.nan_to_num(np.asarray(weights.normaliser[:inside], dtype=float)) / block
+    gradient = np.nan_to_num(np.asarray(weights.gradient[:inside], dtype=float))
+    return np.asarray((normaliser[:, None] * gradient).reshape(count, block, -1).sum(axis=1))
+
+
+def parameter_filter(
+    values: FloatArray, regressors: FloatArray, covariance: FloatArray,
+    information: FloatArray | None = None, vector: FloatArray | None = None,
+) -> tuple[FloatArray, FloatArray, FloatArray]:
+    """Innovations of ``values = regressors·δθ + white unit noise`` with ``δθ ~ N(0, V)``
+    learnt from the blocks before each (recursive least squares, information form).
+
+    ``information`` and ``vector`` continue a previous call (in the whitened parameter
+    coordinates ``δθ = L·u``, ``V = L·Lᵀ``); returns ``(innovations, information, vector)``.
+    Blocks whose value or regressors are not finite give NaN and teach nothing.
+    """
+    root = _root(covariance)
+    size = root.shape[1]
+    h = np.asarray(regressors, dtype=float) @ root
+    usable = np.isfinite(values) & np.all(np.isfinite(h), axis=1)
+    h = np.where(usable[:, None], h, 0.0)
+    y = np.where(usable, values, 0.0)
+    start = np.eye(size) if information is None else np.asarray(information, dtype=float)
+    known = np.zeros(size) if vector is None else np.asarray(vector, dtype=float)
+    steps = np.einsum("mi,mj->mij", h, h)
+    before = start + np.concatenate([np.zeros((1, size, size)), np.cumsum(steps, axis=0)[:-1]])
+    learnt = known + np.concatenate([np.zeros((1, size)), np.cumsum(h * y[:, None], axis=0)[:-1]])
+    estimate = np.linalg.solve(before, learnt[..., None])[..., 0]
+    spread = np.einsum("mi,mi->m", h, np.linalg.solve(before, h[..., None])[..., 0])
+    out = np.where(usable, (y - np.sum(h * estimate, axis=1)) / np.sqrt(1.0 + spread), np.nan)
+    return out, before[-1] + steps[-1], learnt[-1] + h[-1] * y[-1]
+
+
+def _root(covariance: FloatArray) -> FloatArray:
+    """``L`` with ``L·Lᵀ = V`` (V symmetric, possibly singular)."""
+    symmetric = (np.asarray(covariance, dtype=float) + np.asarray(covariance, dtype=float).T) / 2
+    values, vectors = np.linalg.eigh(symmetric)
+    return np.asarray(vectors * np.sqrt(np.clip(values, 0.0, None)))
 
 
 def _spread(
@@ -189,11 +234,13 @@ def _spread(
     return p, q
 
 
-def predict(rows: FloatArray, means: FloatArray, order: int) -> FloatArray:
+def predict(
+    rows: FloatArray, means: FloatArray, order: int, extra: FloatArray | None = None
+) -> tuple[FloatArray, FloatArray | None]:
     """Stage-1 innovations: each block mean minus its best linear prediction from the
     ``order`` previous ones under the covariance ``rows``, over the prediction error's
-    standard deviation. NaN where a mean in the history is missing or the covariance
-    is degenerate."""
+    standard deviation; and ``extra`` (blocks, k) through the same filter. NaN where a
+    mean in the history is missing or the covariance is degenerate."""
     count = len(means)
     lags = rows.shape[1] - 1
     sigma = np.zeros((count, order + 1, order + 1))
@@ -211,8 +258,9 @@ def predict(rows: FloatArray, means: FloatArray, order: int) -> FloatArray:
         np.isfinite(sigma.reshape(count, -1)), axis=1
     ) & (sigma[:, 0, 0] > 0.0)
     out = np.full(count, np.nan)
+    filtered = None if extra is None else np.full(np.shape(extra), np.nan)
     if not usable.any():
-        return out
+        return out, filtered
     past = sigma[usable, 1:, 1:]
     cross = sigma[usable, 1:, 0]
     ridge = 1e-12 * np.trace(past, axis1=1, axis2=2)[:, None, None] * np.eye(order)
@@ -220,5 +268,14 @@ def predict(rows: FloatArray, means: FloatArray, order: int) -> FloatArray:
     variance = sigma[usable, 0, 0] - np.sum(phi * cross, axis=1)
     error = means[usable] - np.sum(phi * history[usable], axis=1)
     good = variance > 1e-12 * sigma[usable, 0, 0]
-    out[np.flatnonzero(usable)[good]] = error[good] / np.sqrt(variance[good])
-    return out
+    where = np.flatnonzero(usable)[good]
+    scale = np.sqrt(variance[good])
+    out[where] = error[good] / scale
+    if extra is not None and filtered is not None:
+        values = np.asarray(extra, dtype=float)
+        lagged = np.full((count, order, values.shape[1]), np.nan)
+        for k in range(1, order + 1):
+            lagged[k:, k - 1] = values[:-k]
+        residual = values[usable] - np.einsum("mk,mkj->mj", phi, lagged[usable])
+        filtered[where] = residual[good] / scale[:, None]
+    return out, filtered

@@ -38,7 +38,13 @@ import numpy as np
 from numpy.typing import NDArray
 from scipy.linalg import solve_toeplitz
 
-from dpfdi.detect.block_noise import NoiseWeights, covariance_rows, predict
+from dpfdi.detect.block_noise import (
+    NoiseWeights,
+    covariance_rows,
+    gradient_means,
+    parameter_filter,
+    predict,
+)
 
 __all__ = ["NOISE_KINDS", "NOISE_ORDER", "Whitener"]
 
@@ -194,7 +200,12 @@ class Whitener:
         if self.noise == "kernels":
             if weights is None:
                 raise ValueError("this whitener needs the residual's noise weights")
-            return predict(covariance_rows(weights, self.block, NOISE_ORDER), means, NOISE_ORDER)
+            gradient = gradient_means(weights, self.block)
+            stage, regressors = predict(covariance_rows(weights, self.block), means,
+                                        NOISE_ORDER, gradient)
+            if regressors is not None and weights.covariance is not None:
+                stage = parameter_filter(stage, regressors, weights.covariance)[0]
+            return stage
         return means
 
 

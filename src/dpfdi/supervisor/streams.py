@@ -15,7 +15,14 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from dpfdi.detect.block_noise import NoiseWeights, covariance_rows, predict, window_blocks
+from dpfdi.detect.block_noise import (
+    NoiseWeights,
+    covariance_rows,
+    gradient_means,
+    parameter_filter,
+    predict,
+    window_blocks,
+)
 from dpfdi.detect.cusum import MeanCusum
 from dpfdi.detect.decorrelate import NOISE_ORDER, Whitener
 from dpfdi.detect.glr import DriftGlr
@@ -60,6 +67,10 @@ class ResidualStream:
         self._covariance: FloatArray | None = None
         self._means: deque[float] = deque(maxlen=NOISE_ORDER + 1)
         self._rows: deque[list[float]] = deque(maxlen=NOISE_ORDER + 1)
+        self._gradients: deque[list[float] | None] = deque(maxlen=NOISE_ORDER + 1)
+        #: The parameter filter's memory (information matrix and vector), None: the prior.
+        self._information: FloatArray | None = None
+        self._vector: FloatArray | None = None
         self._history: deque[float] = deque(maxlen=max(len(whitener.coefficients), 1))
         self._since_zero = {"mean": 0, "variance": 0}
         self.alarm: ResidualAlarm | None = None
@@ -88,8 +99,10 @@ class ResidualStream:
 
     def _remember(self, weights: NoiseWeights | None, count: int) -> None:
         """Keep the last samples' weights (zeros for samples pushed without)."""
-        if weights is not None:
-            self._covariance = weights.covariance  # the tracked model's, as it stands
+        if weights is not None and not _same(weights.covariance, self._covariance):
+            # A new model (tracked on line): what was learnt of its error no longer holds.
+            self._covariance = weights.covariance
+            self._information = self._vector = None
         if weights is not None and self._smoother is None:
             self._smoother = weights.smoother
             blocks = window_blocks(weights.smoother, self.whitener.block, NOISE_ORDER)
@@ -119,6 +132,7 @@ class ResidualStream:
             # Blocks before any weights arrived hold no reading: no covariance either.
             self._rows.append([0.0] * (NOISE_ORDER + 1))
             self._means.append(mean)
+            self._gradients.append(None)
             return math.nan
         normaliser, smooth, cross, derivative = (np.array(m) for m in self._weights[:4])
         gradient = None
@@ -127,12 +141,25 @@ class ResidualStream:
             gradient = np.array([[0.0] * width if g is None else g for g in self._weights[4]])
         weights = NoiseWeights(normaliser, smooth, cross, derivative, self._smoother,
                                gradient, self._covariance)
-        row = covariance_rows(weights, self.whitener.block, NOISE_ORDER, last=True)[-1]
+        block = self.whitener.block
+        row = covariance_rows(weights, block, NOISE_ORDER, last=True)[-1]
         self._rows.append([float(x) for x in row])
         self._means.append(mean)
+        means = gradient_means(weights, block)
+        self._gradients.append(None if means is None else [float(x) for x in means[-1]])
         if len(self._rows) <= NOISE_ORDER:
             return math.nan
-        return float(predict(np.array(self._rows), np.array(self._means), NOISE_ORDER)[-1])
+        extra = None
+        if self._covariance is not None and all(g is not None for g in self._gradients):
+            extra = np.array(self._gradients, dtype=float)
+        stage, regressors = predict(np.array(self._rows), np.array(self._means), NOISE_ORDER,
+                                    extra)
+        if regressors is None or self._covariance is None:
+            return float(stage[-1])
+        out, self._information, self._vector = parameter_filter(
+            stage[-1:], regressors[-1:], self._covariance, self._information, self._vector
+        )
+        return float(out[0])
 
     def _block(self, mean: float) -> ResidualAlarm | None:
         mean = self._stage_one(mean)
@@ -189,6 +216,11 @@ class ResidualStream:
             "weights": [list(memory) for memory in self._weights],
             "means": [x if math.isfinite(x) else None for x in self._means],
             "rows": [list(row) for row in self._rows],
+            "gradients": list(self._gradients),
+            "covariance": None if self._covariance is None else np.asarray(
+                self._covariance).tolist(),
+            "information": None if self._information is None else self._information.tolist(),
+            "vector": None if self._vector is None else self._vector.tolist(),
             "history": [x if math.isfinite(x) else None for x in self._history],
             "since_zero": dict(self._since_zero),
             "alarm": None if self.alarm is None else vars(self.alarm).copy(),
@@ -206,6 +238,12 @@ class ResidualStream:
         self._means.extend(math.nan if x is None else float(x) for x in state.get("means", []))
         self._rows.clear()
         self._rows.extend([float(x) for x in row] for row in state.get("rows", []))
+        self._gradients.clear()
+        self._gradients.extend(state.get("gradients", []))
+        arrays = {key: None if state.get(key) is None else np.array(state[key], dtype=float)
+                  for key in ("covariance", "information", "vector")}
+        self._covariance = arrays["covariance"]
+        self._information, self._vector = arrays["information"], arrays["vector"]
         self._valid = bool(state["valid"])
         self._history.clear()
         self._history.extend(math.nan if x is None else float(x) for x in state["history"])
@@ -214,3 +252,9 @@ class ResidualStream:
         self.alarm = None if alarm is None else ResidualAlarm(**alarm)
         for name, test_state in state["tests"].items():
             self.tests[name].set_state(test_state)
+
+
+def _same(first: FloatArray | None, second: FloatArray | None) -> bool:
+    if first is None or second is None:
+        return first is second
+    return bool(np.array_equal(first, second))

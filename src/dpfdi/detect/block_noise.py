@@ -37,6 +37,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from functools import lru_cache
 
 import numpy as np
 from numpy.typing import NDArray
@@ -117,8 +118,9 @@ def covariance_rows(
         return np.zeros((0, lags + 1))
     inside = count * block
     normaliser = np.nan_to_num(np.asarray(weights.normaliser[:inside], dtype=float)) / block
-    first_u = (count - 1) * block - margin if last else -margin
-    u = np.arange(first_u, inside + margin)
+    if last:
+        return _last_row(weights, normaliser, block, lags)[None, :]
+    u = np.arange(-margin, inside + margin)
     u_block = u // block
     p, q = _spread(normaliser, u, block, smoother)
     present = (u >= 0) & (u < inside)
@@ -135,7 +137,7 @@ def covariance_rows(
     rows = np.zeros((count, lags + 1))
     for k in range(2 * reach + 1):
         m = u_block + k - reach
-        keep = (m >= (count - 1 if last else 0)) & (m < count)
+        keep = (m >= 0) & (m < count)
         if not keep.any():
             continue
         if k >= reach:  # u inside or before block m: its own sensitivities
@@ -148,7 +150,38 @@ def covariance_rows(
             pl, ql = p[keep, other], q[keep, other]
             term = a * pk * pl + c * (pk * ql + qk * pl) + d * qk * ql
             rows[:, lag] += np.bincount(m[keep], weights=term, minlength=count)
-    return rows[-1:] if last else rows
+    return rows
+
+
+def _last_row(weights: NoiseWeights, normaliser: FloatArray, block: int, lags: int) -> FloatArray:
+    """Row of the last block of :func:`covariance_rows`, on the samples near it alone."""
+    smoother = weights.smoother
+    margin = smoother.margin
+    reach = math.ceil(margin / block)
+    inside = len(normaliser)
+    last = inside // block - 1
+    end = inside - 1
+    u = np.arange(last * block - margin, inside + margin)
+    p, q = _spread(normaliser, u, block, smoother)
+    mine = last - u // block + reach  # the column of the last block at each u
+    lag = np.arange(lags + 1)
+    other = mine[:, None] - lag[None, :]
+    usable = (other >= 0) & (mine[:, None] <= 2 * reach)
+    at = np.arange(len(u))
+    pm, qm = p[at, mine], q[at, mine]
+    po = np.where(usable, p[at[:, None], np.clip(other, 0, None)], 0.0)
+    qo = np.where(usable, q[at[:, None], np.clip(other, 0, None)], 0.0)
+    sample = np.clip(u, 0, end)
+    present = u >= 0
+
+    def held(series: FloatArray) -> FloatArray:
+        values = np.nan_to_num(np.asarray(series[:inside], dtype=float))
+        return np.where(present, values[sample], 0.0)
+
+    a, c, d = held(weights.smooth), held(weights.cross), held(weights.derivative)
+    terms = (a * pm)[:, None] * po + c[:, None] * (pm[:, None] * qo + qm[:, None] * po) \
+        + (d * qm)[:, None] * qo
+    return np.asarray(terms.sum(axis=0))
 
 
 def gradient_means(weights: NoiseWeights, block: int) -> FloatArray | None:
@@ -208,30 +241,42 @@ def _spread(
     one (window × columns) matrix.
     """
     margin = smoother.margin
-    reach = math.ceil(margin / block)
     inside = len(normaliser)
     extended = np.zeros(inside + 4 * margin)
     extended[2 * margin : 2 * margin + inside] = normaliser
     windows = np.lib.stride_tricks.sliding_window_view(extended, 2 * margin + 1)
     rows = windows[u + margin]  # rows[., i] = w(u - margin + i), i.e. j = margin - i
-    offsets = np.arange(-margin, margin + 1)[::-1]  # j of each window column
-    p = np.zeros((len(u), 2 * reach + 1))
-    q = np.zeros((len(u), 2 * reach + 1))
-    g = smoother.smoothing_kernel[offsets + margin]
-    h = smoother.derivative_kernel[offsets + margin]
+    smooth, derivative = _residue_kernels(smoother, block)
+    if len(u) <= 4 * block + 4 * margin:  # a stream's few samples: one product
+        residues = u % block
+        return (np.einsum("ui,uic->uc", rows, smooth[residues]),
+                np.einsum("ui,uic->uc", rows, derivative[residues]))
+    p = np.zeros((len(u), smooth.shape[2]))
+    q = np.zeros_like(p)
     residue = u % block
     for rho in range(block):
         where = np.flatnonzero(residue == rho)
-        if where.size == 0:
-            continue
-        column = (rho - offsets) // block + reach
-        smooth = np.zeros((len(offsets), 2 * reach + 1))
-        derivative = np.zeros_like(smooth)
-        smooth[np.arange(len(offsets)), column] = g
-        derivative[np.arange(len(offsets)), column] = h
-        p[where] = rows[where] @ smooth
-        q[where] = rows[where] @ derivative
+        if where.size:
+            p[where] = rows[where] @ smooth[rho]
+            q[where] = rows[where] @ derivative[rho]
     return p, q
+
+
+@lru_cache(maxsize=64)
+def _residue_kernels(smoother: GaussianSmoother, block: int) -> tuple[FloatArray, FloatArray]:
+    """For each residue, the (window × columns) matrices of ``g`` and ``g'``."""
+    margin = smoother.margin
+    reach = math.ceil(margin / block)
+    offsets = np.arange(-margin, margin + 1)[::-1]  # j of each window column
+    g = smoother.smoothing_kernel[offsets + margin]
+    h = smoother.derivative_kernel[offsets + margin]
+    smooth = np.zeros((block, len(offsets), 2 * reach + 1))
+    derivative = np.zeros_like(smooth)
+    for rho in range(block):
+        column = (rho - offsets) // block + reach
+        smooth[rho, np.arange(len(offsets)), column] = g
+        derivative[rho, np.arange(len(offsets)), column] = h
+    return smooth, derivative
 
 
 def predict(
@@ -243,14 +288,16 @@ def predict(
     mean in the history is missing or the covariance is degenerate."""
     count = len(means)
     lags = rows.shape[1] - 1
+    # Entry (i, j), i <= j, of block m's matrix is row m - i at lag j - i.
+    first, second = np.triu_indices(order + 1)
+    near = second - first <= lags
+    first, second = first[near], second[near]
+    source = np.arange(count)[:, None] - first[None, :]
+    padded = np.vstack([np.full((1, lags + 1), np.nan), rows])
+    entries = padded[np.where(source >= 0, source + 1, 0), (second - first)[None, :]]
     sigma = np.zeros((count, order + 1, order + 1))
-    for i in range(order + 1):
-        for j in range(i, order + 1):
-            if j - i > lags:
-                continue
-            entry = np.full(count, np.nan)
-            entry[i:] = rows[: count - i, j - i]
-            sigma[:, i, j] = sigma[:, j, i] = entry
+    sigma[:, first, second] = entries
+    sigma[:, second, first] = entries
     history = np.full((count, order), np.nan)
     for k in range(1, order + 1):
         history[k:, k - 1] = means[:-k]

@@ -123,15 +123,8 @@ def reactive_power_variance(
     Linearised: ``d(MVr) = g*(s·dn) + g'*(th1·n·dn)`` with ``s`` the slope of the
     static terms, plus the second-order term that dominates near ``n = 0``.
     """
-    n = smoother.smooth(np.asarray(speed, dtype=float))
-    load = np.where(n >= 0, theta[3], theta[4])
-    static = 2.0 * theta[2] * n + 3.0 * load * n * np.abs(n)
-    first_order = smoother.propagate(static, theta[1] * n) * speed_noise**2
-    second_order = (
-        theta[1] ** 2 * smoother.derivative_gain / 2.0
-        + 2.0 * theta[2] ** 2 * smoother.smoothing_gain
-    ) * speed_noise**4
-    return first_order + second_order
+    sources = reactive_sensitivities(speed, theta, speed_noise, smoother).values()
+    return np.asarray(sum(smoother.propagate(a, b) for a, b in sources))
 
 
 def reactive_sensitivities(

@@ -119,7 +119,12 @@ def covariance_rows(
     inside = count * block
     normaliser = np.nan_to_num(np.asarray(weights.normaliser[:inside], dtype=float)) / block
     if last:
-        return _last_row(weights, normaliser, block, lags)[None, :]
+        # The last row needs the samples from 2·margin before the last block on.
+        start = (count - 1 - math.ceil(2 * margin / block)) * block
+        if start >= 0:
+            piece = weights.piece(start, inside)
+            return _last_row(piece, normaliser[start:], block, lags)[None, :]
+        return covariance_rows(weights, block, lags)[-1:]
     u = np.arange(-margin, inside + margin)
     u_block = u // block
     p, q = _spread(normaliser, u, block, smoother)
@@ -157,31 +162,47 @@ def _last_row(weights: NoiseWeights, normaliser: FloatArray, block: int, lags: i
     """Row of the last block of :func:`covariance_rows`, on the samples near it alone."""
     smoother = weights.smoother
     margin = smoother.margin
-    reach = math.ceil(margin / block)
     inside = len(normaliser)
-    last = inside // block - 1
-    end = inside - 1
-    u = np.arange(last * block - margin, inside + margin)
-    p, q = _spread(normaliser, u, block, smoother)
-    mine = last - u // block + reach  # the column of the last block at each u
-    lag = np.arange(lags + 1)
-    other = mine[:, None] - lag[None, :]
-    usable = (other >= 0) & (mine[:, None] <= 2 * reach)
-    at = np.arange(len(u))
+    first = inside - block - margin  # the first u, 2·margin or more samples in
+    smooth, derivative, mine, other, usable = _last_row_plan(smoother, block, lags)
+    extended = np.zeros(inside + 2 * margin)
+    extended[:inside] = normaliser
+    windows = np.lib.stride_tricks.sliding_window_view(extended, 2 * margin + 1)
+    rows = windows[first - margin : first - margin + len(mine)]
+    p = np.einsum("ui,uic->uc", rows, smooth)
+    q = np.einsum("ui,uic->uc", rows, derivative)
+    at = np.arange(len(mine))
     pm, qm = p[at, mine], q[at, mine]
-    po = np.where(usable, p[at[:, None], np.clip(other, 0, None)], 0.0)
-    qo = np.where(usable, q[at[:, None], np.clip(other, 0, None)], 0.0)
-    sample = np.clip(u, 0, end)
-    present = u >= 0
+    po = np.where(usable, p[at[:, None], other], 0.0)
+    qo = np.where(usable, q[at[:, None], other], 0.0)
+    end = inside - 1
+    sample = np.minimum(np.arange(first, inside + margin), end)
 
     def held(series: FloatArray) -> FloatArray:
-        values = np.nan_to_num(np.asarray(series[:inside], dtype=float))
-        return np.where(present, values[sample], 0.0)
+        return np.nan_to_num(np.asarray(series[sample], dtype=float))
 
     a, c, d = held(weights.smooth), held(weights.cross), held(weights.derivative)
     terms = (a * pm)[:, None] * po + c[:, None] * (pm[:, None] * qo + qm[:, None] * po) \
         + (d * qm)[:, None] * qo
     return np.asarray(terms.sum(axis=0))
+
+
+@lru_cache(maxsize=64)
+def _last_row_plan(
+    smoother: GaussianSmoother, block: int, lags: int
+) -> tuple[FloatArray, FloatArray, NDArray[np.int64], NDArray[np.int64], NDArray[np.bool_]]:
+    """What :func:`_last_row` reuses at every block: the kernels of each ``u`` near the last
+    block (``u`` from ``margin`` before its start to ``margin`` after its end), the column of
+    the last block and of the blocks ``lag`` before it."""
+    margin = smoother.margin
+    reach = math.ceil(margin / block)
+    relative = np.arange(-margin, block + margin)  # u minus the last block's start
+    smooth, derivative = _residue_kernels(smoother, block)
+    residues = relative % block
+    mine = reach - relative // block
+    other = mine[:, None] - np.arange(lags + 1)[None, :]
+    usable = (other >= 0) & (mine[:, None] <= 2 * reach)
+    return (smooth[residues], derivative[residues], mine, np.clip(other, 0, None), usable)
 
 
 def gradient_means(weights: NoiseWeights, block: int) -> FloatArray | None:
@@ -326,3 +347,54 @@ def predict(
         residual = values[usable] - np.einsum("mk,mkj->mj", phi, lagged[usable])
         filtered[where] = residual[good] / scale[:, None]
     return out, filtered
+
+
+def predict_last(
+    rows: FloatArray, means: FloatArray, order: int, extra: FloatArray | None = None
+) -> tuple[float, FloatArray | None]:
+    """:func:`predict` for the last of ``order + 1`` blocks alone (a stream's step)."""
+    lags = rows.shape[1] - 1
+    first, second = np.triu_indices(order + 1)
+    near = second - first <= lags
+    first, second = first[near], second[near]
+    sigma = np.zeros((order + 1, order + 1))
+    entries = rows[order - first, second - first]
+    sigma[first, second] = entries
+    sigma[second, first] = entries
+    history = means[::-1]  # newest first: block m, m-1, ..., m-order
+    if not (np.all(np.isfinite(history)) and np.all(np.isfinite(sigma)) and sigma[0, 0] > 0):
+        return math.nan, None
+    past = sigma[1:, 1:]
+    cross = sigma[1:, 0]
+    ridge = 1e-12 * np.trace(past) * np.eye(order)
+    phi = np.linalg.solve(past + ridge, cross)
+    variance = float(sigma[0, 0] - phi @ cross)
+    if variance <= 1e-12 * sigma[0, 0]:
+        return math.nan, None
+    scale = math.sqrt(variance)
+    value = float(history[0] - phi @ history[1:]) / scale
+    if extra is None:
+        return value, None
+    lagged = np.asarray(extra, dtype=float)[::-1]
+    return value, (lagged[0] - phi @ lagged[1:]) / scale
+
+
+def filter_step(
+    value: float, regressor: FloatArray, root: FloatArray,
+    information: FloatArray | None, vector: FloatArray | None,
+) -> tuple[float, FloatArray, FloatArray]:
+    """One block of :func:`parameter_filter`, ``root`` the covariance's ``L``."""
+    h = np.asarray(regressor, dtype=float) @ root
+    size = root.shape[1]
+    before = np.eye(size) if information is None else information
+    known = np.zeros(size) if vector is None else vector
+    if not (math.isfinite(value) and np.all(np.isfinite(h))):
+        return math.nan, before, known
+    solved = np.linalg.solve(before, np.column_stack([known, h]))
+    innovation = (value - float(h @ solved[:, 0])) / math.sqrt(1.0 + float(h @ solved[:, 1]))
+    return innovation, before + np.outer(h, h), known + h * value
+
+
+def covariance_root(covariance: FloatArray) -> FloatArray:
+    """``L`` with ``L·Lᵀ = V``, for :func:`filter_step`."""
+    return _root(covariance)

@@ -17,10 +17,10 @@ from numpy.typing import NDArray
 
 from dpfdi.detect.block_noise import (
     NoiseWeights,
+    covariance_root,
     covariance_rows,
-    gradient_means,
-    parameter_filter,
-    predict,
+    filter_step,
+    predict_last,
     window_blocks,
 )
 from dpfdi.detect.cusum import MeanCusum
@@ -71,6 +71,7 @@ class ResidualStream:
         #: The parameter filter's memory (information matrix and vector), None: the prior.
         self._information: FloatArray | None = None
         self._vector: FloatArray | None = None
+        self._root: FloatArray | None = None
         self._history: deque[float] = deque(maxlen=max(len(whitener.coefficients), 1))
         self._since_zero = {"mean": 0, "variance": 0}
         self.alarm: ResidualAlarm | None = None
@@ -102,7 +103,7 @@ class ResidualStream:
         if weights is not None and not _same(weights.covariance, self._covariance):
             # A new model (tracked on line): what was learnt of its error no longer holds.
             self._covariance = weights.covariance
-            self._information = self._vector = None
+            self._information = self._vector = self._root = None
         if weights is not None and self._smoother is None:
             self._smoother = weights.smoother
             blocks = window_blocks(weights.smoother, self.whitener.block, NOISE_ORDER)
@@ -145,21 +146,27 @@ class ResidualStream:
         row = covariance_rows(weights, block, NOISE_ORDER, last=True)[-1]
         self._rows.append([float(x) for x in row])
         self._means.append(mean)
-        means = gradient_means(weights, block)
-        self._gradients.append(None if means is None else [float(x) for x in means[-1]])
+        if gradient is not None:
+            scale = np.nan_to_num(normaliser[-block:]) / block
+            gradient_mean = scale @ np.nan_to_num(gradient[-block:])
+            self._gradients.append([float(x) for x in gradient_mean])
+        else:
+            self._gradients.append(None)
         if len(self._rows) <= NOISE_ORDER:
             return math.nan
         extra = None
         if self._covariance is not None and all(g is not None for g in self._gradients):
             extra = np.array(self._gradients, dtype=float)
-        stage, regressors = predict(np.array(self._rows), np.array(self._means), NOISE_ORDER,
-                                    extra)
-        if regressors is None or self._covariance is None:
-            return float(stage[-1])
-        out, self._information, self._vector = parameter_filter(
-            stage[-1:], regressors[-1:], self._covariance, self._information, self._vector
+        stage, regressor = predict_last(np.array(self._rows), np.array(self._means),
+                                        NOISE_ORDER, extra)
+        if regressor is None or self._covariance is None:
+            return stage
+        if self._root is None:
+            self._root = covariance_root(self._covariance)
+        out, self._information, self._vector = filter_step(
+            stage, regressor, self._root, self._information, self._vector
         )
-        return float(out[0])
+        return out
 
     def _block(self, mean: float) -> ResidualAlarm | None:
         mean = self._stage_one(mean)
@@ -243,6 +250,7 @@ class ResidualStream:
         arrays = {key: None if state.get(key) is None else np.array(state[key], dtype=float)
                   for key in ("covariance", "information", "vector")}
         self._covariance = arrays["covariance"]
+        self._root = None
         self._information, self._vector = arrays["information"], arrays["vector"]
         self._valid = bool(state["valid"])
         self._history.clear()

@@ -114,10 +114,10 @@ class Whitener:
         """Fit on a fault-free normalised residual.
 
         ``noise`` turns stage 1 on (``"kernels"`` with the residual's ``weights``, or
-        ``"white"``). ``exact``: the residual is the instruments' noise alone (two groups
-        of one function, a device and its twin); stage 2 is then the identity unless the
-        data reject it (BIC), and the only estimation error is the noise levels',
-        ``noise_error`` (relative, of the standard deviation).
+        ``"white"``). ``exact``: stage 1 describes the residual whole (the instruments' noise
+        and the parameters' error); stage 2 is then the identity unless the data reject it
+        (BIC), and the only estimation error is the noise levels', ``noise_error``
+        (relative, of the standard deviation).
         """
         block = max(1, int(math.ceil(2.0 * correlation_time)))
         whitener = cls(block, (), 1.0, noise=noise)
@@ -133,11 +133,9 @@ class Whitener:
         # At least AR(1), the order chosen by BIC above it (on short data
         # BIC drops a small lag-1 correlation that, left in, shortens the run length of every
         # test downstream; measured by benchmarks/false_alarms.py).
-        lowest = 1
         best: tuple[float, tuple[float, ...], float] = (math.inf, (), float(autocovariance[0]))
-        for order in range(lowest, MAXIMUM_ORDER + 1):
-            phi = solve_toeplitz(autocovariance[:order], autocovariance[1 : order + 1]) \
-                if order else np.zeros(0)
+        for order in range(1, MAXIMUM_ORDER + 1):
+            phi = solve_toeplitz(autocovariance[:order], autocovariance[1 : order + 1])
             variance = float(autocovariance[0] - phi @ autocovariance[1 : order + 1])
             if variance <= 0:
                 break
@@ -154,7 +152,7 @@ class Whitener:
         # Yule–Walker: cov(phi) ≈ variance·Γ⁻¹/count, Γ the order's autocovariance matrix.
         gamma = np.array([[autocovariance[abs(i - j)] for j in range(phi.size)]
                           for i in range(phi.size)])
-        sum_variance = float(np.sum(np.linalg.inv(gamma))) * variance / count if phi.size else 0.0
+        sum_variance = float(np.sum(np.linalg.inv(gamma))) * variance / count
         persistence = max(1.0 - float(phi.sum()), 1e-3)
         long_run_error = math.sqrt(level_error**2 + sum_variance / persistence**2)
         # The level is also raised by its standard error: measured in operation

@@ -42,8 +42,9 @@ MODEL_FORMAT = "dpfdi-model/1"
 class PairCalibration:
     """Spread of the residual between two groups on the fault-free identification data.
 
-    ``scale`` multiplies the predicted standard deviation (it absorbs model error,
-    1.0 when the residual is pure instrument noise); ``correlation_time`` is the
+    ``scale`` multiplies the predicted standard deviation (1.0 when both functions give
+    their noise sensitivities, whose whitener then predicts the spread whole; otherwise
+    it absorbs what the noise misses); ``correlation_time`` is the
     integrated autocorrelation time of the normalised residual, in samples;
     ``whitener`` turns the normalised residual into white innovations.
     """

@@ -158,11 +158,10 @@ def test_faults_on_two_thrusters_are_each_named_with_their_thruster(
     model: IdentifiedModel, station: VesselRun
 ) -> None:
     faults = {"T2": [parse_fault("n:drift=0.001@700")], "T4": [parse_fault("va_r:bias=30@800")]}
-    fleet, events = supervise(station.table(faults, seed=6), model, station.layout.names)
+    # T1 watched alongside as the healthy one (the fault-free hour covers all four).
+    fleet, events = supervise(station.table(faults, seed=6), model, ["T1", "T2", "T4"])
     verdicts = [(e.source, e.sensor, e.data["status"]) for e in events if e.kind == "verdict"]
     assert verdicts == [("T2", "n", "isolated"), ("T4", "va_r", "isolated")]
     alarms = [(a.source, a.sensor, a.kind) for a in fleet.alarms.alarms()]
     assert alarms == [("T2", "n", "sensor-fault"), ("T4", "va_r", "sensor-fault")]
-    assert fleet.supervisors["T1"].phase.value == fleet.supervisors["T3"].phase.value == (
-        "supervising"
-    )
+    assert fleet.supervisors["T1"].phase.value == "supervising"

@@ -114,11 +114,13 @@ class ResidualStream:
                 memory.extend([0.0] * count)
             self._weights[4].extend([None] * count)
             return
-        gradient = weights.gradient if weights.gradient is not None else [None] * count
         for memory, series in zip(self._weights, (weights.normaliser, weights.smooth,
                                                   weights.cross, weights.derivative), strict=False):
-            memory.extend(float(x) for x in series)
-        self._weights[4].extend(None if g is None else [float(x) for x in g] for g in gradient)
+            memory.extend(np.asarray(series, dtype=float).tolist())
+        if weights.gradient is None:
+            self._weights[4].extend([None] * count)
+        else:
+            self._weights[4].extend(np.asarray(weights.gradient, dtype=float).tolist())
 
     def _stage_one(self, mean: float) -> float:
         """Stage 1 of the block that just ended, as :meth:`Whitener.transform` computes it."""

@@ -189,14 +189,16 @@ def test_the_vessel_is_supervised_live_and_alarms_name_the_thruster(
 ) -> None:
     model.save(tmp_path / "model.json")
     db = tmp_path / "vessel.db"
-    dpfdi("run", "--source", "sim:station", "--vessel", "--model", tmp_path / "model.json",
-          "--duration", "900", "--fault", "T2.n:drift=0.001@700", "--db", db, check=True)
+    # Two of the vessel's four thrusters watched (tests/test_station_keeping.py watches all).
+    dpfdi("run", "--source", "sim:station", "--vessel", "--thrusters", "T2,T3", "--model",
+          tmp_path / "model.json", "--duration", "900", "--fault", "T2.n:drift=0.001@700",
+          "--db", db, check=True)
     alarms = [json.loads(line) for line in
               dpfdi("alarms", "--db", db, "--json", check=True).stdout.splitlines()]
     assert [(a["source"], a["sensor"], a["kind"]) for a in alarms] == [("T2", "n", "sensor-fault")]
     listed = dpfdi("events", "--db", db, "--kind", "identification", "--json", check=True)
     assert sorted(json.loads(line)["source"] for line in listed.stdout.splitlines()) == [
-        "T1", "T2", "T3", "T4"]
+        "T2", "T3"]
 
 
 def test_a_vessel_recording_is_replayed_for_the_configured_thrusters(

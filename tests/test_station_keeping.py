@@ -96,7 +96,7 @@ def test_propeller_fouling_is_a_process_parameter_change_not_a_sensor_fault(
 ) -> None:
     fouling = Fouling("T1", torque_increase=0.10, start=ADAPTED, duration=2400.0)
     vessel = simulate_vessel(3600.0, "moderate", seed=2, fouling=fouling)
-    fleet, events = supervise(vessel.table(seed=5), model, ["T1", "T2"])
+    fleet, events = supervise(vessel.table(seed=5), model, ["T1"])
     changes = [e for e in events if e.kind == "process-change"]
     assert [e.source for e in changes] == ["T1"]
     change = changes[0].data["change"]

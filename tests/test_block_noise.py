@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from dpfdi.detect import Whitener
-from dpfdi.detect.block_noise import NoiseWeights, covariance_rows
+from dpfdi.detect.block_noise import NoiseWeights, covariance_rows, parameter_filter
 from dpfdi.filters import GaussianSmoother
 from dpfdi.identify import identify
 from dpfdi.plant import StationKeeping, StepTest, simulate
@@ -90,3 +90,17 @@ def test_the_stream_gives_the_batch_numbers_with_kernel_weights() -> None:
     assert stream.alarm.index == batch.alarm_index
     for name in RESIDUAL_TESTS:
         assert np.allclose(held[name], batch.ratios[name], atol=1e-9), name
+
+
+def test_the_parameter_filter_learns_a_constant_bias_of_known_covariance() -> None:
+    rng = np.random.default_rng(3)
+    covariance = np.diag([4.0, 1.0, 0.25])
+    regressors = rng.standard_normal((4000, 3)) * 0.3 + np.array([1.0, 0.5, -0.2])
+    spread = []
+    for _ in range(40):
+        bias = rng.multivariate_normal(np.zeros(3), covariance)
+        values = regressors @ bias + rng.standard_normal(4000)
+        innovations = parameter_filter(values, regressors, covariance)[0]
+        spread.append(np.mean(innovations[2000:] ** 2))
+    # The bias alone would add h·V·hᵀ ≈ 4.3 to the variance; learnt, it leaves white noise.
+    assert np.mean(spread) == pytest.approx(1.0, abs=0.05)

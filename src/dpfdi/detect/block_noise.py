@@ -45,8 +45,8 @@ from numpy.typing import NDArray
 from dpfdi.filters import GaussianSmoother
 
 __all__ = [
-    "NoiseWeights", "covariance_rows", "gradient_means", "lags_for", "parameter_filter",
-    "predict", "window_blocks",
+    "NoiseWeights", "covariance_root", "covariance_rows", "filter_step", "gradient_means",
+    "lags_for", "parameter_filter", "predict", "predict_last", "window_blocks",
 ]
 
 FloatArray = NDArray[np.float64]
@@ -227,7 +227,7 @@ def parameter_filter(
     coordinates ``δθ = L·u``, ``V = L·Lᵀ``); returns ``(innovations, information, vector)``.
     Blocks whose value or regressors are not finite give NaN and teach nothing.
     """
-    root = _root(covariance)
+    root = covariance_root(covariance)
     size = root.shape[1]
     h = np.asarray(regressors, dtype=float) @ root
     usable = np.isfinite(values) & np.all(np.isfinite(h), axis=1)
@@ -244,7 +244,7 @@ def parameter_filter(
     return out, before[-1] + steps[-1], learnt[-1] + h[-1] * y[-1]
 
 
-def _root(covariance: FloatArray) -> FloatArray:
+def covariance_root(covariance: FloatArray) -> FloatArray:
     """``L`` with ``L·Lᵀ = V`` (V symmetric, possibly singular)."""
     symmetric = (np.asarray(covariance, dtype=float) + np.asarray(covariance, dtype=float).T) / 2
     values, vectors = np.linalg.eigh(symmetric)
@@ -393,8 +393,3 @@ def filter_step(
     solved = np.linalg.solve(before, np.column_stack([known, h]))
     innovation = (value - float(h @ solved[:, 0])) / math.sqrt(1.0 + float(h @ solved[:, 1]))
     return innovation, before + np.outer(h, h), known + h * value
-
-
-def covariance_root(covariance: FloatArray) -> FloatArray:
-    """``L`` with ``L·Lᵀ = V``, for :func:`filter_step`."""
-    return _root(covariance)

@@ -63,7 +63,7 @@ from __future__ import annotations
 import math
 import time
 from collections import defaultdict
-from collections.abc import Callable, Sequence
+from collections.abc import Sequence
 from dataclasses import dataclass, field
 from itertools import combinations
 
@@ -71,7 +71,7 @@ import numpy as np
 import pandas as pd
 from numpy.typing import NDArray
 
-from dpfdi.detect import DetectionSettings, DriftGlr, MeanCusum, VarianceCusum, first_alarm
+from dpfdi.detect import DetectionSettings, first_alarm
 from dpfdi.detect.base import SequentialTest
 from dpfdi.detect.block_noise import NoiseWeights
 from dpfdi.detect.calibration import TESTS, measure_run_length, threshold_for
@@ -83,7 +83,7 @@ from dpfdi.redundancy.groups import evaluate_groups
 from dpfdi.redundancy.system import THRUSTER
 from dpfdi.rules.devices import twin_difference
 from dpfdi.rules.residuals import normalised_pair
-from dpfdi.rules.sequential import RESIDUAL_TESTS
+from dpfdi.rules.sequential import RESIDUAL_TESTS, residual_tests
 from dpfdi.sensors import measure
 
 FloatArray = NDArray[np.float64]
@@ -120,14 +120,6 @@ RUNS: dict[str, Profile] = {
     "ramp": Ramp(),
     "steps dwell 60 s": StepTest(dwell=60.0),
 }
-
-#: Each test from its target ARL0 in its own samples, as ``test_residual`` builds it.
-TEST_FACTORIES: dict[str, Callable[[float], SequentialTest]] = {
-    "mean": MeanCusum.for_run_length,
-    "variance": VarianceCusum.for_run_length,
-    "drift": DriftGlr.for_run_length,
-}
-
 
 @dataclass(frozen=True)
 class Stream:
@@ -318,9 +310,7 @@ def union_alarms(streams: Sequence[Stream], tests: Sequence[dict[str, Sequential
 def build_tests(stream: Stream, target: float) -> dict[str, SequentialTest]:
     """The three tests at the thresholds for ``target`` raw samples, as ``test_residual`` sets
     (through the stream's whitener, which allows for its estimation error)."""
-    whitener = stream.whitener or Whitener(stream.block, (), 1.0)
-    return {name: factory(whitener.run_length(target, name))
-            for name, factory in TEST_FACTORIES.items()}
+    return residual_tests(stream.whitener or Whitener(stream.block, (), 1.0), target)
 
 
 def count_alarms(

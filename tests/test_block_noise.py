@@ -6,7 +6,12 @@ import numpy as np
 import pytest
 
 from dpfdi.detect import Whitener
-from dpfdi.detect.block_noise import NoiseWeights, covariance_rows, parameter_filter
+from dpfdi.detect.block_noise import (
+    NoiseWeights,
+    covariance_root,
+    covariance_rows,
+    parameter_filter,
+)
 from dpfdi.filters import GaussianSmoother
 from dpfdi.identify import identify
 from dpfdi.plant import StationKeeping, StepTest, simulate
@@ -100,7 +105,7 @@ def test_the_parameter_filter_learns_a_constant_bias_of_known_covariance() -> No
     for _ in range(40):
         bias = rng.multivariate_normal(np.zeros(3), covariance)
         values = regressors @ bias + rng.standard_normal(4000)
-        innovations = parameter_filter(values, regressors, covariance)[0]
+        innovations = parameter_filter(values, regressors, covariance_root(covariance))[0]
         spread.append(np.mean(innovations[2000:] ** 2))
     # The bias alone would add h·V·hᵀ ≈ 4.3 to the variance; learnt, it leaves white noise.
     assert np.mean(spread) == pytest.approx(1.0, abs=0.05)

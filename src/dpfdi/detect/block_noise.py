@@ -45,8 +45,8 @@ from numpy.typing import NDArray
 from dpfdi.filters import GaussianSmoother
 
 __all__ = [
-    "NoiseWeights", "covariance_root", "covariance_rows", "filter_step", "gradient_means",
-    "lags_for", "parameter_filter", "predict", "predict_last", "window_blocks",
+    "NoiseWeights", "covariance_root", "covariance_rows", "gradient_means", "lags_for",
+    "parameter_filter", "predict", "window_blocks",
 ]
 
 FloatArray = NDArray[np.float64]
@@ -217,17 +217,17 @@ def gradient_means(weights: NoiseWeights, block: int) -> FloatArray | None:
 
 
 def parameter_filter(
-    values: FloatArray, regressors: FloatArray, covariance: FloatArray,
+    values: FloatArray, regressors: FloatArray, root: FloatArray,
     information: FloatArray | None = None, vector: FloatArray | None = None,
 ) -> tuple[FloatArray, FloatArray, FloatArray]:
     """Innovations of ``values = regressors·δθ + white unit noise`` with ``δθ ~ N(0, V)``
     learnt from the blocks before each (recursive least squares, information form).
 
-    ``information`` and ``vector`` continue a previous call (in the whitened parameter
-    coordinates ``δθ = L·u``, ``V = L·Lᵀ``); returns ``(innovations, information, vector)``.
-    Blocks whose value or regressors are not finite give NaN and teach nothing.
+    ``root`` is ``L`` with ``V = L·Lᵀ`` (:func:`covariance_root`); ``information`` and
+    ``vector`` continue a previous call (in the coordinates ``δθ = L·u``); returns
+    ``(innovations, information, vector)``. Blocks whose value or regressors are not
+    finite give NaN and teach nothing.
     """
-    root = covariance_root(covariance)
     size = root.shape[1]
     h = np.asarray(regressors, dtype=float) @ root
     usable = np.isfinite(values) & np.all(np.isfinite(h), axis=1)
@@ -301,95 +301,45 @@ def _residue_kernels(smoother: GaussianSmoother, block: int) -> tuple[FloatArray
 
 
 def predict(
-    rows: FloatArray, means: FloatArray, order: int, extra: FloatArray | None = None
+    rows: FloatArray, means: FloatArray, order: int, extra: FloatArray | None = None,
+    *, last: bool = False,
 ) -> tuple[FloatArray, FloatArray | None]:
     """Stage-1 innovations: each block mean minus its best linear prediction from the
     ``order`` previous ones under the covariance ``rows``, over the prediction error's
     standard deviation; and ``extra`` (blocks, k) through the same filter. NaN where a
-    mean in the history is missing or the covariance is degenerate."""
+    mean in the history is missing or the covariance is degenerate. ``last``: the last
+    block alone (a stream's step)."""
     count = len(means)
     lags = rows.shape[1] - 1
+    blocks = np.arange(count - 1 if last else 0, count)
     # Entry (i, j), i <= j, of block m's matrix is row m - i at lag j - i.
     first, second = np.triu_indices(order + 1)
     near = second - first <= lags
     first, second = first[near], second[near]
-    source = np.arange(count)[:, None] - first[None, :]
     padded = np.vstack([np.full((1, lags + 1), np.nan), rows])
+    source = blocks[:, None] - first[None, :]
     entries = padded[np.where(source >= 0, source + 1, 0), (second - first)[None, :]]
-    sigma = np.zeros((count, order + 1, order + 1))
+    sigma = np.zeros((len(blocks), order + 1, order + 1))
     sigma[:, first, second] = entries
     sigma[:, second, first] = entries
-    history = np.full((count, order), np.nan)
-    for k in range(1, order + 1):
-        history[k:, k - 1] = means[:-k]
-    usable = np.isfinite(means) & np.all(np.isfinite(history), axis=1) & np.all(
-        np.isfinite(sigma.reshape(count, -1)), axis=1
+    # Each block's series and the order before it, newest first: the means, then extra.
+    series = np.asarray(means, dtype=float)[:, None]
+    if extra is not None:
+        series = np.column_stack([series, np.asarray(extra, dtype=float)])
+    lagged = blocks[:, None] - np.arange(order + 1)[None, :]
+    recent = np.vstack([np.full((1, series.shape[1]), np.nan), series])[
+        np.where(lagged >= 0, lagged + 1, 0)]
+    usable = np.all(np.isfinite(recent[:, :, 0]), axis=1) & np.all(
+        np.isfinite(sigma.reshape(len(blocks), -1)), axis=1
     ) & (sigma[:, 0, 0] > 0.0)
-    out = np.full(count, np.nan)
-    filtered = None if extra is None else np.full(np.shape(extra), np.nan)
-    if not usable.any():
-        return out, filtered
-    past = sigma[usable, 1:, 1:]
-    cross = sigma[usable, 1:, 0]
-    ridge = 1e-12 * np.trace(past, axis1=1, axis2=2)[:, None, None] * np.eye(order)
-    phi = np.linalg.solve(past + ridge, cross[..., None])[..., 0]
-    variance = sigma[usable, 0, 0] - np.sum(phi * cross, axis=1)
-    error = means[usable] - np.sum(phi * history[usable], axis=1)
-    good = variance > 1e-12 * sigma[usable, 0, 0]
-    where = np.flatnonzero(usable)[good]
-    scale = np.sqrt(variance[good])
-    out[where] = error[good] / scale
-    if extra is not None and filtered is not None:
-        values = np.asarray(extra, dtype=float)
-        lagged = np.full((count, order, values.shape[1]), np.nan)
-        for k in range(1, order + 1):
-            lagged[k:, k - 1] = values[:-k]
-        residual = values[usable] - np.einsum("mk,mkj->mj", phi, lagged[usable])
-        filtered[where] = residual[good] / scale[:, None]
-    return out, filtered
-
-
-def predict_last(
-    rows: FloatArray, means: FloatArray, order: int, extra: FloatArray | None = None
-) -> tuple[float, FloatArray | None]:
-    """:func:`predict` for the last of ``order + 1`` blocks alone (a stream's step)."""
-    lags = rows.shape[1] - 1
-    first, second = np.triu_indices(order + 1)
-    near = second - first <= lags
-    first, second = first[near], second[near]
-    sigma = np.zeros((order + 1, order + 1))
-    entries = rows[order - first, second - first]
-    sigma[first, second] = entries
-    sigma[second, first] = entries
-    history = means[::-1]  # newest first: block m, m-1, ..., m-order
-    if not (np.all(np.isfinite(history)) and np.all(np.isfinite(sigma)) and sigma[0, 0] > 0):
-        return math.nan, None
-    past = sigma[1:, 1:]
-    cross = sigma[1:, 0]
-    ridge = 1e-12 * np.trace(past) * np.eye(order)
-    phi = np.linalg.solve(past + ridge, cross)
-    variance = float(sigma[0, 0] - phi @ cross)
-    if variance <= 1e-12 * sigma[0, 0]:
-        return math.nan, None
-    scale = math.sqrt(variance)
-    value = float(history[0] - phi @ history[1:]) / scale
-    if extra is None:
-        return value, None
-    lagged = np.asarray(extra, dtype=float)[::-1]
-    return value, (lagged[0] - phi @ lagged[1:]) / scale
-
-
-def filter_step(
-    value: float, regressor: FloatArray, root: FloatArray,
-    information: FloatArray | None, vector: FloatArray | None,
-) -> tuple[float, FloatArray, FloatArray]:
-    """One block of :func:`parameter_filter`, ``root`` the covariance's ``L``."""
-    h = np.asarray(regressor, dtype=float) @ root
-    size = root.shape[1]
-    before = np.eye(size) if information is None else information
-    known = np.zeros(size) if vector is None else vector
-    if not (math.isfinite(value) and np.all(np.isfinite(h))):
-        return math.nan, before, known
-    solved = np.linalg.solve(before, np.column_stack([known, h]))
-    innovation = (value - float(h @ solved[:, 0])) / math.sqrt(1.0 + float(h @ solved[:, 1]))
-    return innovation, before + np.outer(h, h), known + h * value
+    out = np.full((len(blocks), series.shape[1]), np.nan)
+    if usable.any():
+        past = sigma[usable, 1:, 1:]
+        cross = sigma[usable, 1:, 0]
+        ridge = 1e-12 * np.trace(past, axis1=1, axis2=2)[:, None, None] * np.eye(order)
+        phi = np.linalg.solve(past + ridge, cross[..., None])[..., 0]
+        variance = sigma[usable, 0, 0] - np.sum(phi * cross, axis=1)
+        good = variance > 1e-12 * sigma[usable, 0, 0]
+        residual = recent[usable, 0] - np.einsum("mk,mkc->mc", phi, recent[usable, 1:])
+        out[np.flatnonzero(usable)[good]] = residual[good] / np.sqrt(variance[good])[:, None]
+    return out[:, 0], None if extra is None else out[:, 1:]

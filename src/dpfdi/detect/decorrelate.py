@@ -40,6 +40,7 @@ from scipy.linalg import solve_toeplitz
 
 from dpfdi.detect.block_noise import (
     NoiseWeights,
+    covariance_root,
     covariance_rows,
     gradient_means,
     parameter_filter,
@@ -202,7 +203,8 @@ class Whitener:
             stage, regressors = predict(covariance_rows(weights, self.block), means,
                                         NOISE_ORDER, gradient)
             if regressors is not None and weights.covariance is not None:
-                stage = parameter_filter(stage, regressors, weights.covariance)[0]
+                root = covariance_root(weights.covariance)
+                stage = parameter_filter(stage, regressors, root)[0]
             return stage
         return means
 

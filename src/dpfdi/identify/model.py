@@ -81,8 +81,10 @@ class PairCalibration:
 
 
 def _noise_kind(value: Any) -> str | None:
-    if value is None or value in NOISE_KINDS:
-        return value if value is None else str(value)
+    if value is None:
+        return None
+    if value in NOISE_KINDS:
+        return str(value)
     raise ValueError(f"noise must be one of {', '.join(NOISE_KINDS)} or null, got {value!r}")
 
 

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+from collections.abc import Mapping
 from dataclasses import dataclass, field
 from itertools import combinations
 from typing import TYPE_CHECKING
@@ -105,8 +106,7 @@ def evaluate_groups(
         variances.append(function.variance(inputs, theta, noise, smoother))
         response = function.sensitivities(inputs, theta, noise, smoother)
         sensitivities.append(None if response is None else {
-            group.sensors[source.rstrip("²")] + source[len(source.rstrip("²")):]: value
-            for source, value in response.items()
+            _device_source(group.sensors, source): value for source, value in response.items()
         })
         gradient = np.zeros((samples, len(model.theta)))
         gradient[:, where] = regressors
@@ -126,6 +126,12 @@ def evaluate_groups(
         gradients=np.stack(gradients), valid=valid, shared_variances=shared,
         sensitivities=tuple(sensitivities),
     )
+
+
+def _device_source(sensors: Mapping[str, str], source: str) -> str:
+    """A function's noise source by device: ``current`` → ``ia``, ``speed²`` → ``n²``."""
+    role = source.removesuffix("²")
+    return sensors[role] + source[len(role):]
 
 
 #: Noise realisations of the joint propagation.

@@ -20,23 +20,16 @@ FloatArray = NDArray[np.float64]
 
 
 def pair_residuals(
-    outputs: GroupOutputs, model: IdentifiedModel, first: int, second: int
-) -> tuple[FloatArray, FloatArray, FloatArray]:
-    """Residual ``MV_first - MV_second`` with its predicted variances.
-
-    Returns ``(residual, noise_variance, parameter_variance)``: the variance the
-    instruments' noise gives the residual at each sample, and the variance the
-    parameter covariance (10) gives it at the current operating point
-    (``dᵀ·V·d`` with ``d`` the residual's gradient with respect to the parameters).
-    """
+    outputs: GroupOutputs, first: int, second: int
+) -> tuple[FloatArray, FloatArray]:
+    """Residual ``MV_first - MV_second`` and the variance the instruments' noise gives it
+    at each sample (the parameters' error is the whitener's parameter filter's)."""
     residual = outputs.values[first] - outputs.values[second]
     noise_variance = outputs.shared_variances.get(
         (first, second), outputs.variances[first] + outputs.variances[second]
     )
     floor = 1e-12 * max(float(np.max(noise_variance)), 1.0)
-    gradient = outputs.gradients[first] - outputs.gradients[second]
-    parameter_variance = np.einsum("tp,pq,tq->t", gradient, model.covariance, gradient)
-    return residual, np.maximum(noise_variance, floor), np.maximum(parameter_variance, 0.0)
+    return residual, np.maximum(noise_variance, floor)
 
 
 def normalised_pair(
@@ -44,7 +37,7 @@ def normalised_pair(
 ) -> tuple[FloatArray, NoiseWeights | None]:
     """The residual over ``scale`` times its predicted noise spread, and its noise weights
     for the whitener (None when a function cannot give its sensitivities)."""
-    residual, noise_variance, _ = pair_residuals(outputs, model, first, second)
+    residual, noise_variance = pair_residuals(outputs, first, second)
     normaliser = 1.0 / (scale * np.sqrt(noise_variance))
     weights = outputs.noise_weights(first, second, normaliser, model.smoother)
     if weights is not None:

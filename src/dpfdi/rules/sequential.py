@@ -2,19 +2,20 @@
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass, field
 
 import numpy as np
 from numpy.typing import NDArray
 
-from dpfdi.detect.base import first_alarm
+from dpfdi.detect.base import SequentialTest, first_alarm
 from dpfdi.detect.block_noise import NoiseWeights
 from dpfdi.detect.cusum import MeanCusum
 from dpfdi.detect.decorrelate import Whitener
 from dpfdi.detect.glr import DriftGlr
 from dpfdi.detect.variance import VarianceCusum
 
-__all__ = ["RESIDUAL_TESTS", "ResidualVerdict", "test_residual"]
+__all__ = ["RESIDUAL_TESTS", "ResidualVerdict", "residual_tests", "test_residual"]
 
 FloatArray = NDArray[np.float64]
 BoolArray = NDArray[np.bool_]
@@ -48,6 +49,18 @@ class ResidualVerdict:
         return self.alarm_index is None or index < self.alarm_index
 
 
+def residual_tests(whitener: Whitener, run_length: float) -> dict[str, SequentialTest]:
+    """The mean, variance and drift tests of one residual, each set through ``whitener``
+    for an ARL0 of ``run_length`` raw samples (allowing for its estimation error)."""
+    factories: dict[str, Callable[[float], SequentialTest]] = {
+        "mean": MeanCusum.for_run_length,
+        "variance": VarianceCusum.for_run_length,
+        "drift": DriftGlr.for_run_length,
+    }
+    return {name: factories[name](whitener.run_length(run_length, name))
+            for name in RESIDUAL_TESTS}
+
+
 def test_residual(
     normalised: FloatArray, valid: BoolArray, whitener: Whitener, run_length: float,
     weights: NoiseWeights | None = None,
@@ -62,11 +75,7 @@ def test_residual(
     ends, innovations = whitener.transform(normalised, valid, weights)
     usable = np.isfinite(innovations)
     clean = np.where(usable, innovations, 0.0)
-    tests = {
-        "mean": MeanCusum.for_run_length(whitener.run_length(run_length, "mean")),
-        "variance": VarianceCusum.for_run_length(whitener.run_length(run_length, "variance")),
-        "drift": DriftGlr.for_run_length(whitener.run_length(run_length, "drift")),
-    }
+    tests = residual_tests(whitener, run_length)
     alarm_block: int | None = None
     alarm_test: str | None = None
     statistics: dict[str, FloatArray] = {}

@@ -19,15 +19,14 @@ from dpfdi.detect.block_noise import (
     NoiseWeights,
     covariance_root,
     covariance_rows,
-    filter_step,
-    predict_last,
+    gradient_means,
+    parameter_filter,
+    predict,
     window_blocks,
 )
-from dpfdi.detect.cusum import MeanCusum
 from dpfdi.detect.decorrelate import NOISE_ORDER, Whitener
-from dpfdi.detect.glr import DriftGlr
-from dpfdi.detect.variance import VarianceCusum
 from dpfdi.filters import GaussianSmoother
+from dpfdi.rules.sequential import residual_tests
 
 __all__ = ["ResidualAlarm", "ResidualStream"]
 
@@ -52,11 +51,7 @@ class ResidualStream:
 
     def __init__(self, whitener: Whitener, run_length: float) -> None:
         self.whitener = whitener
-        self.tests = {
-            "mean": MeanCusum.for_run_length(whitener.run_length(run_length, "mean")),
-            "variance": VarianceCusum.for_run_length(whitener.run_length(run_length, "variance")),
-            "drift": DriftGlr.for_run_length(whitener.run_length(run_length, "drift")),
-        }
+        self.tests = residual_tests(whitener, run_length)
         self.index = 0
         self._sum = 0.0
         self._valid = True
@@ -148,27 +143,23 @@ class ResidualStream:
         row = covariance_rows(weights, block, NOISE_ORDER, last=True)[-1]
         self._rows.append([float(x) for x in row])
         self._means.append(mean)
-        if gradient is not None:
-            scale = np.nan_to_num(normaliser[-block:]) / block
-            gradient_mean = scale @ np.nan_to_num(gradient[-block:])
-            self._gradients.append([float(x) for x in gradient_mean])
-        else:
-            self._gradients.append(None)
+        means = gradient_means(weights.piece(len(weights) - block, len(weights)), block)
+        self._gradients.append(None if means is None else [float(x) for x in means[0]])
         if len(self._rows) <= NOISE_ORDER:
             return math.nan
         extra = None
         if self._covariance is not None and all(g is not None for g in self._gradients):
             extra = np.array(self._gradients, dtype=float)
-        stage, regressor = predict_last(np.array(self._rows), np.array(self._means),
-                                        NOISE_ORDER, extra)
+        stage, regressor = predict(np.array(self._rows), np.array(self._means), NOISE_ORDER,
+                                   extra, last=True)
         if regressor is None or self._covariance is None:
-            return stage
+            return float(stage[0])
         if self._root is None:
             self._root = covariance_root(self._covariance)
-        out, self._information, self._vector = filter_step(
+        out, self._information, self._vector = parameter_filter(
             stage, regressor, self._root, self._information, self._vector
         )
-        return out
+        return float(out[0])
 
     def _block(self, mean: float) -> ResidualAlarm | None:
         mean = self._stage_one(mean)

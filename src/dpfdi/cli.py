@@ -11,7 +11,7 @@ import sys
 from collections.abc import Callable
 from functools import wraps
 from pathlib import Path
-from typing import Annotated, Any, TypeVar
+from typing import TYPE_CHECKING, Annotated, Any, TypeVar
 
 import typer
 from rich.console import Console
@@ -19,6 +19,9 @@ from rich.console import Console
 from dpfdi.cli_config import config_app
 from dpfdi.cli_supervisor import register as register_supervisor
 from dpfdi.errors import ConfigError, DpfdiError
+
+if TYPE_CHECKING:
+    from dpfdi.plant.inflow import Inflow
 
 __all__ = ["app", "main"]
 
@@ -65,8 +68,28 @@ def simulate(
     weather: Annotated[str, typer.Option(help="With --vessel: calm, moderate or rough.")] = (
         "moderate"
     ),
+    inflow: Annotated[
+        str,
+        typer.Option(
+            help="Unmeasured inflow at the propeller (single thruster): none, light, "
+            "moderate or rough (current 0.5 m/s, variation peak 0.3 m/s)."
+        ),
+    ] = "none",
+    current: Annotated[
+        float | None, typer.Option(help="Inflow current [m/s], overrides the level's.")
+    ] = None,
+    inflow_peak: Annotated[
+        float | None,
+        typer.Option(help="Peak of the inflow's variation [m/s], overrides the level's."),
+    ] = None,
+    inflow_seed: Annotated[
+        int | None, typer.Option(help="Seed of the inflow (default: --seed).")
+    ] = None,
 ) -> None:
     """Simulate the thruster (or the DP vessel) with duplicated instruments; write a CSV.
+
+    ``--inflow`` adds an advance speed no instrument measures (current, vessel motion,
+    waves): off by default, as in a step test at the quay.
 
     With ``--vessel`` the columns are prefixed by thruster, ``T1.ia`` …, and a fault names
     its thruster: ``--fault T2.n:bias=0.05@600``.
@@ -86,13 +109,28 @@ def simulate(
     except ValueError as error:
         raise ConfigError(f"--profile: {error}") from None
     faults = [parse_fault(spec, COLUMNS[1:]) for spec in fault or []]
-    run = simulate_plant(chosen, duration, sample_rate=rate)
+    inflow_draw = seed if inflow_seed is None else inflow_seed
+    disturbance = _inflow(inflow, current, inflow_peak, inflow_draw)
+    run = simulate_plant(chosen, duration, sample_rate=rate, inflow=disturbance)
     table = measure(run, faults, seed=seed)
     try:
         write_recording(table, out)
     except OSError as error:
         raise ConfigError(f"{out}: cannot write: {error.strerror}") from None
     console.print(f"wrote {len(table)} samples ({duration:g} s at {rate:g} Hz) to {out}")
+
+
+def _inflow(level: str, current: float | None, peak: float | None, seed: int) -> Inflow:
+    from dataclasses import replace
+
+    from dpfdi.plant.inflow import Inflow
+
+    chosen = Inflow.level(level, seed=seed)
+    if current is not None:
+        chosen = replace(chosen, current=current)
+    if peak is not None:
+        chosen = replace(chosen, peak=peak)
+    return chosen
 
 
 def _simulate_vessel(

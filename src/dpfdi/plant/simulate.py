@@ -12,6 +12,7 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import NDArray
 
+from dpfdi.plant.inflow import Inflow
 from dpfdi.plant.parameters import ThrusterParameters
 from dpfdi.plant.profiles import Profile
 from dpfdi.plant.propeller import propeller_loads
@@ -30,7 +31,8 @@ class PlantRun:
     ----------
     time : seconds; setpoint : SP_Q [N·m]; torque : Q [N·m]; speed : n [rev/s];
     surge : v [m/s]; thrust : T_p [N]; propeller_torque : Q_p [N·m];
-    current : I_a [A]; voltage : V_a [V].
+    current : I_a [A]; voltage : V_a [V]; inflow : the unmeasured advance speed
+    added at the propeller [m/s] (zeros without one).
     """
 
     time: FloatArray
@@ -43,6 +45,7 @@ class PlantRun:
     current: FloatArray
     voltage: FloatArray
     parameters: ThrusterParameters
+    inflow: FloatArray | None = None
 
     @property
     def sample_rate(self) -> float:
@@ -57,10 +60,13 @@ def simulate(
     *,
     sample_rate: float = 10.0,
     steps_per_sample: int = 5,
+    inflow: Inflow | None = None,
 ) -> PlantRun:
     """Simulate the thruster following ``profile`` for ``duration`` seconds.
 
     Starts at rest. Returns :class:`PlantRun` sampled at ``sample_rate`` Hz.
+    ``inflow`` adds an unmeasured advance speed at the propeller, interpolated
+    linearly within each sample interval.
 
     >>> from dpfdi.plant.profiles import StepTest
     >>> run = simulate(StepTest(levels=(0.5,), dwell=60.0), 30.0)
@@ -74,17 +80,21 @@ def simulate(
     time = np.arange(count) / sample_rate
     setpoint = profile.setpoint(time, p.rated_torque)
     h = 1.0 / (sample_rate * steps_per_sample)
+    fine = np.arange(count * steps_per_sample * 2 + 1) * (h / 2.0)
+    advance = (inflow or Inflow()).advance_speed(fine)
     states = np.empty((count, 3))
     state = (0.0, 0.0, 0.0)
     for i in range(count):
         states[i] = state
         sp = float(setpoint[i])
-        for _ in range(steps_per_sample):
-            state = _rk4_step(state, sp, h, p)
+        for k in range(steps_per_sample):
+            at = 2 * (i * steps_per_sample + k)
+            state = _rk4_step(state, sp, h, p, advance[at : at + 3])
     torque, speed, surge = states.T
+    sampled = advance[:: 2 * steps_per_sample][:count]
     loads = np.array(
-        [propeller_loads(n, 0.0 if p.held else (1 - p.wake_fraction) * v, p)
-         for n, v in zip(speed, surge, strict=True)]
+        [propeller_loads(n, a + (0.0 if p.held else (1 - p.wake_fraction) * v), p)
+         for n, v, a in zip(speed, surge, sampled, strict=True)]
     ).reshape(-1, 2)
     current = np.array([armature_current(q, p) for q in torque])
     voltage = np.array(
@@ -94,17 +104,25 @@ def simulate(
         time=time, setpoint=setpoint, torque=torque, speed=speed, surge=surge,
         thrust=loads[:, 0], propeller_torque=loads[:, 1], current=current,
         voltage=voltage, parameters=p,
+        inflow=sampled if inflow is not None and inflow.active else None,
     )
 
 
 def _rk4_step(
-    state: tuple[float, float, float], setpoint: float, h: float, p: ThrusterParameters
+    state: tuple[float, float, float], setpoint: float, h: float, p: ThrusterParameters,
+    inflow: FloatArray,
 ) -> tuple[float, float, float]:
+    """One RK4 step; ``inflow`` holds V_A at the step's start, middle and end."""
     q, n, v = state
-    k1 = state_derivative(state, setpoint, p)
-    k2 = state_derivative((q + h / 2 * k1[0], n + h / 2 * k1[1], v + h / 2 * k1[2]), setpoint, p)
-    k3 = state_derivative((q + h / 2 * k2[0], n + h / 2 * k2[1], v + h / 2 * k2[2]), setpoint, p)
-    k4 = state_derivative((q + h * k3[0], n + h * k3[1], v + h * k3[2]), setpoint, p)
+    start, middle, end = (float(a) for a in inflow)
+    k1 = state_derivative(state, setpoint, p, start)
+    k2 = state_derivative(
+        (q + h / 2 * k1[0], n + h / 2 * k1[1], v + h / 2 * k1[2]), setpoint, p, middle
+    )
+    k3 = state_derivative(
+        (q + h / 2 * k2[0], n + h / 2 * k2[1], v + h / 2 * k2[2]), setpoint, p, middle
+    )
+    k4 = state_derivative((q + h * k3[0], n + h * k3[1], v + h * k3[2]), setpoint, p, end)
     return (
         q + h / 6 * (k1[0] + 2 * k2[0] + 2 * k3[0] + k4[0]),
         n + h / 6 * (k1[1] + 2 * k2[1] + 2 * k3[1] + k4[1]),

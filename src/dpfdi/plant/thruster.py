@@ -16,13 +16,18 @@ __all__ = ["armature_current", "armature_voltage", "state_derivative"]
 
 
 def state_derivative(
-    state: tuple[float, float, float], setpoint: float, parameters: ThrusterParameters
+    state: tuple[float, float, float],
+    setpoint: float,
+    parameters: ThrusterParameters,
+    inflow: float = 0.0,
 ) -> tuple[float, float, float]:
     """Time derivative of ``(Q, n, v)`` for a torque set-point ``SP_Q``.
 
     Drive (14): ``T_c·dQ/dt = K_Y·SP_Q - Q``.
     Shaft (15, 24): ``2·pi·I_s·dn/dt = Q - K_omega·2·pi·n - Q_p``.
     Surge (22, 25): ``m·dv/dt = -R(v) + (1 - t_T)·T_p`` (zero when held).
+    ``inflow`` is an advance speed no instrument measures (:mod:`dpfdi.plant.inflow`),
+    added to the wake of the vessel's own surge.
 
     >>> p = ThrusterParameters()
     >>> dq, dn, dv = state_derivative((0.0, 0.0, 0.0), 100e3, p)
@@ -33,7 +38,7 @@ def state_derivative(
     p = parameters
     limited = min(max(setpoint, -p.torque_limit), p.torque_limit)
     torque_rate = (p.drive_gain * limited - torque) / p.drive_time_constant
-    advance_speed = 0.0 if p.held else (1.0 - p.wake_fraction) * surge
+    advance_speed = inflow + (0.0 if p.held else (1.0 - p.wake_fraction) * surge)
     thrust, load = propeller_loads(speed, advance_speed, p)
     friction = p.friction * 2.0 * math.pi * speed
     speed_rate = (torque - friction - load) / (2.0 * math.pi * p.shaft_inertia)

@@ -1,0 +1,139 @@
+"""CPU per sample of on-line supervision and of diagnosis, against a bare numpy pass.
+
+One 600 s, 10 Hz recording of the default thruster (the supervision profile, a bias
+on ``ia_r`` at 300 s) is processed in this one process by:
+
+- ``dpfdi run --no-tracking`` and ``dpfdi run --tracking`` (the typer command itself,
+  through typer's ``CliRunner``: CSV source, scheduler, SQLite store, checkpoints); with
+  tracking the configuration adapts the model over 120 s, so that every test of the
+  thruster runs over the remaining 480 s;
+- :func:`dpfdi.diagnosis.diagnose` on the table in memory;
+- a bare numpy pass: the four group functions (Gaussian smoothing and derivative by
+  ``np.convolve``) and the six pair residuals, nothing else.
+
+CPU time (``time.process_time``, best of a few runs) per sample is printed for each,
+and its ratio to the bare pass, measured side by side so that the machine's load
+cancels. Goals: on line ≤ 150× the bare pass, batch ≤ 25×; a goal missed prints FAIL
+and the script exits with status 1.
+"""
+
+from __future__ import annotations
+
+import sys
+import tempfile
+import time
+from collections.abc import Callable
+from itertools import combinations
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+from typer.testing import CliRunner
+
+from dpfdi.cli import app
+from dpfdi.diagnosis import diagnose
+from dpfdi.filters import GaussianSmoother
+from dpfdi.identify import identify
+from dpfdi.identify.model import IdentifiedModel
+from dpfdi.plant import StepTest, simulate
+from dpfdi.scenario import SUPERVISION_PROFILE
+from dpfdi.sensors import measure, parse_fault
+from dpfdi.sources import write_recording
+
+DURATION = 600.0
+ONLINE_GOAL = 150.0
+BATCH_GOAL = 25.0
+#: Adaptation of the tracked model before the tests start [s].
+ADAPTATION = 120.0
+
+
+def cpu_seconds(function: Callable[[], object], repeats: int) -> float:
+    """Least CPU time of ``repeats`` calls."""
+    best = float("inf")
+    for _ in range(repeats):
+        start = time.process_time()
+        function()
+        best = min(best, time.process_time() - start)
+    return best
+
+
+def bare_pass(table: pd.DataFrame, model: IdentifiedModel) -> np.ndarray:
+    """The four group functions and the six residuals, numpy alone."""
+    smoother: GaussianSmoother = model.smoother
+    g = smoother.smoothing_kernel[::-1]
+    dg = smoother.derivative_kernel[::-1]
+    margin = smoother.margin
+    theta = model.theta
+
+    def smooth(x: np.ndarray, kernel: np.ndarray = g) -> np.ndarray:
+        return np.convolve(np.pad(x, margin, mode="edge"), kernel, mode="valid")
+
+    outputs = []
+    for current, voltage in (("ia", "va"), ("ia_r", "va_r")):
+        i = table[current].to_numpy(float)
+        v = table[voltage].to_numpy(float)
+        outputs.append(smooth(v * i) - theta[0] * smooth(i * i))
+    for speed in ("n", "n_r"):
+        n = table[speed].to_numpy(float)
+        square = n * n
+        cubic = square * np.abs(n)
+        outputs.append(theta[1] * smooth(square / 2.0, dg) + theta[2] * smooth(square)
+                       + theta[3] * smooth(np.where(n >= 0, cubic, 0.0))
+                       + theta[4] * smooth(np.where(n < 0, cubic, 0.0)))
+    order = (0, 2, 1, 3)  # MVa, MVr, MVa', MVr'
+    groups = [outputs[k] for k in order]
+    return np.array([groups[a] - groups[b] for a, b in combinations(range(4), 2)])
+
+
+def main() -> int:
+    model = identify(measure(simulate(StepTest(), 600.0), seed=1))
+    fault = parse_fault("ia_r:bias=200@300")
+    table = measure(simulate(SUPERVISION_PROFILE, DURATION), [fault], seed=2)
+    samples = len(table)
+    runner = CliRunner()
+    figures: dict[str, float] = {}
+    with tempfile.TemporaryDirectory() as folder:
+        path = Path(folder) / "recording.csv"
+        write_recording(table, path)
+        model_path = Path(folder) / "model.json"
+        model.save(model_path)
+        config = Path(folder) / "tracking.toml"
+        result = runner.invoke(app, ["config", "init", str(config)])
+        if result.exit_code != 0:
+            raise SystemExit(result.output)
+        text = config.read_text()
+        config.write_text(text + f"\n[tracking]\nenabled = true\nadaptation_time = {ADAPTATION}\n")
+        stores = iter(range(1000))
+
+        def online(*extra: str) -> Callable[[], None]:
+            def once() -> None:
+                db = Path(folder) / f"store{next(stores)}.db"
+                result = runner.invoke(app, ["run", "--source", f"csv:{path}", "--model",
+                                             str(model_path), "--db", str(db), *extra])
+                if result.exit_code != 0:
+                    raise SystemExit(f"dpfdi run failed: {result.output}")
+            return once
+
+        figures["bare numpy pass"] = cpu_seconds(lambda: bare_pass(table, model), 20)
+        figures["diagnose"] = cpu_seconds(lambda: diagnose(table, model), 3)
+        figures["dpfdi run --no-tracking"] = cpu_seconds(online("--no-tracking"), 2)
+        figures["dpfdi run --tracking"] = cpu_seconds(
+            online("--config", str(config), "--tracking"), 2)
+    bare = figures["bare numpy pass"]
+    goals = {"diagnose": BATCH_GOAL, "dpfdi run --no-tracking": ONLINE_GOAL,
+             "dpfdi run --tracking": ONLINE_GOAL}
+    print(f"{samples} samples ({DURATION:g} s at 10 Hz), CPU time, best of several runs")
+    print(f"{'':<28}{'µs/sample':>12}{'× bare':>10}{'goal':>8}  verdict")
+    failed = False
+    for name, seconds in figures.items():
+        ratio = seconds / bare
+        goal = goals.get(name)
+        verdict = "" if goal is None else ("ok" if ratio <= goal else "FAIL")
+        failed |= verdict == "FAIL"
+        goal_text = "" if goal is None else f"{goal:.0f}×"
+        print(f"{name:<28}{1e6 * seconds / samples:>12.2f}{ratio:>10.1f}{goal_text:>8}  {verdict}")
+    return 1 if failed else 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

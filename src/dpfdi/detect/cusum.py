@@ -124,8 +124,10 @@ def component_threshold(run_length: float, reference: float) -> float:
     target = math.log(run_length)
     if target <= logs[0]:
         return float(thresholds[0])  # even the lowest threshold alarms this rarely
-    if target > logs[-1]:
-        raise ValueError(f"ARL0 {run_length:.3g} is beyond the computed range (e^{logs[-1]:.0f})")
+    if target > logs[-1]:  # beyond the curve: Siegmund's asymptote
+        from dpfdi.detect.calibration import extrapolated_threshold
+
+        return extrapolated_threshold(target, float(reference), thresholds, logs)
     return float(np.interp(target, logs, thresholds))
 
 

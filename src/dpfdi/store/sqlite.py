@@ -325,6 +325,12 @@ class Store:
         rows = self._select("state", [("key = ?", key)], "key", None)
         return json.loads(rows[0]["value"]) if rows else default
 
+    def state_time(self, key: str) -> float | None:
+        """The time the value under ``key`` was checkpointed at, or ``None``."""
+        row = self._connection.execute("SELECT updated FROM state WHERE key = ?", (key,))
+        found = row.fetchone()
+        return None if found is None else float(found[0])
+
     def _migrate(self) -> None:
         """Check the file is a dpfdi store this version can read, and bring its schema up."""
         if self._pragma("user_version") == SCHEMA_VERSION:

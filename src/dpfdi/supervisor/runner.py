@@ -25,7 +25,9 @@ from dpfdi.sources.stream import Sample
 from dpfdi.store.sqlite import Store
 from dpfdi.supervisor.checkpoint import restore_supervisor, supervisor_state
 from dpfdi.supervisor.events import Event
+from dpfdi.supervisor.commands import apply_command, expire_shelves
 from dpfdi.supervisor.fleet import Fleet
+from dpfdi.supervisor.historian import historian_rows
 from dpfdi.supervisor.scheduler import Supervisor
 
 __all__ = ["RunSummary", "run"]
@@ -104,6 +106,7 @@ def run(
                     (s.time, supervisor.options.source, s.variable, s.value, s.quality, s.origin)
                     for s in supervisor.latest
                 )
+                signals.extend(historian_rows(supervisor))
         pending.extend(supervisor.drain())
         if count % checkpoint_every == 0:
             written += _commit(store, supervisor, pending, signals, count, last_record, on_event)
@@ -123,18 +126,17 @@ def _commit(
     written = 0
     with store.transaction():
         commands = store.load_state(COMMANDS_KEY, []) or []
+        now = supervisor.last_time if supervisor.last_time is not None else 0.0
         for command in commands:
-            now = supervisor.last_time if supervisor.last_time is not None else 0.0
             try:
-                supervisor.acknowledge(
-                    int(command["alarm_id"]), operator=str(command["operator"]), time=now,
-                    comment=str(command.get("comment", "")), recorded=True,
-                )
+                apply_command(supervisor, command, now)
             except DpfdiError as error:
-                supervisor.emit(now, "warning", f"acknowledgment not applied: {error}")
+                action = command.get("action", "acknowledgment")
+                supervisor.emit(now, "warning", f"{action} not applied: {error}")
         if commands:
             store.save_state(COMMANDS_KEY, [])
-            events = events + supervisor.drain()
+        expire_shelves(supervisor, now)
+        events = events + supervisor.drain()
         for event in events:
             if write_event(store, event) and on_event is not None:
                 on_event(event)

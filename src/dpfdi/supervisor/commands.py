@@ -1,0 +1,209 @@
+"""Operator actions on alarms: written to the store at once, applied by the supervisor.
+
+An action — acknowledge, shelve, unshelve, remove from service, return to service — is
+written to the store in one transaction: the alarm's row, its transition, an event naming
+the operator (with the comment, the role and the wall-clock time) and a command in the
+store's queue. ``dpfdi alarms`` and every open operator page see it at once; the
+supervisor, running now or resumed later, reads the queue when it commits and applies the
+same action to its own alarm list (:func:`apply_command`), so its next write agrees with
+the store. Several alarms are acted on together or not at all.
+
+A shelf lasts ``duration`` seconds of the supervisor's clock (the stream's time, the wall
+clock for a live source at real time); the supervisor returns expired shelves at each
+commit (:func:`expire_shelves`). With no supervisor running, the stream's clock has
+stopped, and :func:`expire_idle_shelves` ends shelves by the wall clock instead.
+"""
+
+from __future__ import annotations
+
+import time as clock
+from collections.abc import Sequence
+from datetime import UTC, datetime
+from typing import Any
+
+from dpfdi.store.sqlite import Store
+from dpfdi.supervisor.alarms import AlarmError, AlarmManager, AlarmState, AlarmTransition
+
+__all__ = [
+    "ACTIONS", "COMMANDS_KEY", "IDLE_SHELVES_KEY", "apply_command", "expire_idle_shelves",
+    "expire_shelves", "record_action", "store_time",
+]
+
+#: The store's queue of operator commands (read by :mod:`dpfdi.supervisor.runner`).
+COMMANDS_KEY = "commands"
+
+#: Checkpoint key of the supervisor, whose save time is the stream's clock.
+CHECKPOINT_KEY = "supervisor"
+
+#: Wall-clock ends of shelves made while no supervisor runs: ``{alarm id: epoch seconds}``.
+IDLE_SHELVES_KEY = "idle-shelves"
+
+#: Operator actions and what each needs: (a shelf duration, the engineer role).
+ACTIONS: dict[str, tuple[bool, bool]] = {
+    "acknowledge": (False, False),
+    "shelve": (True, True),
+    "unshelve": (False, True),
+    "remove-from-service": (False, True),
+    "return-to-service": (False, True),
+}
+
+
+def _apply(
+    manager: AlarmManager, action: str, alarm_id: int, operator: str, time: float,
+    comment: str, duration: float | None,
+) -> list[AlarmTransition]:
+    """One action on ``manager``; the transitions it caused."""
+    if action == "acknowledge":
+        return manager.acknowledge(alarm_id, operator=operator, time=time, comment=comment)
+    if action == "shelve":
+        if duration is None or not duration > 0:
+            raise AlarmError(f"alarm {alarm_id}: a shelf needs a positive duration in seconds, "
+                             f"got {duration!r}")
+        return manager.shelve(alarm_id, operator=operator, time=time, until=time + duration)
+    if action == "unshelve":
+        return manager.unshelve(alarm_id, operator=operator, time=time)
+    if action == "remove-from-service":
+        return manager.remove_from_service(alarm_id, operator=operator, time=time)
+    if action == "return-to-service":
+        return manager.return_to_service(alarm_id, operator=operator, time=time)
+    raise AlarmError(f"unknown alarm action {action!r}; expected one of {', '.join(ACTIONS)}")
+
+
+def store_time(store: Store) -> float:
+    """The supervisor's clock as the store last saw it [s].
+
+    The time of the last checkpoint, or of the latest alarm change if there is none.
+    """
+    saved = store.state_time(CHECKPOINT_KEY)
+    times = [t for a in store.alarms() for t in (a.updated_at, a.raised_at) if t is not None]
+    return max([*times, *([saved] if saved is not None else [])], default=0.0)
+
+
+def record_action(
+    store: Store, action: str, alarm_ids: Sequence[int], operator: str, *, comment: str = "",
+    duration: float | None = None, role: str | None = None, live: bool = True,
+) -> list[AlarmTransition]:
+    """Apply ``action`` to every alarm of ``alarm_ids`` in the store, all or none.
+
+    ``live``: a supervisor is running and will expire the shelves; if not, a shelf's
+    wall-clock end is kept for :func:`expire_idle_shelves`. Raises :class:`AlarmError`
+    (nothing written) when an alarm is unknown or its state does not allow the action.
+    """
+    if action not in ACTIONS:
+        raise AlarmError(f"unknown alarm action {action!r}; expected one of {', '.join(ACTIONS)}")
+    if not alarm_ids:
+        raise AlarmError(f"{action}: no alarm selected")
+    wall = datetime.now(UTC).isoformat(timespec="seconds")
+    transitions: list[AlarmTransition] = []
+    with store.transaction():
+        alarms = {a.id: a for a in store.alarms()}
+        unknown = [i for i in alarm_ids if i not in alarms]
+        if unknown:
+            known = ", ".join(str(i) for i in alarms) or "none"
+            raise AlarmError(f"no alarm {', '.join(map(str, unknown))} (alarms: {known})")
+        manager = AlarmManager.restore(snapshot(store))
+        now = store_time(store)
+        queue = list(store.load_state(COMMANDS_KEY, []) or [])
+        idle = dict(store.load_state(IDLE_SHELVES_KEY, {}) or {})
+        for alarm_id in dict.fromkeys(alarm_ids):
+            alarm = alarms[alarm_id]
+            changed = _apply(manager, action, alarm_id, operator, now, comment, duration)
+            transitions += changed
+            queue.append({"action": action, "alarm_id": alarm_id, "operator": operator,
+                          "comment": comment, "duration": duration, "at": clock.time()})
+            if action == "shelve" and not live and duration is not None:
+                idle[str(alarm_id)] = clock.time() + duration
+            elif action == "unshelve":
+                idle.pop(str(alarm_id), None)
+            store.save_alarm(manager.get(alarm_id))
+            key = f"{action}/{alarm_id}/{len(store.transitions(alarm_id))}"
+            for transition in changed:
+                store.record_transition(transition, dedupe_key=key)
+            store.append_event(
+                now, "alarm", alarm.source, f"{operator} {_past(action)} alarm {alarm_id}",
+                sensor=alarm.sensor, dedupe_key=key,
+                data={"operator": operator, "role": role, "comment": comment, "action": action,
+                      "duration": duration, "wall_time": wall,
+                      **({"transition": changed[0].to_dict()} if changed else {})},
+            )
+        store.save_state(COMMANDS_KEY, queue)
+        store.save_state(IDLE_SHELVES_KEY, idle)
+    return transitions
+
+
+def expire_idle_shelves(store: Store, wall_now: float | None = None) -> list[AlarmTransition]:
+    """End, by the wall clock, the shelves made while no supervisor runs.
+
+    The shelve command leaves the queue with its end, so a supervisor resumed later
+    does not shelve the alarm again.
+    """
+    wall_now = clock.time() if wall_now is None else wall_now
+    idle = store.load_state(IDLE_SHELVES_KEY, {}) or {}
+    if not any(float(end) <= wall_now for end in idle.values()):
+        return []
+    transitions: list[AlarmTransition] = []
+    with store.transaction():
+        idle = dict(store.load_state(IDLE_SHELVES_KEY, {}) or {})
+        due = {int(i) for i, end in idle.items() if float(end) <= wall_now}
+        manager = AlarmManager.restore(snapshot(store))
+        for alarm_id in sorted(due):
+            idle.pop(str(alarm_id), None)
+            alarm = store.alarm(alarm_id)
+            if alarm is None or alarm.state is not AlarmState.SHELVED:
+                continue
+            changed = manager.tick(float(alarm.shelved_until or 0.0))
+            changed = [t for t in changed if t.alarm_id == alarm_id]
+            store.save_alarm(manager.get(alarm_id))
+            key = f"shelf-expiry/{alarm_id}/{len(store.transitions(alarm_id))}"
+            for transition in changed:
+                store.record_transition(transition, dedupe_key=key)
+                store.append_event(transition.time, "alarm", alarm.source, transition.reason,
+                                   sensor=alarm.sensor, dedupe_key=key,
+                                   data={"transition": transition.to_dict()})
+            transitions += changed
+        queue = [c for c in store.load_state(COMMANDS_KEY, []) or []
+                 if not (c.get("action") == "shelve" and int(c["alarm_id"]) in due)]
+        store.save_state(COMMANDS_KEY, queue)
+        store.save_state(IDLE_SHELVES_KEY, idle)
+    return transitions
+
+
+def apply_command(supervisor: Any, command: dict[str, Any], time: float) -> None:
+    """Apply one queued command to a running supervisor (or fleet), silently.
+
+    The command's transition and event are in the store already (written by
+    :func:`record_action` or ``dpfdi ack``); an acknowledgment also tells the
+    scheduler that the repair is done.
+    """
+    action = str(command.get("action", "acknowledge"))
+    alarm_id = int(command["alarm_id"])
+    operator = str(command["operator"])
+    if action == "acknowledge":
+        supervisor.acknowledge(alarm_id, operator=operator, time=time,
+                               comment=str(command.get("comment", "")), recorded=True)
+        return
+    duration = command.get("duration")
+    _apply(supervisor.alarms, action, alarm_id, operator, time, "",
+           None if duration is None else float(duration))
+
+
+def expire_shelves(supervisor: Any, time: float) -> None:
+    """Return the shelves of a running supervisor that ended by ``time``, as events."""
+    for transition in supervisor.alarms.tick(time):
+        alarm = supervisor.alarms.get(transition.alarm_id)
+        owner = getattr(supervisor, "supervisors", {}).get(alarm.source, supervisor)
+        owner.emit(time, "alarm", transition.reason, sensor=alarm.sensor,
+                   transition=transition.to_dict())
+
+
+def snapshot(store: Store) -> dict[str, Any]:
+    """The store's alarms as an :class:`AlarmManager` snapshot."""
+    alarms = store.alarms()
+    return {"version": 1, "next_id": max((a.id for a in alarms), default=0) + 1,
+            "alarms": [a.to_dict() for a in alarms]}
+
+
+def _past(action: str) -> str:
+    return {"acknowledge": "acknowledged", "shelve": "shelved", "unshelve": "unshelved",
+            "remove-from-service": "removed from service",
+            "return-to-service": "returned to service"}[action]

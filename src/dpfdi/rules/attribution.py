@@ -178,8 +178,8 @@ def attribute(
     >>> second = load + rng.normal(0, 1, 400)
     >>> second[300:] += 8.0                                 # a bias on the second twin
     >>> path = attribute(first, second, 300)
-    >>> path[-1].verdict
-    'second'
+    >>> next(k for k, a in enumerate(path) if a.decided), path[2].verdict
+    (2, 'second')
     """
     settings = settings or AttributionSettings()
     first = np.asarray(first, dtype=float)

@@ -55,14 +55,17 @@ class ResidualStream:
         self.index = 0
         self._sum = 0.0
         self._valid = True
-        #: Stage 1 on kernels: the last samples' noise weights, and the last blocks' means
+        #: Stage 1 on kernels: the last samples' noise weights (normaliser, A, C, D; the
+        #: parameter gradient, zeros for samples without one), and the last blocks' means
         #: and covariance rows; stage 2: the last stage-1 values.
-        self._weights: list[deque[Any]] = [deque() for _ in range(5)]
+        self._weights = np.zeros((4, 0))
+        self._gradient: FloatArray | None = None
+        self._size: int | None = None
         self._smoother: GaussianSmoother | None = None
         self._covariance: FloatArray | None = None
         self._means: deque[float] = deque(maxlen=NOISE_ORDER + 1)
-        self._rows: deque[list[float]] = deque(maxlen=NOISE_ORDER + 1)
-        self._gradients: deque[list[float] | None] = deque(maxlen=NOISE_ORDER + 1)
+        self._rows: deque[FloatArray] = deque(maxlen=NOISE_ORDER + 1)
+        self._gradients: deque[FloatArray | None] = deque(maxlen=NOISE_ORDER + 1)
         #: The parameter filter's memory (information matrix and vector), None: the prior.
         self._information: FloatArray | None = None
         self._vector: FloatArray | None = None
@@ -77,21 +80,43 @@ class ResidualStream:
     ) -> ResidualAlarm | None:
         """Consume samples (with their noise ``weights`` when the whitener's stage 1 needs
         them); return the alarm if it happens in them (it latches)."""
+        values = np.asarray(values, dtype=float)
+        valid = np.asarray(valid, dtype=bool)
+        kernels = self.whitener.noise == "kernels"
+        block = self.whitener.block
         raised = None
-        if self.whitener.noise == "kernels":
-            self._remember(weights, len(values))
-        for value, ok in zip(np.asarray(values, dtype=float), valid, strict=True):
-            self._sum += float(value) if ok else 0.0
-            self._valid &= bool(ok) and math.isfinite(float(value))
-            self.index += 1
-            if self.index % self.whitener.block:
-                continue
-            mean = self._sum / self.whitener.block if self._valid else math.nan
-            self._sum, self._valid = 0.0, True
-            alarm = self._block(mean)
-            if alarm is not None and raised is None:
-                raised = alarm
+        position, count = 0, len(values)
+        while position < count:
+            # Up to the end of the current block: stage 1 sees the samples up to it alone.
+            stop = min(count, position + block - self.index % block)
+            piece, ok = values[position:stop], valid[position:stop]
+            if kernels:
+                self._remember(None if weights is None else weights.piece(position, stop),
+                               stop - position)
+            for value, good in zip(piece.tolist(), ok.tolist(), strict=True):
+                self._sum += value if good else 0.0
+                self._valid = self._valid and good and math.isfinite(value)
+            self.index += stop - position
+            position = stop
+            if self.index % block == 0:
+                alarm = self._end_block()
+                if alarm is not None and raised is None:
+                    raised = alarm
         return raised
+
+    def push_one(self, value: float, valid: bool) -> ResidualAlarm | None:
+        """Consume one sample of a residual whose stage 1 needs no noise weights."""
+        self._sum += value if valid else 0.0
+        self._valid = self._valid and valid and math.isfinite(value)
+        self.index += 1
+        if self.index % self.whitener.block:
+            return None
+        return self._end_block()
+
+    def _end_block(self) -> ResidualAlarm | None:
+        mean = self._sum / self.whitener.block if self._valid else math.nan
+        self._sum, self._valid = 0.0, True
+        return self._block(mean)
 
     def _remember(self, weights: NoiseWeights | None, count: int) -> None:
         """Keep the last samples' weights (zeros for samples pushed without)."""
@@ -102,20 +127,27 @@ class ResidualStream:
         if weights is not None and self._smoother is None:
             self._smoother = weights.smoother
             blocks = window_blocks(weights.smoother, self.whitener.block, NOISE_ORDER)
-            size = blocks * self.whitener.block
-            self._weights = [deque(memory, maxlen=size) for memory in self._weights]
+            self._size = blocks * self.whitener.block
         if weights is None:
-            for memory in self._weights[:4]:
-                memory.extend([0.0] * count)
-            self._weights[4].extend([None] * count)
-            return
-        for memory, series in zip(self._weights, (weights.normaliser, weights.smooth,
-                                                  weights.cross, weights.derivative), strict=False):
-            memory.extend(np.asarray(series, dtype=float).tolist())
-        if weights.gradient is None:
-            self._weights[4].extend([None] * count)
+            new = np.zeros((4, count))
         else:
-            self._weights[4].extend(np.asarray(weights.gradient, dtype=float).tolist())
+            new = np.array([weights.normaliser, weights.smooth, weights.cross,
+                            weights.derivative], dtype=float)
+        known = self._weights.shape[1]
+        self._weights = np.concatenate([self._weights, new], axis=1)
+        gradient = None if weights is None else weights.gradient
+        if gradient is not None or self._gradient is not None:
+            width = (self._gradient.shape[1] if self._gradient is not None
+                     else np.shape(gradient)[1])
+            if self._gradient is None:
+                self._gradient = np.zeros((known, width))
+            added = np.zeros((count, width)) if gradient is None else np.asarray(
+                gradient, dtype=float)
+            self._gradient = np.concatenate([self._gradient, added])
+        if self._size is not None and self._weights.shape[1] > self._size:
+            self._weights = self._weights[:, -self._size :]
+            if self._gradient is not None:
+                self._gradient = self._gradient[-self._size :]
 
     def _stage_one(self, mean: float) -> float:
         """Stage 1 of the block that just ended, as :meth:`Whitener.transform` computes it."""
@@ -128,23 +160,22 @@ class ResidualStream:
             if math.isfinite(mean):
                 raise ValueError("this residual's whitener needs its noise weights")
             # Blocks before any weights arrived hold no reading: no covariance either.
-            self._rows.append([0.0] * (NOISE_ORDER + 1))
+            self._rows.append(np.zeros(NOISE_ORDER + 1))
             self._means.append(mean)
             self._gradients.append(None)
             return math.nan
-        normaliser, smooth, cross, derivative = (np.array(m) for m in self._weights[:4])
+        normaliser, smooth, cross, derivative = self._weights
         gradient = None
         if self._covariance is not None:
-            width = len(self._covariance)
-            gradient = np.array([[0.0] * width if g is None else g for g in self._weights[4]])
+            gradient = (np.zeros((len(normaliser), len(self._covariance)))
+                        if self._gradient is None else self._gradient)
         weights = NoiseWeights(normaliser, smooth, cross, derivative, self._smoother,
                                gradient, self._covariance)
         block = self.whitener.block
-        row = covariance_rows(weights, block, NOISE_ORDER, last=True)[-1]
-        self._rows.append([float(x) for x in row])
+        self._rows.append(covariance_rows(weights, block, NOISE_ORDER, last=True)[-1])
         self._means.append(mean)
         means = gradient_means(weights.piece(len(weights) - block, len(weights)), block)
-        self._gradients.append(None if means is None else [float(x) for x in means[0]])
+        self._gradients.append(None if means is None else means[0])
         if len(self._rows) <= NOISE_ORDER:
             return math.nan
         extra = None
@@ -213,10 +244,12 @@ class ResidualStream:
         """JSON-ready memory."""
         return {
             "index": self.index, "sum": self._sum, "valid": self._valid,
-            "weights": [list(memory) for memory in self._weights],
+            "weights": self._weights.tolist(),
+            "gradient": None if self._gradient is None else self._gradient.tolist(),
+            "size": self._size,
             "means": [x if math.isfinite(x) else None for x in self._means],
-            "rows": [list(row) for row in self._rows],
-            "gradients": list(self._gradients),
+            "rows": [row.tolist() for row in self._rows],
+            "gradients": [None if g is None else g.tolist() for g in self._gradients],
             "covariance": None if self._covariance is None else np.asarray(
                 self._covariance).tolist(),
             "information": None if self._information is None else self._information.tolist(),
@@ -231,15 +264,17 @@ class ResidualStream:
         """Restore :meth:`get_state` output."""
         self.index = int(state["index"])
         self._sum = float(state["sum"])
-        for memory, values in zip(self._weights, state.get("weights", [[]] * 5), strict=True):
-            memory.clear()
-            memory.extend(values)
+        self._weights = np.array(state["weights"], dtype=float).reshape(4, -1)
+        gradient = state.get("gradient")
+        self._gradient = None if gradient is None else np.array(gradient, dtype=float)
+        self._size = state.get("size")
         self._means.clear()
         self._means.extend(math.nan if x is None else float(x) for x in state.get("means", []))
         self._rows.clear()
-        self._rows.extend([float(x) for x in row] for row in state.get("rows", []))
+        self._rows.extend(np.array(row, dtype=float) for row in state.get("rows", []))
         self._gradients.clear()
-        self._gradients.extend(state.get("gradients", []))
+        self._gradients.extend(None if g is None else np.array(g, dtype=float)
+                               for g in state.get("gradients", []))
         arrays = {key: None if state.get(key) is None else np.array(state[key], dtype=float)
                   for key in ("covariance", "information", "vector")}
         self._covariance = arrays["covariance"]

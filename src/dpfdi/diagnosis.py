@@ -14,6 +14,15 @@ from dpfdi.errors import InputDataError, ModelFileError
 from dpfdi.identify.model import IdentifiedModel
 from dpfdi.redundancy.groups import evaluate_groups
 from dpfdi.redundancy.system import THRUSTER, System
+from dpfdi.rules.attribution import (
+    Attribution,
+    AttributionSettings,
+    attribute,
+    attributed_matrix,
+    block_means,
+    references,
+    twin_sets,
+)
 from dpfdi.rules.decision import decide
 from dpfdi.rules.devices import compare_twins, freeze_alarms
 from dpfdi.rules.fault_identification import FaultEstimate, identify_fault
@@ -72,6 +81,8 @@ class _Evidence:
     pairs: dict[tuple[int, int], ResidualVerdict]
     twins: dict[str, ResidualVerdict]
     frozen: dict[str, int]
+    values: np.ndarray | None = None
+    valid: np.ndarray | None = None
 
     def matrix(self, groups: int, index: int) -> np.ndarray:
         m = np.ones((groups, groups), dtype=np.int8)
@@ -118,7 +129,10 @@ def diagnose(
             f"the model (system {model.system!r}, parameters {', '.join(model.parameter_names)}) "
             f"does not belong to the system {system.name!r}"
         )
-    evidence = _gather(table, model, system, settings)
+    sets = twin_sets(system) if settings.unmeasured_load else None
+    evidence = _gather(table, model, system, settings, sets)
+    if sets is not None:
+        return _diagnose_under_load(table, model, system, settings, evidence, sets)
     names = tuple(g.name for g in system.groups)
     time = evidence.time
     events = evidence.events()
@@ -174,11 +188,148 @@ def diagnose(
     )
 
 
+def _diagnose_under_load(
+    table: pd.DataFrame, model: IdentifiedModel, system: System, settings: DetectionSettings,
+    evidence: _Evidence, sets: list[tuple[int, int]],
+) -> Diagnosis:
+    """The diagnosis when the load between the functions moves unmeasured.
+
+    Detection is by the twins alone (twin groups, twin devices, freeze tests);
+    at each block from the first alarm to the horizon the twin sets that parted
+    are attributed (:func:`~dpfdi.rules.attribution.attribute`) and the rule matrix
+    built from them goes through the same :func:`~dpfdi.rules.decision.decide`.
+    """
+    names = tuple(g.name for g in system.groups)
+    time = evidence.time
+    events = evidence.events()
+    if not events:
+        return Diagnosis(
+            "healthy", names, np.ones((len(names), len(names)), dtype=int).tolist(),
+            explanation="no test alarmed: every pair of twin groups and every pair of twins "
+            "agreed (pairs of different functions carry the unmeasured load)",
+            statistics=_statistics(evidence, names, len(time) - 1),
+        )
+    block = model_block(model.sample_rate)
+    tracks = _Attributions(system, evidence, sets, block)
+    first = events[0]
+    detected_at = float(time[first])
+    horizon = int(np.searchsorted(time, detected_at + settings.horizon, side="right")) - 1
+    horizon = min(horizon, len(time) - 1)
+    checkpoints = sorted({e for e in events if e <= horizon}
+                         | set(range(first - first % block + block - 1, horizon + 1, block)))
+    verdicts: dict[int, Attribution] = {}
+    for index in checkpoints:
+        pairs = {frozenset((d, system.twins[d])) for d, v in evidence.twins.items()
+                 if not v.consistent_at(index)}
+        frozen = evidence.frozen_by(index)
+        parted, verdicts = tracks.at(index)
+        matrix = attributed_matrix(len(names), sets, parted, verdicts)
+        decision = decide(system, matrix, pairs, frozen)
+        if decision.status == "isolated" and decision.device is not None:
+            g = decision.group if decision.group is not None else 0
+            reason = decision.reason
+            verdict = next((verdicts[s] for s in parted if verdicts.get(s) and g in
+                            next(p for p in sets if p[0] == s)), None)
+            if verdict is not None and verdict.decided:
+                first_group, second_group = next(p for p in sets if g in p)
+                reason += "; " + verdict.describe(names[first_group], names[second_group])
+            return _isolated(
+                table, model, system, evidence, index, g, decision.device, detected_at,
+                reason, matrix,
+            )
+        stuck = [s for s in parted if verdicts.get(s) and verdicts[s].verdict == "neither"]
+        if decision.status == "ambiguous" or stuck:
+            candidates = decision.candidates or tuple(sorted(_moved(evidence, index)))
+            first_group, second_group = next(p for p in sets if p[0] == stuck[0]) if stuck \
+                else (decision.group or 0, decision.group or 0)
+            reason = decision.reason or verdicts[stuck[0]].describe(
+                names[first_group], names[second_group])
+            return Diagnosis(
+                "ambiguous", names, matrix.tolist(), None, None, detected_at,
+                float(time[index]), candidates, explanation=reason,
+                statistics=_statistics(evidence, names, index, verdicts, sets),
+            )
+    parted, verdicts = tracks.at(horizon)
+    matrix = attributed_matrix(len(names), sets, parted, verdicts)
+    reasons = [verdicts[s].describe(names[s], names[t]) for s, t in sets if s in verdicts]
+    return Diagnosis(
+        "ambiguous", names, matrix.tolist(), None, None, detected_at, None,
+        tuple(sorted(_moved(evidence, horizon))),
+        explanation="no single device explains the evidence within the horizon"
+        + (": " + "; ".join(reasons) if reasons else ""),
+        statistics=_statistics(evidence, names, horizon, verdicts, sets),
+    )
+
+
+def model_block(sample_rate: float) -> int:
+    """Samples per block of the attribution: one second's worth.
+
+    >>> model_block(10.0)
+    10
+    """
+    return max(1, int(round(sample_rate)))
+
+
+def _moved(evidence: _Evidence, index: int) -> set[str]:
+    return evidence.disagreeing(index)
+
+
+class _Attributions:
+    """Each twin set's attribution at any raw index, from its first twin alarm on."""
+
+    def __init__(
+        self, system: System, evidence: _Evidence, sets: list[tuple[int, int]], block: int
+    ) -> None:
+        assert evidence.values is not None and evidence.valid is not None
+        self.sets = sets
+        self.block = block
+        self.since: dict[int, tuple[int, int]] = {}
+        self.paths: dict[int, list[Attribution]] = {}
+        other = references(system, sets)
+        for first, second in sets:
+            alarms = []
+            pair = evidence.pairs.get((first, second))
+            if pair is not None and pair.alarm_index is not None:
+                alarms.append((pair.alarm_index, pair.change_index or pair.alarm_index))
+            devices = set(system.groups[first].devices) | set(system.groups[second].devices)
+            for device in devices:
+                verdict = evidence.twins.get(device)
+                if verdict is not None and verdict.alarm_index is not None:
+                    alarms.append((verdict.alarm_index,
+                                   verdict.change_index or verdict.alarm_index))
+                if device in evidence.frozen:
+                    alarms.append((evidence.frozen[device], evidence.frozen[device]))
+            if not alarms:
+                continue
+            alarm, change = min(alarms)
+            self.since[first] = (alarm, change)
+            a, b = other[first]
+            reference = (evidence.values[a] + evidence.values[b]) / 2.0
+            u = block_means(evidence.values[first] - reference, evidence.valid, block)
+            v = block_means(evidence.values[second] - reference, evidence.valid, block)
+            self.paths[first] = attribute(u, v, change // block, AttributionSettings())
+
+    def at(self, index: int) -> tuple[set[int], dict[int, Attribution]]:
+        parted = {s for s, (alarm, _) in self.since.items() if alarm <= index}
+        verdicts = {}
+        for s in parted:
+            onset = self.since[s][1] // self.block
+            known = (index + 1) // self.block - 1   # the last complete block
+            k = known - onset
+            path = self.paths[s]
+            if 0 <= k < len(path):
+                verdicts[s] = path[k]
+        return parted, verdicts
+
+
 def _gather(
-    table: pd.DataFrame, model: IdentifiedModel, system: System, settings: DetectionSettings
+    table: pd.DataFrame, model: IdentifiedModel, system: System, settings: DetectionSettings,
+    sets: list[tuple[int, int]] | None = None,
 ) -> _Evidence:
     outputs = evaluate_groups(table, model, system)
     pairs = list(combinations(range(len(system.groups)), 2))
+    if sets is not None:
+        pairs = [pair for pair in pairs if pair in sets]
     devices = system.instruments
     tests = len(pairs) * len(RESIDUAL_TESTS) + len(devices)
     run_length = settings.test_run_length(tests, model.sample_rate)
@@ -191,12 +342,13 @@ def _gather(
         )
     twins = compare_twins(table, model, devices, system.twins, run_length)
     frozen = freeze_alarms(table, model, devices, run_length)
-    return _Evidence(outputs.time, verdicts, twins, frozen)
+    return _Evidence(outputs.time, verdicts, twins, frozen, outputs.values, outputs.valid)
 
 
 def _isolated(
     table: pd.DataFrame, model: IdentifiedModel, system: System, evidence: _Evidence,
     index: int, g: int, device: str, detected_at: float, reason: str,
+    matrix: np.ndarray | None = None,
 ) -> Diagnosis:
     names = tuple(grp.name for grp in system.groups)
     group = system.groups[g]
@@ -211,15 +363,19 @@ def _isolated(
             frozen_index=evidence.frozen.get(device),
             detected_index=verdict.alarm_index if verdict else index,
         )
+    shown = evidence.matrix(len(names), index) if matrix is None else matrix
     return Diagnosis(
-        "isolated", names, evidence.matrix(len(names), index).tolist(), group.name, device,
+        "isolated", names, shown.tolist(), group.name, device,
         detected_at, float(evidence.time[index]), (device,), fault,
         explanation=reason,
         statistics=_statistics(evidence, names, index),
     )
 
 
-def _statistics(evidence: _Evidence, names: tuple[str, ...], index: int) -> dict[str, Any]:
+def _statistics(
+    evidence: _Evidence, names: tuple[str, ...], index: int,
+    verdicts: dict[int, Attribution] | None = None, sets: list[tuple[int, int]] | None = None,
+) -> dict[str, Any]:
     """The test statistics behind each matrix entry and each twin comparison at ``index``."""
 
     def describe(verdict: ResidualVerdict) -> dict[str, Any]:
@@ -235,6 +391,14 @@ def _statistics(evidence: _Evidence, names: tuple[str, ...], index: int) -> dict
         "pairs": {f"{names[i]}|{names[j]}": describe(v) for (i, j), v in evidence.pairs.items()},
         "twins": {device: describe(v) for device, v in evidence.twins.items()},
         "frozen": {d: float(evidence.time[i]) for d, i in evidence.frozen.items()},
+        **({"attribution": {
+            f"{names[s]}|{names[t]}": {
+                "verdict": verdicts[s].verdict,
+                "split": None if np.isnan(verdicts[s].gamma) else round(verdicts[s].gamma, 3),
+                "separation": round(verdicts[s].separation, 2),
+            }
+            for s, t in sets if s in verdicts
+        }} if verdicts and sets else {}),
     }
 
 

@@ -27,6 +27,13 @@ class DetectionSettings:
     horizon : float
         After the first inconsistency, how long the rule matrix may take to show a
         single group's pattern before the verdict is "ambiguous" [s].
+    unmeasured_load : bool
+        The load between the two model functions moves with an input no instrument
+        measures (a thruster's inflow at sea). Pairs of groups of different functions
+        then detect nothing: a sensor fault is detected where it parts twins, and the
+        functional relation only tells which twin, by
+        :func:`~dpfdi.rules.attribution.attribute`. Applies to systems of two
+        functions whose every group has a twin group; others keep every pair's tests.
 
     Examples
     --------
@@ -38,6 +45,7 @@ class DetectionSettings:
     false_alarm_interval: float = 90 * DAY
     run_length: float | None = None
     horizon: float = 120.0
+    unmeasured_load: bool = True
 
     def __post_init__(self) -> None:
         if self.false_alarm_interval <= 0:

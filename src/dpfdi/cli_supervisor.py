@@ -25,27 +25,6 @@ __all__ = ["register", "supervised_system"]
 console = Console()
 
 
-def _variables_from_twins(twins: dict[str, str]) -> dict[str, tuple[str, ...]]:
-    """Group instruments linked by twin relations into variables named by their first member."""
-    variables: dict[str, tuple[str, ...]] = {}
-    seen: set[str] = set()
-    for device in twins:
-        if device in seen:
-            continue
-        members = [device]
-        frontier = [device]
-        while frontier:
-            current = frontier.pop()
-            for a, b in twins.items():
-                for x, y in ((a, b), (b, a)):
-                    if x == current and y not in members:
-                        members.append(y)
-                        frontier.append(y)
-        seen.update(members)
-        variables[device] = tuple(members)
-    return variables
-
-
 def _load(config_path: Path | None) -> Any:
     from dpfdi.configuration import default_config, load_config
 
@@ -53,16 +32,8 @@ def _load(config_path: Path | None) -> Any:
 
 
 def supervised_system(config: Any) -> Any:
-    """The configuration's system, with its variables (from the twins) and notes."""
-    from dpfdi.redundancy.system import THRUSTER
-
-    system = config.system()
-    if system.name == THRUSTER.name and system.parameter_names == THRUSTER.parameter_names:
-        return replace(system, variables=THRUSTER.variables, notes=THRUSTER.notes,
-                       priors=THRUSTER.priors)
-    if not system.variables:
-        return replace(system, variables=_variables_from_twins(dict(system.twins)))
-    return system
+    """The configuration's system (kept for callers of the former name)."""
+    return config.system()
 
 
 def _simulated(profile: str, duration: float, seed: int, faults: list[str]) -> Callable[
@@ -123,31 +94,20 @@ def register(app: typer.Typer, user_errors: Callable[[Any], Any]) -> None:
         from dpfdi.store.sqlite import Store
         from dpfdi.supervisor.fleet import Fleet
         from dpfdi.supervisor.runner import run
-        from dpfdi.supervisor.scheduler import Supervisor, SupervisorOptions
+        from dpfdi.supervisor.scheduler import Supervisor
 
         plant = _load(config)
-        system = supervised_system(plant)
         factor = _speed(speed)
         names = thruster_names(thrusters, plant, vessel)
         columns = fleet_columns({i.column: i.name for i in plant.instruments}, names)
         models = load_models(model or [], names)
-        ranges = {i.name: i.range for i in plant.instruments if i.valid_range is not None}
-        options = SupervisorOptions(
-            source=plant.plant.name,
-            confirmation_time=confirmation,
-            communication_timeout=plant.communication_timeout,
-            priorities={k.replace("_", "-"): v for k, v in plant.priorities.items()},
-            ranges=ranges,
-            units={i.name: i.unit for i in plant.instruments},
-            tracking=_tracking(plant, tracking, bool(names)),
+        supervisor: Supervisor | Fleet = (
+            Fleet.from_config(plant, models, names, confirmation_time=confirmation,
+                              tracking=tracking)
+            if names else
+            Supervisor.from_config(plant, models.get(""), confirmation_time=confirmation,
+                                   tracking=tracking)
         )
-        supervisor: Any = Supervisor(system, models.get(""), plant.detection(), options)
-        if names:
-            supervisor = Fleet({
-                name: Supervisor(system, models.get(name, models.get("")), plant.detection(),
-                                 replace(options, source=name))
-                for name in names
-            })
         simulated = (vessel_samples(duration, seed, fault or [], weather) if vessel
                      else _simulated("", duration, seed, fault or []))
         raw = open_source(source, list(columns), simulated)
@@ -271,17 +231,6 @@ class _SignalWriter:
 
     def close(self) -> None:
         self._handle.close()
-
-
-def _tracking(plant: Any, option: bool | None, vessel: bool) -> Any:
-    """On-line identification: ``--tracking``/``--no-tracking``, else the configuration's."""
-    from dpfdi.supervisor.tracking import TrackingOptions
-
-    if option is None:
-        return plant.tracking_options(default=vessel)
-    if not option:
-        return None
-    return plant.tracking.options() if plant.tracking is not None else TrackingOptions()
 
 
 def _existing(db: Path) -> Path:

@@ -11,6 +11,7 @@ from __future__ import annotations
 import re
 import tomllib
 from collections.abc import Iterable
+from dataclasses import replace
 
 import pandas as pd
 from pydantic import Field, ValidationError, model_validator
@@ -18,6 +19,7 @@ from pydantic import Field, ValidationError, model_validator
 from dpfdi.configuration.messages import toml_message, validation_message
 from dpfdi.configuration.sections import (
     IDENTIFIER,
+    SIMULATORS,
     AlarmSection,
     DetectionSection,
     FunctionSection,
@@ -32,8 +34,10 @@ from dpfdi.configuration.sections import (
 )
 from dpfdi.detect.settings import DAY, DetectionSettings
 from dpfdi.errors import ConfigError
+from dpfdi.opcua.section import OpcUaSection
 from dpfdi.redundancy.system import Group, System
 from dpfdi.supervisor.alarms import Priority
+from dpfdi.supervisor.scheduler import SupervisorOptions
 from dpfdi.supervisor.tracking import TrackingOptions
 
 __all__ = ["PlantConfig"]
@@ -68,10 +72,12 @@ class PlantConfig(Section):
     alarms: AlarmSection = AlarmSection()
     vessel: VesselSection | None = None
     tracking: TrackingSection | None = None
+    opcua: OpcUaSection | None = None
 
     @model_validator(mode="after")
     def _references(self) -> PlantConfig:
         problems = _instrument_problems(self.instruments) + _group_problems(self)
+        problems += _simulation_problems(self)
         if problems:
             raise Problems(*problems)
         return self
@@ -96,12 +102,15 @@ class PlantConfig(Section):
             raise ConfigError(validation_message(error, cls, source)) from None
 
     def system(self) -> System:
-        """The supervised system: functions, groups, twins, noise.
+        """The supervised system: functions, groups, twins, noise, variables.
 
         Only instruments without a twin pass their declared noise on: identification
         estimates a twinned instrument's noise from the difference with its twin.
+        Instruments linked by twin relations measure one variable, named by the first.
         """
-        return System(
+        from dpfdi.redundancy.system import THRUSTER
+
+        system = System(
             name=self.plant.name,
             functions={
                 name: function.build(f"functions.{name}.expression")
@@ -113,6 +122,49 @@ class PlantConfig(Section):
                 i.name: i.noise for i in self.instruments if i.twin is None and i.noise is not None
             },
         )
+        if system.name == THRUSTER.name and system.parameter_names == THRUSTER.parameter_names:
+            return replace(system, variables=THRUSTER.variables, notes=THRUSTER.notes,
+                           priors=THRUSTER.priors)
+        return replace(system, variables=_variables_from_twins(dict(system.twins)))
+
+    def supervisor_options(
+        self,
+        *,
+        source: str | None = None,
+        confirmation_time: float = 60.0,
+        tracking: bool | None = None,
+        vessel: bool = False,
+    ) -> SupervisorOptions:
+        """How the supervisor of this plant runs.
+
+        Parameters
+        ----------
+        source
+            Name in events and alarms (default: the ``[system]`` name).
+        confirmation_time
+            Seconds every test must stay consistent before supervision starts.
+        tracking
+            On-line identification on or off; ``None`` takes the ``[tracking]`` table,
+            and without one it is on for the thrusters of a vessel (``vessel``).
+        vessel
+            The plant is one thruster of a vessel.
+        """
+        return SupervisorOptions(
+            source=source if source is not None else self.plant.name,
+            confirmation_time=confirmation_time,
+            communication_timeout=self.communication_timeout,
+            priorities={k.replace("_", "-"): v for k, v in self.priorities.items()},
+            ranges={i.name: i.range for i in self.instruments},
+            units={i.name: i.unit for i in self.instruments},
+            tracking=self._tracking(tracking, vessel),
+        )
+
+    def _tracking(self, option: bool | None, vessel: bool) -> TrackingOptions | None:
+        if option is None:
+            return self.tracking_options(default=vessel)
+        if not option:
+            return None
+        return self.tracking.options() if self.tracking is not None else TrackingOptions()
 
     def detection(self) -> DetectionSettings:
         """The false-alarm target and the isolation horizon."""
@@ -145,6 +197,48 @@ class PlantConfig(Section):
     def rename_columns(self, table: pd.DataFrame) -> pd.DataFrame:
         """The recording with its columns renamed to instrument names."""
         return table.rename(columns={i.column: i.name for i in self.instruments})
+
+
+def _variables_from_twins(twins: dict[str, str]) -> dict[str, tuple[str, ...]]:
+    """Instruments linked by twin relations, as variables named by their first member.
+
+    >>> _variables_from_twins({"a": "b", "b": "a"})
+    {'a': ('a', 'b')}
+    """
+    variables: dict[str, tuple[str, ...]] = {}
+    seen: set[str] = set()
+    for device in twins:
+        if device in seen:
+            continue
+        members = [device]
+        frontier = [device]
+        while frontier:
+            current = frontier.pop()
+            for a, b in twins.items():
+                for x, y in ((a, b), (b, a)):
+                    if x == current and y not in members:
+                        members.append(y)
+                        frontier.append(y)
+        seen.update(members)
+        variables[device] = tuple(members)
+    return variables
+
+
+def _simulation_problems(config: PlantConfig) -> Found:
+    simulator = config.plant.simulator
+    if simulator is None:
+        return []
+    signals = SIMULATORS[simulator]
+    found: Found = []
+    for k, instrument in enumerate(config.instruments):
+        where: Location = ("instruments", k, "signal")
+        if instrument.signal is None:
+            found.append((where, f"required with simulator = {simulator!r}: the signal it "
+                          f"reads, one of {', '.join(signals)}"))
+        elif instrument.signal not in signals:
+            found.append((where, f"the {simulator} simulation has no signal "
+                          f"{instrument.signal!r}; it has {', '.join(signals)}"))
+    return found
 
 
 def _listed(names: Iterable[str]) -> str:

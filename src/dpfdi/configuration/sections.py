@@ -35,6 +35,7 @@ __all__ = [
     "PrioritySection",
     "Problems",
     "Section",
+    "SIMULATORS",
     "SystemSection",
 ]
 
@@ -71,12 +72,25 @@ class Section(BaseModel):
     model_config = ConfigDict(extra="forbid", strict=True, frozen=True, allow_inf_nan=False)
 
 
+#: The plants dpfdi can simulate (``[system] simulator``), and the signals each gives.
+SIMULATORS: dict[str, tuple[str, ...]] = {
+    "thruster": ("setpoint", "torque", "speed", "surge", "thrust", "propeller_torque",
+                 "current", "voltage"),
+    "pump": ("speed", "flow", "pressure", "temperature", "shaft_power", "current", "voltage"),
+}
+
+
 class SystemSection(Section):
-    """``[system]``: name, sample rate [Hz] and description."""
+    """``[system]``: name, sample rate [Hz], description and simulator.
+
+    ``simulator`` names the built-in simulation of this plant (``dpfdi simulate``);
+    a plant that is only recorded has none.
+    """
 
     name: str = Field(min_length=1)
     sample_rate: float = Field(default=10.0, gt=0)
     description: str = ""
+    simulator: Literal["thruster", "pump"] | None = None
 
 
 class InstrumentSection(Section):
@@ -84,7 +98,8 @@ class InstrumentSection(Section):
 
     ``noise`` is the standard deviation of the reading's noise in ``unit``; it may be
     left out when the instrument has a twin, since identification estimates it from
-    the difference of the two.
+    the difference of the two. ``signal`` is the simulated plant's signal the
+    instrument reads (with ``[system] simulator``).
     """
 
     name: Identifier
@@ -95,6 +110,7 @@ class InstrumentSection(Section):
     valid_range: list[float] = Field(min_length=2, max_length=2)
     sample_rate: float | None = Field(default=None, gt=0)
     twin: str | None = None
+    signal: Identifier | None = None
 
     @model_validator(mode="before")
     @classmethod

@@ -10,12 +10,13 @@ thruster instrument, prefixed by the thruster's name: ``T1.ia``, ``T2.n_r``.
 from __future__ import annotations
 
 import math
-from collections.abc import Mapping
+from collections.abc import Mapping, Sequence
 from typing import Any
 
+from dpfdi.identify.model import IdentifiedModel
 from dpfdi.supervisor.alarms import AlarmManager
 from dpfdi.supervisor.events import Event
-from dpfdi.supervisor.scheduler import Supervisor, SupervisorOptions
+from dpfdi.supervisor.scheduler import PlantDescription, Supervisor, SupervisorOptions
 from dpfdi.supervisor.validated import ValidatedSignal
 
 __all__ = ["Fleet", "split_reading"]
@@ -66,9 +67,36 @@ class Fleet:
             for name, s in self.supervisors.items() for v in s.latest
         ]
 
+    @classmethod
+    def from_config(
+        cls,
+        config: PlantDescription,
+        models: Mapping[str, IdentifiedModel | None],
+        names: Sequence[str],
+        *,
+        confirmation_time: float = 60.0,
+        tracking: bool | None = None,
+    ) -> Fleet:
+        """One supervisor per thruster ``names`` of a configured plant.
+
+        ``models`` maps a thruster's name to its model; the key ``""`` serves every
+        thruster not named, and a thruster without a model identifies one on line.
+        """
+        return cls({
+            name: Supervisor.from_config(
+                config, models.get(name, models.get("")), source=name,
+                confirmation_time=confirmation_time, tracking=tracking, vessel=True)
+            for name in names
+        })
+
     def step(self, time: float, reading: Mapping[str, float]) -> None:
         for name, part in split_reading(reading, list(self.supervisors)).items():
             self.supervisors[name].step(time, part)
+
+    def update(self, time: float, reading: Mapping[str, float]) -> list[Event]:
+        """Consume one sample of prefixed columns; the events it caused, in order."""
+        self.step(time, reading)
+        return self.drain()
 
     def tick(self, now: float) -> None:
         for supervisor in self.supervisors.values():

@@ -19,7 +19,7 @@ from collections import deque
 from collections.abc import Mapping
 from dataclasses import dataclass, field
 from enum import StrEnum
-from typing import Any
+from typing import Any, Protocol
 
 import pandas as pd
 
@@ -35,7 +35,7 @@ from dpfdi.supervisor.monitor import Evidence, Monitor
 from dpfdi.supervisor.tracking import Tracker, TrackingOptions, TrackingUpdate
 from dpfdi.supervisor.validated import ValidatedSignal, validate
 
-__all__ = ["DEFAULT_PRIORITIES", "Phase", "Supervisor", "SupervisorOptions"]
+__all__ = ["DEFAULT_PRIORITIES", "Phase", "PlantDescription", "Supervisor", "SupervisorOptions"]
 
 
 class Phase(StrEnum):
@@ -77,8 +77,66 @@ class SupervisorOptions:
     tracking: TrackingOptions | None = None
 
 
+class PlantDescription(Protocol):
+    """What a supervisor is built from: a configuration (``PlantConfig``)."""
+
+    def system(self) -> System:
+        """The supervised system."""
+        ...
+
+    def detection(self) -> DetectionSettings:
+        """The false-alarm target and the horizon."""
+        ...
+
+    def supervisor_options(
+        self, *, source: str | None = None, confirmation_time: float = 60.0,
+        tracking: bool | None = None, vessel: bool = False,
+    ) -> SupervisorOptions:
+        """How the supervisor runs."""
+        ...
+
+
 class Supervisor:
-    """Runs the FDI on a stream of samples; emits events, keeps the alarm list."""
+    """Runs the FDI on a stream of samples; emits events, keeps the alarm list.
+
+    Built from a configuration by :meth:`from_config` (as ``dpfdi run`` builds it);
+    :meth:`update` consumes one sample and returns the events it caused.
+    """
+
+    @classmethod
+    def from_config(
+        cls,
+        config: PlantDescription,
+        model: IdentifiedModel | None = None,
+        *,
+        source: str | None = None,
+        confirmation_time: float = 60.0,
+        tracking: bool | None = None,
+        vessel: bool = False,
+        alarms: AlarmManager | None = None,
+    ) -> Supervisor:
+        """The supervisor of a configured plant.
+
+        Parameters
+        ----------
+        config
+            The plant's configuration (:func:`dpfdi.load_config`).
+        model
+            The identified model; ``None`` identifies one from the stream's step test.
+        source
+            Name in events and alarms (default: the configuration's system name).
+        confirmation_time
+            Seconds every test must stay consistent before supervision starts.
+        tracking
+            On-line identification on or off (default: the configuration's).
+        vessel
+            One thruster of a vessel (on-line identification on by default).
+        alarms
+            A shared alarm list (several supervisors in one process).
+        """
+        options = config.supervisor_options(source=source, confirmation_time=confirmation_time,
+                                            tracking=tracking, vessel=vessel)
+        return cls(config.system(), model, config.detection(), options, alarms)
 
     def __init__(
         self,
@@ -126,6 +184,15 @@ class Supervisor:
         """Events since the last call, in order."""
         events, self.pending = self.pending, []
         return events
+
+    def update(self, time: float, reading: Mapping[str, float]) -> list[Event]:
+        """Consume one sample; the events since the last call, in order.
+
+        ``reading`` maps instrument names to values; a missing or NaN value is no
+        reading. Equal to :meth:`step` then :meth:`drain`.
+        """
+        self.step(time, reading)
+        return self.drain()
 
     def _enter(self, phase: Phase, time: float, reason: str) -> None:
         self.emit(time, "state", f"{self.phase} → {phase}: {reason}",

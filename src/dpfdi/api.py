@@ -1,0 +1,188 @@
+"""The library's entry points: configure, simulate, identify, diagnose.
+
+Each function takes the plant's configuration (:func:`load_config`; by default the DP
+thruster of ``configs/thruster.toml``) and goes through the same code as the
+command of the same name, so a script and ``dpfdi identify`` give the same model.
+A recording is a table (``pandas.DataFrame``) with a ``time`` column and one column
+per instrument as the configuration names them (``column``), or the path of a CSV
+file in that schema. On-line supervision is :class:`dpfdi.Supervisor`.
+
+>>> import dpfdi
+>>> config = dpfdi.load_config()
+>>> recording = dpfdi.simulate(config, duration=1.0, seed=1)
+>>> list(recording.columns)
+['time', 'sp_q', 'ia', 'ia_r', 'va', 'va_r', 'n', 'n_r']
+"""
+
+from __future__ import annotations
+
+from collections.abc import Iterable
+from pathlib import Path
+
+import pandas as pd
+
+from dpfdi.configuration import PlantConfig, default_config
+from dpfdi.configuration import load_config as _read_config
+from dpfdi.diagnosis import Diagnosis, check_sampling
+from dpfdi.errors import ConfigError, InputDataError
+from dpfdi.identify.model import IdentifiedModel
+from dpfdi.sensors.faults import Fault, parse_fault
+
+__all__ = ["Recording", "diagnose", "identify", "load_config", "recording_table", "simulate"]
+
+#: A recording: a table, or the path of a CSV file.
+Recording = pd.DataFrame | str | Path
+
+
+def load_config(path: str | Path | None = None) -> PlantConfig:
+    """Read and check a plant's configuration (TOML).
+
+    Without a path, the DP thruster of the paper (``configs/thruster.toml``).
+
+    Raises
+    ------
+    ConfigError
+        One line naming the file, the field and what was expected.
+    """
+    return default_config() if path is None else _read_config(path)
+
+
+def simulate(
+    config: PlantConfig | None = None,
+    *,
+    profile: str | None = None,
+    duration: float = 600.0,
+    faults: Iterable[Fault | str] = (),
+    seed: int = 0,
+    sample_rate: float | None = None,
+) -> pd.DataFrame:
+    """Simulate the configured plant and read it with its instruments.
+
+    Parameters
+    ----------
+    config
+        The plant (``[system] simulator`` says which simulation; default the thruster).
+    profile
+        The thruster's set-point profile: ``step``, ``ramp`` or ``station``
+        (default ``step``); the pump has one profile.
+    duration
+        Seconds simulated.
+    faults
+        Sensor faults, as objects or in the ``--fault`` syntax ``ia_r:bias=200@120``.
+    seed
+        Seed of the instruments' noise (and of the station-keeping profile).
+    sample_rate
+        Samples per second (default: the configuration's).
+
+    Returns
+    -------
+    pandas.DataFrame
+        ``time`` and one column per instrument, named as the configuration's columns.
+    """
+    from dpfdi.sensors.instruments import Instrument, measure
+
+    config = config or default_config()
+    rate = sample_rate if sample_rate is not None else config.plant.sample_rate
+    if duration <= 0 or rate <= 0:
+        raise ConfigError("the duration and the sample rate must be positive")
+    names = tuple(i.name for i in config.instruments)
+    chosen = [f if isinstance(f, Fault) else parse_fault(f, names) for f in faults]
+    simulator = config.plant.simulator
+    run: object
+    if simulator == "thruster":
+        from dpfdi.plant import make_profile
+        from dpfdi.plant import simulate as simulate_thruster
+
+        try:
+            setpoints = make_profile(profile or "step", seed=seed)
+        except ValueError as error:
+            raise ConfigError(f"profile: {error}") from None
+        run = simulate_thruster(setpoints, duration, sample_rate=rate)
+    elif simulator == "pump":
+        from dpfdi.plant.pump import simulate_pump
+
+        if profile not in (None, "step"):
+            raise ConfigError(f"profile {profile!r}: the pump has one profile, 'step'")
+        run = simulate_pump(duration, sample_rate=rate)
+    else:
+        raise ConfigError(f"the configuration of {config.plant.name!r} declares no simulator "
+                          "([system] simulator = 'thruster' or 'pump')")
+    instruments = [
+        Instrument(i.name, i.signal or "", i.unit, noise=i.noise or 0.0, quantum=i.quantum)
+        for i in config.instruments
+    ]
+    table = measure(run, chosen, instruments=instruments, seed=seed)
+    return table.rename(columns={i.name: i.column for i in config.instruments})
+
+
+def recording_table(recording: Recording, config: PlantConfig) -> pd.DataFrame:
+    """The recording checked and with its columns named as the instruments.
+
+    A path is read and every cell checked (:func:`dpfdi.sources.read_recording`);
+    a table must have the configuration's columns.
+
+    Raises
+    ------
+    InputDataError
+        Naming the file (or ``<table>``), the row and the column.
+    """
+    from dpfdi.sources import read_recording
+
+    required = config.columns()
+    if isinstance(recording, pd.DataFrame):
+        missing = [c for c in required if c not in recording.columns]
+        if missing:
+            raise InputDataError("<table>", f"missing column {missing[0]!r}; expected the "
+                                 f"columns {','.join(required)}")
+        table = recording
+    else:
+        table = read_recording(recording, required)
+    return config.rename_columns(table)
+
+
+def identify(
+    recording: Recording,
+    config: PlantConfig | None = None,
+    *,
+    source: str | None = None,
+) -> IdentifiedModel:
+    """Identify every model function of the plant from a fault-free recording.
+
+    ``source`` names the data in errors (default: the path, or ``<table>``).
+
+    Raises
+    ------
+    InputDataError
+        The recording is malformed or does not excite the model.
+    """
+    from dpfdi.identify.model import identify as identify_model
+
+    config = config or default_config()
+    table = recording_table(recording, config)
+    name = source or (str(recording) if not isinstance(recording, pd.DataFrame) else "<table>")
+    return identify_model(table, config.system(), source=name)
+
+
+def diagnose(
+    recording: Recording,
+    model: IdentifiedModel | str | Path,
+    config: PlantConfig | None = None,
+) -> Diagnosis:
+    """Diagnose a recording with an identified model (or the path of its file).
+
+    Raises
+    ------
+    InputDataError
+        The recording is malformed or not sampled at the model's rate.
+    ModelFileError
+        The model cannot be read or belongs to another system.
+    """
+    from dpfdi.diagnosis import diagnose as diagnose_table
+
+    config = config or default_config()
+    if not isinstance(model, IdentifiedModel):
+        model = IdentifiedModel.load(model)
+    table = recording_table(recording, config)
+    name = str(recording) if not isinstance(recording, pd.DataFrame) else "<table>"
+    check_sampling(table, model, name)
+    return diagnose_table(table, model, system=config.system(), settings=config.detection())

@@ -34,7 +34,6 @@ from dpfdi.configuration.sections import (
 )
 from dpfdi.detect.settings import DAY, DetectionSettings
 from dpfdi.errors import ConfigError
-from dpfdi.opcua.section import OpcUaSection
 from dpfdi.redundancy.system import Group, System
 from dpfdi.supervisor.alarms import Priority
 from dpfdi.supervisor.scheduler import SupervisorOptions
@@ -72,7 +71,6 @@ class PlantConfig(Section):
     alarms: AlarmSection = AlarmSection()
     vessel: VesselSection | None = None
     tracking: TrackingSection | None = None
-    opcua: OpcUaSection | None = None
 
     @model_validator(mode="after")
     def _references(self) -> PlantConfig:

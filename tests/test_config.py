@@ -110,7 +110,8 @@ def test_the_shipped_default_describes_the_thruster_instruments_and_targets() ->
     assert units["n_r"] == ("rev/s", (-3.5, 3.5), 0.0, "n")
     settings = config.detection()
     assert settings.false_alarm_interval == pytest.approx(90 * DAY, rel=1e-12)
-    assert settings.run_length is None and settings.horizon == 120.0
+    assert settings.run_length is None and settings.horizon == 240.0
+    assert settings.unmeasured_load
     assert config.priorities == {
         "sensor_fault": Priority.HIGH, "communication_loss": Priority.HIGH,
         "range": Priority.MEDIUM, "process_change": Priority.LOW, "reconfigured": Priority.LOW,
@@ -364,7 +365,7 @@ def test_check_summarises_the_thruster(tmp_path: Path, cli: typer.Typer) -> None
         "groups (4): MVa: active(ia, va), MVr: reactive(n), MVa': active(ia_r, va_r), "
         "MVr': reactive(n_r)",
         "twins (3): ia = ia_r, n = n_r, va = va_r",
-        "detection: one false alarm per 90 days, horizon 120 s",
+        "detection: one false alarm per 90 days, horizon 240 s",
     ]
     report = result.stdout.splitlines()[8:]
     assert [line.split(":")[0].strip() for line in report] == [

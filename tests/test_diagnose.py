@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import pytest
 
+from dpfdi.detect import DetectionSettings
 from dpfdi.diagnosis import diagnose
 from dpfdi.identify import IdentifiedModel
 from dpfdi.plant import PlantRun, StationKeeping, StepTest, simulate
@@ -126,8 +127,15 @@ def test_an_hour_of_station_keeping_with_transients_raises_no_alarm(
     assert verdict.status == "healthy", verdict.statistics
 
 
-def test_a_fault_before_the_window_fills_is_still_isolated(
+def test_a_fault_present_from_the_start_is_never_guessed_under_an_unmeasured_load(
     model: IdentifiedModel, supervision_run: PlantRun
 ) -> None:
-    verdict = diagnose(measure(supervision_run, [parse_fault("n:bias=0.05@0")], seed=3), model)
-    assert (verdict.status, verdict.faulty_device) == ("isolated", "n")
+    """Without fault-free data the load's variation cannot be learnt: which twin is
+    wrong stays open (both candidates named); at the quay, where every pair of groups
+    is tested, the same recording is isolated before the whitening window fills."""
+    table = measure(supervision_run, [parse_fault("n:bias=0.05@0")], seed=3)
+    verdict = diagnose(table, model)
+    assert verdict.status == "ambiguous" and set(verdict.candidates) == {"n", "n_r"}
+    assert "fault-free" in verdict.explanation
+    quay = diagnose(table, model, settings=DetectionSettings(unmeasured_load=False))
+    assert (quay.status, quay.faulty_device) == ("isolated", "n")

@@ -237,16 +237,10 @@ def _diagnose_under_load(
                 table, model, system, evidence, index, g, decision.device, detected_at,
                 reason, matrix,
             )
-        stuck = [s for s in parted if verdicts.get(s) and verdicts[s].verdict == "neither"]
-        if decision.status == "ambiguous" or stuck:
-            candidates = decision.candidates or tuple(sorted(_moved(evidence, index)))
-            first_group, second_group = next(p for p in sets if p[0] == stuck[0]) if stuck \
-                else (decision.group or 0, decision.group or 0)
-            reason = decision.reason or verdicts[stuck[0]].describe(
-                names[first_group], names[second_group])
+        if decision.status == "ambiguous":
             return Diagnosis(
                 "ambiguous", names, matrix.tolist(), None, None, detected_at,
-                float(time[index]), candidates, explanation=reason,
+                float(time[index]), decision.candidates, explanation=decision.reason,
                 statistics=_statistics(evidence, names, index, verdicts, sets),
             )
     parted, verdicts = tracks.at(horizon)

@@ -168,8 +168,10 @@ class PlantConfig(Section):
         """The false-alarm target and the isolation horizon."""
         target = self.target
         if target.false_alarms_per_day is not None:
-            return DetectionSettings(DAY / target.false_alarms_per_day, horizon=target.horizon)
-        return DetectionSettings(run_length=target.arl0, horizon=target.horizon)
+            return DetectionSettings(DAY / target.false_alarms_per_day, horizon=target.horizon,
+                                     unmeasured_load=target.unmeasured_load)
+        return DetectionSettings(run_length=target.arl0, horizon=target.horizon,
+                                 unmeasured_load=target.unmeasured_load)
 
     def tracking_options(self, default: bool = False) -> TrackingOptions | None:
         """The on-line identification's options; without ``[tracking]``, the defaults if

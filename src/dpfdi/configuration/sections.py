@@ -198,7 +198,7 @@ class GroupSection(Section):
 
 
 class DetectionSection(Section):
-    """``[detection]``: the false-alarm target and the horizon.
+    """``[detection]``: the false-alarm target, the horizon, the unmeasured load.
 
     The target is a rate per day or each test's ARL0 in samples.
     One of the two is required: how often a false alarm may wake the operator is a
@@ -207,7 +207,8 @@ class DetectionSection(Section):
 
     false_alarms_per_day: float | None = Field(default=None, gt=0)
     arl0: float | None = Field(default=None, gt=1)
-    horizon: float = Field(default=120.0, gt=0)
+    horizon: float = Field(default=240.0, gt=0)
+    unmeasured_load: bool = True
 
     @model_validator(mode="after")
     def _one_target(self) -> DetectionSection:

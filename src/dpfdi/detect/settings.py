@@ -26,7 +26,8 @@ class DetectionSettings:
         measurable targets such as 1e5).
     horizon : float
         After the first inconsistency, how long the rule matrix may take to show a
-        single group's pattern before the verdict is "ambiguous" [s].
+        single group's pattern before the verdict is "ambiguous" [s]. A slow drift
+        against an unmeasured load takes about two minutes to tell its twins apart.
     unmeasured_load : bool
         The load between the two model functions moves with an input no instrument
         measures (a thruster's inflow at sea). Pairs of groups of different functions
@@ -44,7 +45,7 @@ class DetectionSettings:
 
     false_alarm_interval: float = 90 * DAY
     run_length: float | None = None
-    horizon: float = 120.0
+    horizon: float = 240.0
     unmeasured_load: bool = True
 
     def __post_init__(self) -> None:

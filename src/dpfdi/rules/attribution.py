@@ -18,8 +18,11 @@ agree: an autoregressive model, without intercept, of the changes of ``s``'s blo
 means from one block to the next, fitted on up to ``history`` blocks of fault-free
 data. Changes, because the current moves the load's level slowly and without
 bound as far as a few minutes can tell, while its changes have mean zero: a level
-the disturbance reached is no evidence, a jump is. The model's one-step innovations
-of the changes of ``s`` and of ``f`` remove what the past of ``d`` predicts, and
+the disturbance reached is no evidence, a jump is. A second model, of the block means' level
+with an intercept, sees what outgrows the load's range (a drift); the first is
+heard only for ``jump_window`` blocks after the onset, where a jump shows. A
+model's one-step innovations of ``s`` and of ``f`` remove what the past of ``d``
+predicts, and
 ``gamma`` is estimated by least squares of the innovations of ``s`` on those of
 ``f`` from the onset on:
 
@@ -33,9 +36,11 @@ ratio (Bartlett, measured before the onset): a slow fault (a drift) makes ``e_f`
 nearly constant, so the sum sees the innovations' low-frequency power, which an
 AR model of limited order leaves. The hypotheses are ``1/se`` standard errors
 apart (the *separation*); one is chosen when the separation reaches
-``separation`` and ``gamma`` lies within ``fit`` standard errors of it. When the
-separation is reached and neither hypothesis fits, the disturbance changed with
-the fault's onset as much as the fault itself: no twin is blamed.
+``separation`` and ``gamma`` lies within ``fit`` standard errors, or within
+``tolerance``, of it. A load that jumps with the onset (a set-point step at that
+very moment) biases ``gamma`` by the ratio of its jump to the fault's; within the
+tolerance the hypothesis still holds by a margin, beyond it neither hypothesis
+fits and no twin is blamed.
 
 A step (bias, gain, stuck), extra noise (precision) or a ramp that outgrows the
 disturbance's range (drift) all have innovations the disturbance's model does not
@@ -81,8 +86,13 @@ class AttributionSettings:
     guard : blocks before the estimated onset left out of the fit (the onset's
         uncertainty and the smoothing kernel's reach).
     lags : Bartlett lags of the long-run variance ratio.
+    jump_window : blocks after the onset over which the model of the load's changes
+        is heard. A jump (bias, gain, stuck) shows there; later, the sum of that
+        model's innovations is the load's own change of level, which tells nothing.
     separation : standard errors between the hypotheses before one is chosen.
     fit : standard errors within which ``gamma`` must lie of the chosen one.
+    tolerance : or the distance within which it must lie, whichever is larger
+        (at most 0.5, halfway to the other hypothesis).
     """
 
     order: int = 4
@@ -90,8 +100,10 @@ class AttributionSettings:
     minimum_history: int = 60
     guard: int = 5
     lags: int = 20
+    jump_window: int = 10
     separation: float = 8.0
     fit: float = 3.0
+    tolerance: float = 0.25
 
     def __post_init__(self) -> None:
         checks = {
@@ -100,15 +112,17 @@ class AttributionSettings:
             "minimum_history": self.minimum_history > 3 * self.order,
             "guard": self.guard >= 0,
             "lags": self.lags >= 0,
+            "jump_window": self.jump_window >= 1,
             "separation": self.separation > 2 * self.fit > 0,
             "fit": self.fit > 0,
+            "tolerance": 0 <= self.tolerance < 0.5,
         }
         for name, ok in checks.items():
             if not ok:
                 raise ConfigError(
                     f"attribution {name} = {getattr(self, name)!r} is out of range (order ≥ 1, "
                     "minimum_history > 3·order, history ≥ minimum_history, guard and lags ≥ 0, "
-                    "separation > 2·fit > 0)"
+                    "separation > 2·fit > 0, 0 ≤ tolerance < 0.5)"
                 )
 
 
@@ -200,7 +214,9 @@ def attribute(
     jumps = _path(np.diff(first, prepend=np.nan), np.diff(second, prepend=np.nan), onset,
                   settings, intercept=False)
     levels = _path(first, second, onset, settings, intercept=True)
-    return [_combine(j, lv) for j, lv in zip(jumps, levels, strict=True)]
+    late = Attribution("undecided")
+    return [_combine(j if k <= settings.jump_window else late, lv)
+            for k, (j, lv) in enumerate(zip(jumps, levels, strict=True))]
 
 
 def _combine(jumps: Attribution, levels: Attribution) -> Attribution:
@@ -255,11 +271,12 @@ def _path(
         separation = 1.0 / se
         verdict = "undecided"
         if separation >= settings.separation:
-            if abs(gamma - 0.5) <= settings.fit * se:
+            margin = max(settings.fit * se, settings.tolerance)
+            if abs(gamma - 0.5) <= margin:
                 verdict = "first"
-            elif abs(gamma + 0.5) <= settings.fit * se:
+            elif abs(gamma + 0.5) <= margin:
                 verdict = "second"
-            elif abs(gamma) < 0.5:
+            else:
                 verdict = "neither"
         out.append(Attribution(verdict, float(gamma), float(separation), len(usable)))
     return out

@@ -36,6 +36,31 @@ errors = Console(stderr=True)
 F = TypeVar("F", bound=Callable[..., Any])
 
 
+def write_error(path: Path, error: OSError) -> ConfigError:
+    """One line saying why ``path`` cannot be written (a missing folder is named)."""
+    folder = path.parent
+    if not folder.is_dir():
+        return ConfigError(f"{path}: cannot write: the folder {folder} does not exist")
+    return ConfigError(f"{path}: cannot write: {error.strerror or error}")
+
+
+def _show_version(value: bool) -> None:
+    if value:
+        from dpfdi import __version__
+
+        console.print(f"dpfdi {__version__}", highlight=False)
+        raise typer.Exit()
+
+
+@app.callback()
+def _options(
+    version: Annotated[bool, typer.Option(
+        "--version", callback=_show_version, is_eager=True,
+        help="Print dpfdi's version and exit.")] = False,
+) -> None:
+    """Sensor fault detection and isolation for DP thrusters (Ferreiro, Haro & Calvo)."""
+
+
 def _user_errors(command: F) -> F:
     """Turn dpfdi's input errors into one line on stderr and exit status 2."""
 
@@ -101,6 +126,12 @@ def simulate(
 
     if duration <= 0 or rate <= 0:
         raise ConfigError("--duration and --rate must be positive")
+    if duration * rate < 1:
+        raise ConfigError(f"--duration {duration:g}: no sample at {rate:g} Hz; expected at "
+                          f"least {1 / rate:g} s")
+    from dpfdi.cli_supervisor import check_fault_times
+
+    check_fault_times(fault or [], duration, vessel)
     if vessel:
         _simulate_vessel(out, duration, seed, fault or [], rate, weather)
         return
@@ -116,7 +147,7 @@ def simulate(
     try:
         write_recording(table, out)
     except OSError as error:
-        raise ConfigError(f"{out}: cannot write: {error.strerror}") from None
+        raise write_error(out, error) from None
     console.print(f"wrote {len(table)} samples ({duration:g} s at {rate:g} Hz) to {out}")
 
 
@@ -150,7 +181,7 @@ def _simulate_vessel(
     try:
         write_recording(table, out)
     except OSError as error:
-        raise ConfigError(f"{out}: cannot write: {error.strerror}") from None
+        raise write_error(out, error) from None
     console.print(f"wrote {len(table)} samples of 4 thrusters ({duration:g} s, {weather}) to {out}")
 
 
@@ -169,7 +200,7 @@ def identify(
     try:
         model.save(out)
     except OSError as error:
-        raise ConfigError(f"{out}: cannot write: {error.strerror}") from None
+        raise write_error(out, error) from None
     from dpfdi.report import print_model
 
     print_model(console, model)

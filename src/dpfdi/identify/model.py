@@ -175,21 +175,29 @@ class IdentifiedModel:
             raise ModelFileError(
                 f"{source}: not a dpfdi model file (expected format {MODEL_FORMAT!r})"
             )
+        field = "parameters"
+
+        def read(name: str, convert: Any) -> Any:
+            nonlocal field
+            field = name
+            return convert(data[name])
+
         try:
-            parameters = data["parameters"]
+            parameters = read("parameters", lambda value: value)
             if not isinstance(parameters, dict) or not parameters:
-                raise ValueError("'parameters' must be a non-empty mapping")
+                raise ValueError("expected a non-empty mapping of names to numbers")
             # The order of the names fixes the order of theta and of the covariance.
             names = tuple(str(name) for name in data.get("parameter_names", list(parameters)))
             theta = np.array([float(parameters[name]) for name in names])
-            covariance = np.array(data["covariance"], dtype=float)
+            covariance = read("covariance", lambda value: np.array(value, dtype=float))
             if covariance.shape != (len(theta), len(theta)):
-                raise ValueError(f"covariance must be {len(theta)}×{len(theta)}")
-            calibration = {
-                str(key): PairCalibration.from_dict(value)
-                for key, value in data["calibration"].items()
-            }
+                raise ValueError(f"expected a {len(theta)}×{len(theta)} matrix")
+            calibration = read("calibration", lambda value: {
+                str(key): PairCalibration.from_dict(entry) for key, entry in value.items()
+            })
+            field = "repeat_probability"
             repeats = {str(k): float(v) for k, v in data.get("repeat_probability", {}).items()}
+            field = "virtual"
             virtual = {
                 str(k): VirtualSensor.from_dict(str(k), v)
                 for k, v in data.get("virtual", {}).items()
@@ -198,18 +206,23 @@ class IdentifiedModel:
                 parameter_names=names,
                 theta=theta,
                 covariance=covariance,
-                residual_variance=float(data["residual_variance"]),
-                samples=int(data["samples"]),
-                sample_rate=float(data["sample_rate"]),
-                smoother_width=float(data["smoother_width"]),
-                noise={str(k): float(v) for k, v in data["noise"].items()},
+                residual_variance=read("residual_variance", float),
+                samples=read("samples", int),
+                sample_rate=read("sample_rate", float),
+                smoother_width=read("smoother_width", float),
+                noise=read("noise", lambda value: {str(k): float(v) for k, v in value.items()}),
                 calibration=calibration,
                 system=str(data.get("system", THRUSTER.name)),
                 repeat_probability=repeats,
                 virtual=virtual,
             )
-        except (KeyError, TypeError, ValueError) as error:
-            detail = f"missing field {error}" if isinstance(error, KeyError) else str(error)
+        except (KeyError, TypeError, ValueError, AttributeError) as error:
+            if isinstance(error, KeyError) and error.args and error.args[0] == field:
+                detail = f"missing field {field!r}"
+            elif isinstance(error, KeyError):
+                detail = f"field {field!r}: missing entry {error}"
+            else:
+                detail = f"field {field!r}: {error}"
             raise ModelFileError(f"{source}: invalid model file: {detail}") from None
         if not np.all(np.isfinite(theta)) or model.sample_rate <= 0:
             raise ModelFileError(f"{source}: invalid model file: non-finite parameters")

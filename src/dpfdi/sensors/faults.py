@@ -170,6 +170,10 @@ FAULT_TYPES = ("bias", "drift", "precision", "gain", "stuck")
 
 _ALIASES = {"multiplicative": "gain", "shift": "bias", "offset": "bias", "freeze": "stuck"}
 
+#: An example value of each fault type for messages, and the value that is no fault.
+_EXAMPLE = {"bias": "1.0", "drift": "0.01", "precision": "1.0", "gain": "1.1"}
+_NO_FAULT = {"bias": 0.0, "drift": 0.0, "gain": 1.0}
+
 
 def parse_fault(spec: str, sensors: tuple[str, ...] | None = None) -> Fault:
     """Parse a fault specification ``SENSOR:TYPE[=VALUE]@START[-END]``.
@@ -201,11 +205,14 @@ def parse_fault(spec: str, sensors: tuple[str, ...] | None = None) -> Fault:
     if kind not in FAULT_TYPES:
         raise fail(f"unknown type {kind!r}; expected one of {', '.join(FAULT_TYPES)}")
     start_text, dash, end_text = timing.partition("-")
+    if not start_text.strip() and dash:
+        raise fail(f"start {timing!r} is negative; a fault starts at 0 s or later")
     try:
         start = float(start_text)
         end = float(end_text) if dash else None
     except ValueError:
-        raise fail(f"start/end {timing!r} must be numbers of seconds") from None
+        raise fail(f"timing {timing!r}: expected START or START-END in seconds, "
+                   "e.g. 120 or 120-300") from None
     if end is not None and end <= start:
         raise fail("end must be after start")
     value: float | None = None
@@ -215,7 +222,11 @@ def parse_fault(spec: str, sensors: tuple[str, ...] | None = None) -> Fault:
         except ValueError:
             raise fail(f"value {raw_value!r} must be a number") from None
     elif kind != "stuck":
-        raise fail(f"type {kind!r} needs a value, e.g. {sensor}:{kind}=1.0@{start_text}")
+        raise fail(f"type {kind!r} needs a value, e.g. {sensor}:{kind}={_EXAMPLE[kind]}"
+                   f"@{start_text}")
+    if value is not None and value == _NO_FAULT.get(kind):
+        raise fail(f"{kind} {value:g} leaves the reading unchanged; expected another value, "
+                   f"e.g. {sensor}:{kind}={_EXAMPLE[kind]}@{start_text}")
     if kind == "bias":
         return Bias(sensor, start, end, size=value or 0.0)
     if kind == "drift":

@@ -48,33 +48,46 @@ def csv_samples(path: str | Path, columns: Sequence[str]) -> Iterator[Sample]:
     except OSError as error:
         raise InputDataError(name, f"cannot read: {error.strerror}") from None
     with handle:
-        reader = csv.reader(handle)
         try:
-            header = [cell.strip() for cell in next(reader)]
-        except StopIteration:
-            raise InputDataError(name, "file is empty; expected a header") from None
-        needed = ["time", *columns]
-        missing = [c for c in needed if c not in header]
-        if missing:
-            raise InputDataError(
-                name, f"missing column {missing[0]!r}; expected {','.join(needed)}", row=1
-            )
-        positions = {c: header.index(c) for c in needed}
-        for line, cells in enumerate(reader, start=2):
-            if not any(cell.strip() for cell in cells):
-                continue
-            problems = []
-            values: dict[str, float] = {}
-            for column, position in positions.items():
-                text = cells[position] if position < len(cells) else ""
-                value = _number(text)
-                if value is None:
-                    problems.append(f"{name}: row {line}, column {column!r}: {text.strip()!r} is "
-                                    "not a number; taken as no reading")
-                    value = math.nan
-                values[column] = value
-            time = values.pop("time")
-            yield Sample(line, time, values, tuple(problems))
+            yield from _csv_rows(name, handle, columns)
+        except UnicodeDecodeError:
+            raise InputDataError(name, "not a text file (expected UTF-8 CSV)") from None
+        except csv.Error as error:
+            raise InputDataError(name, f"malformed CSV: {error}") from None
+
+
+def _csv_rows(name: str, handle: Any, columns: Sequence[str]) -> Iterator[Sample]:
+    """The samples of an open CSV file; a short row's missing cells are no reading."""
+    reader = csv.reader(handle)
+    try:
+        header = [cell.strip() for cell in next(reader)]
+    except StopIteration:
+        raise InputDataError(name, "file is empty; expected a header") from None
+    needed = ["time", *columns]
+    missing = [c for c in needed if c not in header]
+    if missing:
+        raise InputDataError(
+            name, f"missing column {missing[0]!r}; expected {','.join(needed)}", row=1
+        )
+    positions = {c: header.index(c) for c in needed}
+    for line, cells in enumerate(reader, start=2):
+        if not any(cell.strip() for cell in cells):
+            continue
+        problems = []
+        if len(cells) < len(header):
+            problems.append(f"{name}: row {line} has {len(cells)} of the header's "
+                            f"{len(header)} fields; the missing cells are no reading")
+        values: dict[str, float] = {}
+        for column, position in positions.items():
+            text = cells[position] if position < len(cells) else ""
+            value = _number(text)
+            if value is None:
+                problems.append(f"{name}: row {line}, column {column!r}: {text.strip()!r} is "
+                                "not a number; taken as no reading")
+                value = math.nan
+            values[column] = value
+        time = values.pop("time")
+        yield Sample(line, time, values, tuple(problems))
 
 
 def parquet_samples(path: str | Path, columns: Sequence[str]) -> Iterator[Sample]:

@@ -5,7 +5,11 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 from typing import Any
 
-__all__ = ["Event"]
+__all__ = ["KINDS", "Event"]
+
+#: Every kind of event, as :class:`Event` describes them.
+KINDS = ("state", "evidence", "verdict", "alarm", "warning", "identification",
+         "reconfiguration", "process-change", "fault-estimate")
 
 
 @dataclass(frozen=True)

@@ -16,18 +16,19 @@ from __future__ import annotations
 import math
 import os
 import time as clock
-from collections.abc import Callable, Iterator
+from collections.abc import Callable, Iterator, Mapping
 from dataclasses import dataclass
 from typing import Any
 
 from dpfdi.errors import DpfdiError
 from dpfdi.sources.stream import Sample
-from dpfdi.store.sqlite import Store
+from dpfdi.store.sqlite import Store, StoreError
 from dpfdi.supervisor.checkpoint import restore_supervisor, supervisor_state
-from dpfdi.supervisor.events import Event
 from dpfdi.supervisor.commands import apply_command, expire_shelves
+from dpfdi.supervisor.events import Event
 from dpfdi.supervisor.fleet import Fleet
 from dpfdi.supervisor.historian import historian_rows
+from dpfdi.supervisor.provenance import check_continuation
 from dpfdi.supervisor.scheduler import Supervisor
 
 __all__ = ["RunSummary", "run"]
@@ -35,6 +36,7 @@ __all__ = ["RunSummary", "run"]
 CHECKPOINT_KEY = "supervisor"
 COMMANDS_KEY = "commands"
 RUNNER_KEY = "runner"
+RUN_KEY = "run"
 
 
 @dataclass(frozen=True)
@@ -46,6 +48,7 @@ class RunSummary:
     events: int
     rejected: int
     problems: int
+    run_number: int = 1
 
 
 def run(
@@ -59,13 +62,36 @@ def run(
     on_event: Callable[[Event], None] | None = None,
     on_progress: Callable[[int, float], None] | None = None,
     on_sample: Callable[[float, list[Any]], None] | None = None,
+    identity: Mapping[str, Any] | None = None,
+    continuation: str = "auto",
 ) -> RunSummary:
     """Feed every sample to the supervisor; ``speed`` None is as fast as possible,
     1.0 is real time, 10.0 ten times faster. ``on_sample`` receives each sample's
-    validated signals (the replay output)."""
+    validated signals (the replay output).
+
+    ``identity`` (:func:`~dpfdi.supervisor.provenance.run_identity`) is recorded in the
+    store; a store holding the run of another input is refused unless ``continuation``
+    is ``resume`` (continue it) or ``new-run`` (a second run after the first one's records:
+    its alarms keep their ids, new ones follow).
+    """
     saved = store.load_state(CHECKPOINT_KEY)
+    recorded = store.load_state(RUN_KEY)
+    number = int(recorded["number"]) if recorded else 1
+    if identity is not None:
+        continues = check_continuation(store.path, recorded["identity"] if recorded else None,
+                                       identity, continuation, saved)
+        if not continues and (saved is not None or recorded is not None):
+            number = number + 1 if recorded else 2
+            saved = None
+            _carry_alarms(store, supervisor)
+        store.save_state(RUN_KEY, {"number": number, "identity": dict(identity)})
+    prefix = f"run{number}/" if number > 1 else ""
     position = 0
     if saved is not None:
+        if isinstance(supervisor, Fleet) != ("thrusters" in saved["supervisor"]):
+            held = "a vessel's thrusters" if "thrusters" in saved["supervisor"] else "one system"
+            raise StoreError(f"{store.path} holds the run of {held}, a store of another kind "
+                             "than this run's: give another --db")
         if isinstance(supervisor, Fleet):
             supervisor.restore(saved["supervisor"])
         else:
@@ -109,19 +135,35 @@ def run(
                 signals.extend(historian_rows(supervisor))
         pending.extend(supervisor.drain())
         if count % checkpoint_every == 0:
-            written += _commit(store, supervisor, pending, signals, count, last_record, on_event)
+            written += _commit(store, supervisor, pending, signals, count, last_record, on_event,
+                               prefix)
             pending, signals = [], []
             if on_progress is not None:
                 on_progress(count, sample.time)
     pending.extend(supervisor.drain())
-    written += _commit(store, supervisor, pending, signals, count, last_record, on_event)
-    return RunSummary(count, resumed_from, written, supervisor.rejected, problems)
+    written += _commit(store, supervisor, pending, signals, count, last_record, on_event, prefix)
+    return RunSummary(count, resumed_from, written, supervisor.rejected, problems, number)
+
+
+def _carry_alarms(store: Store, supervisor: Supervisor | Fleet) -> None:
+    """A new run in a used store: its alarm list goes on from the store's (ids stay unique)."""
+    from dpfdi.supervisor.alarms import SNAPSHOT_VERSION, AlarmManager
+
+    alarms = store.alarms()
+    manager = AlarmManager.restore({
+        "version": SNAPSHOT_VERSION, "next_id": max((a.id for a in alarms), default=0) + 1,
+        "alarms": [a.to_dict() for a in alarms],
+    })
+    supervisor.alarms = manager
+    for member in getattr(supervisor, "supervisors", {}).values():
+        member.alarms = manager
 
 
 def _commit(
     store: Store, supervisor: Supervisor | Fleet, events: list[Event],
     signals: list[tuple[Any, ...]],
     position: int, last_record: float, on_event: Callable[[Event], None] | None,
+    prefix: str = "",
 ) -> int:
     written = 0
     with store.transaction():
@@ -138,7 +180,7 @@ def _commit(
         expire_shelves(supervisor, now)
         events = events + supervisor.drain()
         for event in events:
-            if write_event(store, event) and on_event is not None:
+            if write_event(store, event, prefix) and on_event is not None:
                 on_event(event)
             written += 1
         for alarm in supervisor.alarms.alarms():
@@ -149,7 +191,7 @@ def _commit(
                 from dpfdi.supervisor.alarms import AlarmTransition
 
                 store.record_transition(AlarmTransition.from_dict(transition),
-                                        dedupe_key=event.key)
+                                        dedupe_key=prefix + event.key)
         store.record_signals(signals)
         store.save_state(CHECKPOINT_KEY, {
             "position": position,
@@ -162,17 +204,21 @@ def _commit(
     return written
 
 
-def write_event(store: Store, event: Event) -> bool:
-    """Write one event (and its verdict record); false when it was already written."""
+def write_event(store: Store, event: Event, prefix: str = "") -> bool:
+    """Write one event (and its verdict record); false when it was already written.
+
+    ``prefix`` makes the keys of a store's second and later runs their own.
+    """
     written = store.append_event(
         event.time, event.kind, event.source, event.message, sensor=event.sensor,
-        data=event.data, dedupe_key=event.key,
+        data=event.data, dedupe_key=prefix + event.key,
     )
     if event.kind == "verdict":
         store.record_verdict(
             event.time, event.source, str(event.data.get("status")),
             faulty_group=event.data.get("faulty_group"),
             faulty_device=event.data.get("faulty_device"),
-            fault_type=event.data.get("fault_type"), data=event.data, dedupe_key=event.key,
+            fault_type=event.data.get("fault_type"), data=event.data,
+            dedupe_key=prefix + event.key,
         )
     return written is not None

@@ -208,3 +208,14 @@ def test_an_unknown_event_kind_lists_the_kinds(tmp_path: Path) -> None:
 def test_version() -> None:
     code, out, _ = dpfdi("--version")
     assert code == 0 and out.strip() == f"dpfdi {__version__}"
+
+
+def test_a_configuration_error_spells_out_the_other_problems(tmp_path: Path) -> None:
+    path = tmp_path / "plant.toml"
+    assert dpfdi("config", "init", path)[0] == 0
+    path.write_text(path.read_text().replace('name = "va_r"', 'name = "va"'))
+    line = refused("config", "check", path)
+    shown = line.split("; ")
+    assert len(shown) == 3 and line.endswith("(and 3 more problems)")
+    assert "name: 'va' is also used by" in shown[0]
+    assert "column: 'va' is also used by" in shown[1]

@@ -2,8 +2,8 @@
 
 pydantic reports every problem of a file with its location as a tuple; an engineer
 editing the file wants the first one, written as the field looks in the file
-(``groups[2].sensors.voltage``), what was wrong and what would be right, and how many
-more problems there are. TOML syntax errors name the line and column instead.
+(``groups[2].sensors.voltage``), what was wrong and what would be right — the first few
+problems spelled out, how many more counted. TOML syntax errors name the line and column instead.
 """
 
 from __future__ import annotations
@@ -76,11 +76,17 @@ def _describe(error: ErrorDetails, root: type[BaseModel]) -> list[str]:
     return [f"{where}: {message[:1].lower()}{message[1:]}{got}"]
 
 
+#: Problems of a file spelled out in its one line; more are counted.
+SHOWN_PROBLEMS = 3
+
+
 def validation_message(error: ValidationError, root: type[BaseModel], source: str) -> str:
-    """The first problem as one line, and how many more there are."""
+    """The first problems as one line (``; `` between them), and how many more there are."""
     lines = [line for detail in error.errors() for line in _describe(detail, root)]
-    more = f" (and {len(lines) - 1} more problem{'s' if len(lines) > 2 else ''})"
-    return f"{source}: {lines[0]}{more if len(lines) > 1 else ''}"
+    shown = "; ".join(lines[:SHOWN_PROBLEMS])
+    hidden = len(lines) - SHOWN_PROBLEMS
+    more = f" (and {hidden} more problem{'s' if hidden > 1 else ''})" if hidden > 0 else ""
+    return f"{source}: {shown}{more}"
 
 
 def toml_message(error: tomllib.TOMLDecodeError, source: str) -> str:

@@ -216,6 +216,7 @@ def test_a_configuration_error_spells_out_the_other_problems(tmp_path: Path) -> 
     path.write_text(path.read_text().replace('name = "va_r"', 'name = "va"'))
     line = refused("config", "check", path)
     shown = line.split("; ")
-    assert len(shown) == 3 and line.endswith("(and 3 more problems)")
+    assert line.endswith("(and 3 more problems)")
     assert "name: 'va' is also used by" in shown[0]
     assert "column: 'va' is also used by" in shown[1]
+    assert "twin: unknown instrument 'va_r'" in shown[2]

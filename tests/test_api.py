@@ -120,3 +120,36 @@ def test_simulate_reads_through_the_configured_instruments() -> None:
     direct = measure(simulate_thruster(StepTest(), 30.0), seed=3)
     through = dpfdi.simulate(dpfdi.load_config(), duration=30.0, seed=3)
     pd.testing.assert_frame_equal(direct, through)
+
+
+def test_dpfdi_run_tracks_with_the_variation_of_the_station_keeping_tests(
+    model: IdentifiedModel, tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    """The command ships the tuned variation the acceptance tests use, from thruster.toml."""
+    from typer.testing import CliRunner
+
+    import test_station_keeping
+    from dpfdi.cli import app
+    from dpfdi.supervisor.fleet import Fleet
+
+    built: list[Fleet] = []
+    original = Fleet.from_config.__func__  # type: ignore[attr-defined]
+
+    def recording(cls: type[Fleet], *args: object, **kwargs: object) -> Fleet:
+        fleet = original(cls, *args, **kwargs)
+        built.append(fleet)
+        return fleet
+
+    monkeypatch.setattr(Fleet, "from_config", classmethod(recording))
+    model.save(tmp_path / "model.json")
+    result = CliRunner().invoke(app, [
+        "run", "--source", "sim:station", "--vessel", "--duration", "2", "--model",
+        str(tmp_path / "model.json"), "--db", str(tmp_path / "vessel.db")])
+    assert result.exit_code == 0, result.output
+    [fleet] = built
+    tested = test_station_keeping.CONFIG.system()
+    assert dict(tested.variation)["reactive.friction_term"] == (2.0, 0.5)
+    for supervisor in fleet.supervisors.values():
+        assert supervisor.options.tracking is not None
+        assert dict(supervisor.system.variation) == dict(tested.variation)
+        assert dict(supervisor.system.priors) == dict(tested.priors)

@@ -15,17 +15,19 @@ import pytest
 from test_diagnose import GROUP_OF, SENSORS, TYPES, spec
 from test_recursive import fouling_run
 
+from dpfdi.api import load_config
 from dpfdi.diagnosis import diagnose
 from dpfdi.identify import IdentifiedModel
 from dpfdi.plant import StationKeeping
 from dpfdi.plant.vessel import Fouling, VesselRun, simulate_vessel
-from dpfdi.redundancy.system import THRUSTER
 from dpfdi.sensors import measure, parse_fault
 from dpfdi.supervisor.events import Event
 from dpfdi.supervisor.fleet import Fleet
-from dpfdi.supervisor.scheduler import Supervisor, SupervisorOptions
+from dpfdi.supervisor.scheduler import Supervisor
 from dpfdi.supervisor.tracking import Tracker, TrackingOptions
 
+#: The thruster as `dpfdi run` ships it: every supervisor here is built as the command builds it.
+CONFIG = load_config()
 ADAPTED = 600.0  # seconds of fault-free station keeping the models are adapted on
 FAULT_AT = 700.0
 
@@ -34,11 +36,7 @@ def supervise(
     table: pd.DataFrame, model: IdentifiedModel, names: Sequence[str]
 ) -> tuple[Fleet, list[Event]]:
     """Run one fleet of supervisors with on-line identification over the recording."""
-    fleet = Fleet({
-        name: Supervisor(THRUSTER, model,
-                         options=SupervisorOptions(source=name, tracking=TrackingOptions()))
-        for name in names
-    })
+    fleet = Fleet.from_config(CONFIG, {"": model}, names)
     columns = [c for c in table.columns if c.partition(".")[0] in names]
     values, times = table[columns].to_numpy(), table["time"].to_numpy()
     events: list[Event] = []
@@ -79,8 +77,8 @@ def test_a_sudden_change_of_the_load_is_a_model_mismatch_not_a_sensor_fault(
     # K_Q +6 % within 10 s at t = 900 s (a rope in the propeller): every twin still agrees.
     run = fouling_run(StationKeeping(seed=5), 1500.0, 900.0, 910.0, 0.06)
     table = measure(run, seed=8)
-    watcher = Supervisor(THRUSTER, model, options=SupervisorOptions(
-        tracking=TrackingOptions(adaptation_time=300.0)))
+    watcher = Supervisor.from_config(CONFIG, model,
+                                     tracking=TrackingOptions(adaptation_time=300.0))
     columns = list(table.columns[1:])
     for values in table[["time", *columns]].to_numpy().tolist():
         watcher.step(values[0], dict(zip(columns, values[1:], strict=True)))
@@ -128,7 +126,7 @@ def adapted(station: VesselRun, model: IdentifiedModel) -> Mapping[str, Identifi
     table = station.table(seed=6)
     models = {}
     for name in ("T1", "T3"):
-        tracker = Tracker(THRUSTER, model, TrackingOptions(adaptation_time=ADAPTED - 10.0))
+        tracker = Tracker(CONFIG.system(), model, TrackingOptions(adaptation_time=ADAPTED - 10.0))
         part = thruster_table(table[table["time"] < ADAPTED], name)
         for row in part.to_dict("records"):
             tracker.push(float(row["time"]), row, suspected=False)

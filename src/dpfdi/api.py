@@ -18,6 +18,7 @@ from __future__ import annotations
 
 from collections.abc import Iterable
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import pandas as pd
 
@@ -27,6 +28,9 @@ from dpfdi.diagnosis import Diagnosis, check_sampling
 from dpfdi.errors import ConfigError, InputDataError
 from dpfdi.identify.model import IdentifiedModel
 from dpfdi.sensors.faults import Fault, parse_fault
+
+if TYPE_CHECKING:
+    from dpfdi.plant.inflow import Inflow
 
 __all__ = ["Recording", "diagnose", "identify", "load_config", "recording_table", "simulate"]
 
@@ -55,6 +59,7 @@ def simulate(
     faults: Iterable[Fault | str] = (),
     seed: int = 0,
     sample_rate: float | None = None,
+    inflow: Inflow | None = None,
 ) -> pd.DataFrame:
     """Simulate the configured plant and read it with its instruments.
 
@@ -73,6 +78,8 @@ def simulate(
         Seed of the instruments' noise (and of the station-keeping profile).
     sample_rate
         Samples per second (default: the configuration's).
+    inflow
+        The thruster's unmeasured inflow at the propeller (none by default).
 
     Returns
     -------
@@ -97,12 +104,14 @@ def simulate(
             setpoints = make_profile(profile or "step", seed=seed)
         except ValueError as error:
             raise ConfigError(f"profile: {error}") from None
-        run = simulate_thruster(setpoints, duration, sample_rate=rate)
+        run = simulate_thruster(setpoints, duration, sample_rate=rate, inflow=inflow)
     elif simulator == "pump":
         from dpfdi.plant.pump import simulate_pump
 
         if profile not in (None, "step"):
             raise ConfigError(f"profile {profile!r}: the pump has one profile, 'step'")
+        if inflow is not None and inflow.active:
+            raise ConfigError("an inflow is a thruster's: the pump has none")
         run = simulate_pump(duration, sample_rate=rate)
     else:
         raise ConfigError(f"the configuration of {config.plant.name!r} declares no simulator "

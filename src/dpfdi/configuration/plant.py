@@ -11,7 +11,6 @@ from __future__ import annotations
 import re
 import tomllib
 from collections.abc import Iterable
-from dataclasses import replace
 
 import pandas as pd
 from pydantic import Field, ValidationError, model_validator
@@ -24,6 +23,7 @@ from dpfdi.configuration.sections import (
     DetectionSection,
     FunctionSection,
     GroupSection,
+    Identifier,
     InstrumentSection,
     Location,
     Problems,
@@ -71,11 +71,13 @@ class PlantConfig(Section):
     alarms: AlarmSection = AlarmSection()
     vessel: VesselSection | None = None
     tracking: TrackingSection | None = None
+    variables: dict[Identifier, list[str]] = {}
 
     @model_validator(mode="after")
     def _references(self) -> PlantConfig:
         problems = _instrument_problems(self.instruments) + _group_problems(self)
-        problems += _simulation_problems(self)
+        problems += _simulation_problems(self) + _variable_problems(self)
+        problems += _prior_problems(self)
         if problems:
             raise Problems(*problems)
         return self
@@ -100,37 +102,47 @@ class PlantConfig(Section):
             raise ConfigError(validation_message(error, cls, source)) from None
 
     def system(self) -> System:
-        """The supervised system: functions, groups, twins, noise, variables.
+        """The supervised system: functions, groups, twins, noise, variables, notes,
+        the parameters' priors and variation.
 
         Only instruments without a twin pass their declared noise on: identification
         estimates a twinned instrument's noise from the difference with its twin.
-        Instruments linked by twin relations measure one variable, named by the first.
+        Without a ``[variables]`` table, instruments linked by twin relations measure
+        one variable, named by the first.
         """
-        from dpfdi.redundancy.system import THRUSTER
-
-        system = System(
+        twins = {i.name: i.twin for i in self.instruments if i.twin is not None}
+        variables = ({name: tuple(sensors) for name, sensors in self.variables.items()}
+                     if self.variables else _variables_from_twins(twins))
+        priors: dict[str, tuple[str, float]] = {}
+        variation: dict[str, tuple[float, float]] = {}
+        for name, function in self.functions.items():
+            for parameter, prior in function.priors.items():
+                priors[f"{name}.{parameter}"] = (_qualified(prior.like, name), prior.ratio)
+            for parameter, (adaptation, drift) in function.variation.items():
+                variation[f"{name}.{parameter}"] = (adaptation, drift)
+        return System(
             name=self.plant.name,
             functions={
                 name: function.build(f"functions.{name}.expression")
                 for name, function in self.functions.items()
             },
             groups=tuple(Group(g.name, g.function, dict(g.sensors)) for g in self.groups),
-            twins={i.name: i.twin for i in self.instruments if i.twin is not None},
+            twins=twins,
             noise={
                 i.name: i.noise for i in self.instruments if i.twin is None and i.noise is not None
             },
+            notes={i.name: i.note for i in self.instruments if i.note is not None},
+            variables=variables,
+            priors=priors,
+            variation=variation,
         )
-        if system.name == THRUSTER.name and system.parameter_names == THRUSTER.parameter_names:
-            return replace(system, variables=THRUSTER.variables, notes=THRUSTER.notes,
-                           priors=THRUSTER.priors)
-        return replace(system, variables=_variables_from_twins(dict(system.twins)))
 
     def supervisor_options(
         self,
         *,
         source: str | None = None,
         confirmation_time: float = 60.0,
-        tracking: bool | None = None,
+        tracking: bool | TrackingOptions | None = None,
         vessel: bool = False,
     ) -> SupervisorOptions:
         """How the supervisor of this plant runs.
@@ -142,8 +154,9 @@ class PlantConfig(Section):
         confirmation_time
             Seconds every test must stay consistent before supervision starts.
         tracking
-            On-line identification on or off; ``None`` takes the ``[tracking]`` table,
-            and without one it is on for the thrusters of a vessel (``vessel``).
+            On-line identification on or off, or its options; ``None`` takes the
+            ``[tracking]`` table, and without one it is on for the thrusters of a
+            vessel (``vessel``).
         vessel
             The plant is one thruster of a vessel.
         """
@@ -157,7 +170,11 @@ class PlantConfig(Section):
             tracking=self._tracking(tracking, vessel),
         )
 
-    def _tracking(self, option: bool | None, vessel: bool) -> TrackingOptions | None:
+    def _tracking(
+        self, option: bool | TrackingOptions | None, vessel: bool
+    ) -> TrackingOptions | None:
+        if isinstance(option, TrackingOptions):
+            return option
         if option is None:
             return self.tracking_options(default=vessel)
         if not option:
@@ -222,6 +239,46 @@ def _variables_from_twins(twins: dict[str, str]) -> dict[str, tuple[str, ...]]:
         seen.update(members)
         variables[device] = tuple(members)
     return variables
+
+
+def _qualified(parameter: str, function: str) -> str:
+    """``function.parameter``; a bare name is a parameter of ``function``."""
+    return parameter if "." in parameter else f"{function}.{parameter}"
+
+
+def _variable_problems(config: PlantConfig) -> Found:
+    instruments = {i.name for i in config.instruments}
+    found: Found = []
+    owner: dict[str, str] = {}
+    for name, sensors in config.variables.items():
+        for k, device in enumerate(sensors):
+            where: Location = ("variables", name, k)
+            if device not in instruments:
+                found.append((where, f"unknown instrument {device!r}; the instruments are "
+                              f"{_listed(instruments)}"))
+            elif device in owner:
+                found.append((where, f"{device!r} is also a sensor of {owner[device]!r}"))
+            owner.setdefault(device, name)
+        if not sensors:
+            found.append((("variables", name), "a variable needs at least one instrument"))
+    return found
+
+
+def _prior_problems(config: PlantConfig) -> Found:
+    names = {f"{f}.{p}" for f, function in config.functions.items()
+             for p in function.parameter_names}
+    found: Found = []
+    for f, function in config.functions.items():
+        for parameter, prior in function.priors.items():
+            like = _qualified(prior.like, f)
+            if like not in names:
+                found.append((("functions", f, "priors", parameter, "like"),
+                              f"unknown parameter {prior.like!r}; the parameters are "
+                              f"{_listed(names)}"))
+            elif like == f"{f}.{parameter}":
+                found.append((("functions", f, "priors", parameter, "like"),
+                              "a parameter cannot be tied to itself"))
+    return found
 
 
 def _simulation_problems(config: PlantConfig) -> Found:

@@ -32,6 +32,7 @@ __all__ = [
     "GroupSection",
     "InstrumentSection",
     "Location",
+    "PriorSection",
     "PrioritySection",
     "Problems",
     "Section",
@@ -99,7 +100,8 @@ class InstrumentSection(Section):
     ``noise`` is the standard deviation of the reading's noise in ``unit``; it may be
     left out when the instrument has a twin, since identification estimates it from
     the difference of the two. ``signal`` is the simulated plant's signal the
-    instrument reads (with ``[system] simulator``).
+    instrument reads (with ``[system] simulator``). ``note`` says why no group reads
+    it, for the isolability report.
     """
 
     name: Identifier
@@ -111,6 +113,7 @@ class InstrumentSection(Section):
     sample_rate: float | None = Field(default=None, gt=0)
     twin: str | None = None
     signal: Identifier | None = None
+    note: str | None = None
 
     @model_validator(mode="before")
     @classmethod
@@ -132,17 +135,35 @@ class InstrumentSection(Section):
         return self.valid_range[0], self.valid_range[1]
 
 
+class PriorSection(Section):
+    """A parameter the data may not excite, tied to another: ``{ like, ratio }``.
+
+    ``like`` is a parameter of the same function, or ``function.parameter``; the
+    tie is used only when the data leave the parameter undetermined.
+    """
+
+    like: str = Field(min_length=1)
+    ratio: float = Field(gt=0)
+
+
 class FunctionSection(Section):
     """``[functions.NAME]``: a built-in function or an expression.
 
     An expression has inputs and parameters; it is compiled, and checked to be linear
-    in its parameters, when the file is read.
+    in its parameters, when the file is read. ``variation`` gives, per parameter, how
+    it may vary in operation relative to its value, ``[adaptation, drift]``: the
+    standard deviation of its change from the identified value to the operating
+    condition, and of its drift over one tracking memory; ``priors`` ties a
+    parameter to another (:class:`PriorSection`).
     """
 
     builtin: Literal["thruster.active", "thruster.reactive"] | None = None
     expression: str | None = None
     inputs: list[Identifier] | None = None
     parameters: list[Identifier] | None = None
+    variation: dict[str, Annotated[list[Annotated[float, Field(ge=0)]],
+                                   Field(min_length=2, max_length=2)]] = {}
+    priors: dict[str, PriorSection] = {}
 
     @model_validator(mode="after")
     def _one_kind(self) -> FunctionSection:
@@ -168,6 +189,23 @@ class FunctionSection(Section):
         except ConfigError as error:
             raise Problems((("expression",), str(error).removeprefix("expression: "))) from None
         return self
+
+    @model_validator(mode="after")
+    def _known_parameters(self) -> FunctionSection:
+        names = self.parameter_names
+        for key in ("variation", "priors"):
+            for name in getattr(self, key):
+                if name not in names:
+                    raise Problems(((key, name), f"unknown parameter {name!r}; the function's "
+                                    f"parameters are {', '.join(names) or 'none'}"))
+        return self
+
+    @property
+    def parameter_names(self) -> tuple[str, ...]:
+        """The function's parameters, unqualified."""
+        if self.builtin is not None:
+            return BUILTINS[self.builtin].parameters
+        return tuple(self.parameters or ())
 
     @property
     def roles(self) -> tuple[str, ...]:

@@ -17,6 +17,7 @@ from dpfdi.identify.model import IdentifiedModel
 from dpfdi.supervisor.alarms import AlarmManager
 from dpfdi.supervisor.events import Event
 from dpfdi.supervisor.scheduler import PlantDescription, Supervisor, SupervisorOptions
+from dpfdi.supervisor.tracking import TrackingOptions
 from dpfdi.supervisor.validated import ValidatedSignal
 
 __all__ = ["Fleet", "split_reading"]
@@ -75,7 +76,7 @@ class Fleet:
         names: Sequence[str],
         *,
         confirmation_time: float = 60.0,
-        tracking: bool | None = None,
+        tracking: bool | TrackingOptions | None = None,
     ) -> Fleet:
         """One supervisor per thruster ``names`` of a configured plant.
 

@@ -90,7 +90,7 @@ class PlantDescription(Protocol):
 
     def supervisor_options(
         self, *, source: str | None = None, confirmation_time: float = 60.0,
-        tracking: bool | None = None, vessel: bool = False,
+        tracking: bool | TrackingOptions | None = None, vessel: bool = False,
     ) -> SupervisorOptions:
         """How the supervisor runs."""
         ...
@@ -111,7 +111,7 @@ class Supervisor:
         *,
         source: str | None = None,
         confirmation_time: float = 60.0,
-        tracking: bool | None = None,
+        tracking: bool | TrackingOptions | None = None,
         vessel: bool = False,
         alarms: AlarmManager | None = None,
     ) -> Supervisor:

@@ -109,3 +109,67 @@ def test_the_parameter_filter_learns_a_constant_bias_of_known_covariance() -> No
         spread.append(np.mean(innovations[2000:] ** 2))
     # The bias alone would add h·V·hᵀ ≈ 4.3 to the variance; learnt, it leaves white noise.
     assert np.mean(spread) == pytest.approx(1.0, abs=0.05)
+
+
+
+def _joined(pieces: list[tuple[int, NoiseWeights | None]]) -> NoiseWeights:
+    """The weights of consecutive pushes as one record (zeros where a push had none)."""
+    known = next(w for _, w in pieces if w is not None)
+    width = 0 if known.covariance is None else len(known.covariance)
+    whole = []
+    for count, weights in pieces:
+        if weights is None:
+            zero = np.zeros(count)
+            weights = NoiseWeights(zero, zero, zero, zero, known.smoother,
+                                   np.zeros((count, width)), known.covariance)
+        whole.append(weights)
+    gradients = [w.gradient for w in whole]
+    return NoiseWeights(
+        *(np.concatenate([getattr(w, name) for w in whole])
+          for name in ("normaliser", "smooth", "cross", "derivative")),
+        known.smoother,
+        None if any(g is None for g in gradients) else np.concatenate(gradients),
+        known.covariance,
+    )
+
+
+def test_the_monitor_gives_the_batch_numbers_of_its_frames_for_every_pair(
+    monkeypatch: pytest.MonkeyPatch,
+) -> None:
+    """Every pair — blocks of 8 to 16 samples against frames of 10 — sees in the monitor
+    the numbers the batch tests give on the residuals and weights of its frames."""
+    from dpfdi.detect.settings import DetectionSettings
+    from dpfdi.supervisor.monitor import FRAME, Monitor
+
+    model = identify(measure(simulate(StepTest(), 600.0), seed=1))
+    run = simulate(StationKeeping(demand=0.2, variation=0.3, correlation=10.0, seed=12), 120.0)
+    table = measure(run, seed=5)
+    monitor = Monitor(model, THRUSTER, DetectionSettings())
+    assert {s.whitener.block for s in monitor.pairs.values()} - {FRAME}
+    pushed: dict[int, list[tuple[np.ndarray, np.ndarray, NoiseWeights | None]]] = {}
+    original = ResidualStream.push
+
+    def record(self: ResidualStream, values: np.ndarray, valid: np.ndarray,
+               weights: NoiseWeights | None = None) -> object:
+        pushed.setdefault(id(self), []).append((np.array(values), np.array(valid), weights))
+        return original(self, values, valid, weights)
+
+    monkeypatch.setattr(ResidualStream, "push", record)
+    held: dict[tuple[int, int], list[tuple[int, dict[str, float]]]] = {k: [] for k in monitor.pairs}
+    columns = list(table.columns[1:])
+    for time, row in zip(table["time"], table[columns].to_numpy(), strict=True):
+        monitor.push(float(time), dict(zip(columns, row, strict=True)))
+        for key, stream in monitor.pairs.items():
+            held[key].append((stream.index, dict(stream.ratios)))
+    tests = len(monitor.pairs) * len(RESIDUAL_TESTS) + len(monitor.devices)
+    run_length = DetectionSettings().test_run_length(tests, model.sample_rate)
+    for key, stream in monitor.pairs.items():
+        frames = pushed[id(stream)]
+        z = np.concatenate([values for values, _, _ in frames])
+        valid = np.concatenate([ok for _, ok, _ in frames])
+        weights = _joined([(len(values), w) for values, _, w in frames])
+        batch = batch_tests(z, valid, stream.whitener, run_length, weights)
+        for index, ratios in held[key]:
+            for name in RESIDUAL_TESTS:
+                if index:
+                    assert ratios[name] == pytest.approx(batch.ratios[name][index - 1], abs=1e-9)

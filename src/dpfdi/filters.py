@@ -110,5 +110,7 @@ class GaussianSmoother:
             raise ValueError(
                 f"need at least {kernel.size} samples to filter, got {values.size}"
             )
-        padded = np.pad(values, self.margin, mode="edge")
+        # Edge padding by hand: np.pad costs more than the convolution of a short frame.
+        margin = self.margin
+        padded = np.concatenate([np.full(margin, values[0]), values, np.full(margin, values[-1])])
         return np.convolve(padded, kernel[::-1], mode="valid")

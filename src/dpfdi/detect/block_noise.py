@@ -117,7 +117,7 @@ def covariance_rows(
     if count == 0:
         return np.zeros((0, lags + 1))
     inside = count * block
-    normaliser = np.nan_to_num(np.asarray(weights.normaliser[:inside], dtype=float)) / block
+    normaliser = _finite(weights.normaliser[:inside]) / block
     if last:
         # The last row needs the samples from 2·margin before the last block on.
         start = (count - 1 - math.ceil(2 * margin / block)) * block
@@ -164,45 +164,64 @@ def _last_row(weights: NoiseWeights, normaliser: FloatArray, block: int, lags: i
     margin = smoother.margin
     inside = len(normaliser)
     first = inside - block - margin  # the first u, 2·margin or more samples in
-    smooth, derivative, mine, other, usable = _last_row_plan(smoother, block, lags)
-    extended = np.zeros(inside + 2 * margin)
-    extended[:inside] = normaliser
-    windows = np.lib.stride_tricks.sliding_window_view(extended, 2 * margin + 1)
-    rows = windows[first - margin : first - margin + len(mine)]
-    p = np.einsum("ui,uic->uc", rows, smooth)
-    q = np.einsum("ui,uic->uc", rows, derivative)
-    at = np.arange(len(mine))
-    pm, qm = p[at, mine], q[at, mine]
-    po = np.where(usable, p[at[:, None], other], 0.0)
-    qo = np.where(usable, q[at[:, None], other], 0.0)
-    end = inside - 1
-    sample = np.minimum(np.arange(first, inside + margin), end)
+    plan = _last_row_plan(smoother, block, lags)
+    near = _finite(normaliser[inside - block - 2 * margin :])
+    # Every P and Q the row needs, as one product with the samples near the last block.
+    spread = plan @ near
+    size = block + 2 * margin
+    pm, qm = spread[:size], spread[size : 2 * size]
+    po = spread[2 * size : 2 * size + size * (lags + 1)].reshape(size, lags + 1)
+    qo = spread[2 * size + size * (lags + 1) :].reshape(size, lags + 1)
 
     def held(series: FloatArray) -> FloatArray:
-        return np.nan_to_num(np.asarray(series[sample], dtype=float))
+        # The sensitivities from ``first`` on, those beyond the end held at its last sample.
+        values = _finite(np.asarray(series[first:inside], dtype=float))
+        return np.concatenate([values, np.full(margin, values[-1])])
 
     a, c, d = held(weights.smooth), held(weights.cross), held(weights.derivative)
-    terms = (a * pm)[:, None] * po + c[:, None] * (pm[:, None] * qo + qm[:, None] * po) \
-        + (d * qm)[:, None] * qo
-    return np.asarray(terms.sum(axis=0))
+    return np.asarray((a * pm + c * qm) @ po + (c * pm + d * qm) @ qo)
+
+
+def _finite(values: FloatArray) -> FloatArray:
+    """``values`` with NaN and infinities as zeros (no copy when all are finite)."""
+    values = np.asarray(values, dtype=float)
+    return values if np.isfinite(values).all() else np.nan_to_num(values)
 
 
 @lru_cache(maxsize=64)
-def _last_row_plan(
-    smoother: GaussianSmoother, block: int, lags: int
-) -> tuple[FloatArray, FloatArray, NDArray[np.int64], NDArray[np.int64], NDArray[np.bool_]]:
-    """What :func:`_last_row` reuses at every block: the kernels of each ``u`` near the last
-    block (``u`` from ``margin`` before its start to ``margin`` after its end), the column of
-    the last block and of the blocks ``lag`` before it."""
+def _last_row_plan(smoother: GaussianSmoother, block: int, lags: int) -> FloatArray:
+    """What :func:`_last_row` reuses at every block: the matrix that turns the normaliser
+    of the ``block + 2·margin`` samples up to the last block's end into, at each ``u`` near
+    the last block (from ``margin`` before its start to ``margin`` after its end), ``P``
+    and ``Q`` of the last block, then of the blocks 0 to ``lags`` before it (zero where
+    that block shares no noise with ``u``)."""
     margin = smoother.margin
     reach = math.ceil(margin / block)
+    size = block + 2 * margin  # u from margin before the last block to margin after it
     relative = np.arange(-margin, block + margin)  # u minus the last block's start
     smooth, derivative = _residue_kernels(smoother, block)
     residues = relative % block
     mine = reach - relative // block
     other = mine[:, None] - np.arange(lags + 1)[None, :]
     usable = (other >= 0) & (mine[:, None] <= 2 * reach)
-    return (smooth[residues], derivative[residues], mine, np.clip(other, 0, None), usable)
+    other = np.clip(other, 0, None)
+    # u's window of normaliser samples starts at index u' (its position) of the samples
+    # near the block and is 2·margin + 1 long; the part past the last sample is zero.
+    width = 2 * margin + 1
+    columns = np.arange(width)
+    matrices = []
+    for kernels in (smooth, derivative):
+        per_u = kernels[residues]  # (u, window, block columns)
+        full = np.zeros((size, size + width, per_u.shape[2]))
+        full[np.arange(size)[:, None], np.arange(size)[:, None] + columns[None, :]] = per_u
+        full = full[:, :size]  # (u, sample, block column)
+        at = np.arange(size)
+        matrices.append((full[at, :, mine], np.where(
+            usable[:, :, None], full[at[:, None], :, other], 0.0)))
+    (pm, po), (qm, qo) = matrices
+    plan = np.concatenate([pm, qm, po.reshape(-1, size), qo.reshape(-1, size)])
+    plan.setflags(write=False)
+    return plan
 
 
 def gradient_means(weights: NoiseWeights, block: int) -> FloatArray | None:
@@ -211,8 +230,8 @@ def gradient_means(weights: NoiseWeights, block: int) -> FloatArray | None:
         return None
     count = len(weights) // block
     inside = count * block
-    normaliser = np.nan_to_num(np.asarray(weights.normaliser[:inside], dtype=float)) / block
-    gradient = np.nan_to_num(np.asarray(weights.gradient[:inside], dtype=float))
+    normaliser = _finite(weights.normaliser[:inside]) / block
+    gradient = _finite(weights.gradient[:inside])
     return np.asarray((normaliser[:, None] * gradient).reshape(count, block, -1).sum(axis=1))
 
 
@@ -230,6 +249,8 @@ def parameter_filter(
     """
     size = root.shape[1]
     h = np.asarray(regressors, dtype=float) @ root
+    if len(h) == 1:
+        return _filter_step(float(np.asarray(values)[0]), h[0], information, vector)
     usable = np.isfinite(values) & np.all(np.isfinite(h), axis=1)
     h = np.where(usable[:, None], h, 0.0)
     y = np.where(usable, values, 0.0)
@@ -242,6 +263,20 @@ def parameter_filter(
     spread = np.einsum("mi,mi->m", h, np.linalg.solve(before, h[..., None])[..., 0])
     out = np.where(usable, (y - np.sum(h * estimate, axis=1)) / np.sqrt(1.0 + spread), np.nan)
     return out, before[-1] + steps[-1], learnt[-1] + h[-1] * y[-1]
+
+
+def _filter_step(
+    value: float, h: FloatArray, information: FloatArray | None, vector: FloatArray | None
+) -> tuple[FloatArray, FloatArray, FloatArray]:
+    """:func:`parameter_filter` of one block."""
+    size = len(h)
+    before = np.eye(size) if information is None else np.asarray(information, dtype=float)
+    known = np.zeros(size) if vector is None else np.asarray(vector, dtype=float)
+    if not (math.isfinite(value) and np.isfinite(h).all()):
+        return np.full(1, np.nan), before, known
+    solved = np.linalg.solve(before, np.column_stack([known, h]))
+    innovation = (value - h @ solved[:, 0]) / math.sqrt(1.0 + h @ solved[:, 1])
+    return np.array([innovation]), before + np.outer(h, h), known + h * value
 
 
 def covariance_root(covariance: FloatArray) -> FloatArray:
@@ -311,6 +346,8 @@ def predict(
     block alone (a stream's step)."""
     count = len(means)
     lags = rows.shape[1] - 1
+    if last and count == order + 1 and lags >= order:
+        return _predict_last(rows, means, order, extra)
     blocks = np.arange(count - 1 if last else 0, count)
     # Entry (i, j), i <= j, of block m's matrix is row m - i at lag j - i.
     first, second = np.triu_indices(order + 1)
@@ -343,3 +380,33 @@ def predict(
         residual = recent[usable, 0] - np.einsum("mk,mkc->mc", phi, recent[usable, 1:])
         out[np.flatnonzero(usable)[good]] = residual[good] / np.sqrt(variance[good])[:, None]
     return out[:, 0], None if extra is None else out[:, 1:]
+
+
+@lru_cache(maxsize=16)
+def _symmetric_plan(order: int) -> tuple[NDArray[np.int64], NDArray[np.int64]]:
+    """Entry (i, j) of the last block's matrix is row ``order - min(i, j)`` at lag ``|i - j|``."""
+    i, j = np.indices((order + 1, order + 1))
+    return order - np.minimum(i, j), np.abs(i - j)
+
+
+def _predict_last(
+    rows: FloatArray, means: FloatArray, order: int, extra: FloatArray | None
+) -> tuple[FloatArray, FloatArray | None]:
+    """:func:`predict` of the last block when exactly ``order + 1`` blocks are given."""
+    source, lag = _symmetric_plan(order)
+    sigma = np.asarray(rows, dtype=float)[source, lag]
+    series = np.asarray(means, dtype=float)[::-1, None]  # newest first
+    if extra is not None:
+        series = np.column_stack([series, np.asarray(extra, dtype=float)[::-1]])
+    width = series.shape[1]
+    nothing = np.full(1, np.nan), None if extra is None else np.full((1, width - 1), np.nan)
+    if not (np.isfinite(series[:, 0]).all() and np.isfinite(sigma).all() and sigma[0, 0] > 0.0):
+        return nothing
+    past, cross = sigma[1:, 1:], sigma[1:, 0]
+    ridge = 1e-12 * np.trace(past) * np.eye(order)
+    phi = np.linalg.solve(past + ridge, cross)
+    variance = sigma[0, 0] - phi @ cross
+    if not variance > 1e-12 * sigma[0, 0]:
+        return nothing
+    out = (series[0] - phi @ series[1:]) / np.sqrt(variance)
+    return out[:1], None if extra is None else out[None, 1:]

@@ -166,8 +166,11 @@ class MeanCusum(SequentialTest):
         self.limits = np.array(
             [component_threshold(self.component_run_length, float(k)) for k in self.references]
         )
-        self._upper = np.zeros(len(self.references))
-        self._lower = np.zeros(len(self.references))
+        self._upper = [0.0] * len(self.references)
+        self._lower = [0.0] * len(self.references)
+        #: The components as floats: one update of four CUSUMs costs less without arrays.
+        self._pairs = list(zip(self.references.tolist(), self.limits.tolist(), strict=True))
+        self._last = 0.0
 
     @classmethod
     def for_run_length(
@@ -184,28 +187,43 @@ class MeanCusum(SequentialTest):
 
     @property
     def statistic(self) -> float:
-        return float(max((self._upper / self.limits).max(), (self._lower / self.limits).max()))
+        return self._last
 
     @property
     def direction(self) -> int:
         """+1 when the upper side leads, -1 when the lower side does."""
-        return 1 if (self._upper / self.limits).max() >= (self._lower / self.limits).max() else -1
+        upper = max(u / h for u, (_, h) in zip(self._upper, self._pairs, strict=True))
+        lower = max(d / h for d, (_, h) in zip(self._lower, self._pairs, strict=True))
+        return 1 if upper >= lower else -1
 
     def update(self, value: float) -> bool:
-        self._upper = np.maximum(0.0, self._upper + value - self.references)
-        self._lower = np.maximum(0.0, self._lower - value - self.references)
-        return self.statistic >= 1.0
+        value = float(value)
+        upper, lower = self._upper, self._lower
+        best = 0.0
+        for k, (reference, limit) in enumerate(self._pairs):
+            up = max(0.0, upper[k] + value - reference)
+            down = max(0.0, lower[k] - value - reference)
+            upper[k], lower[k] = up, down
+            best = max(best, up / limit, down / limit)
+        self._last = best
+        return best >= 1.0
+
+    def _recount(self) -> None:
+        self._last = max(max(u, d) / h for u, d, (_, h) in zip(
+            self._upper, self._lower, self._pairs, strict=True))
 
     def reset(self) -> None:
-        self._upper[:] = 0.0
-        self._lower[:] = 0.0
+        self._upper = [0.0] * len(self._pairs)
+        self._lower = [0.0] * len(self._pairs)
+        self._last = 0.0
 
     def get_state(self) -> dict[str, object]:
-        return {"upper": self._upper.tolist(), "lower": self._lower.tolist()}
+        return {"upper": list(self._upper), "lower": list(self._lower)}
 
     def set_state(self, state: dict[str, object]) -> None:
-        self._upper = np.asarray(state["upper"], dtype=float)
-        self._lower = np.asarray(state["lower"], dtype=float)
+        self._upper = [float(v) for v in state["upper"]]  # type: ignore[attr-defined]
+        self._lower = [float(v) for v in state["lower"]]  # type: ignore[attr-defined]
+        self._recount()
 
     def run(self, values: FloatArray) -> FloatArray:
         x = np.asarray(values, dtype=float)
@@ -215,5 +233,6 @@ class MeanCusum(SequentialTest):
             lower = one_sided_cusum(-x, reference, float(self._lower[k]))
             best = np.maximum(best, np.maximum(upper, lower) / self.limits[k])
             if len(x):
-                self._upper[k], self._lower[k] = upper[-1], lower[-1]
+                self._upper[k], self._lower[k] = float(upper[-1]), float(lower[-1])
+        self._recount()
         return best

@@ -57,6 +57,11 @@ class DriftGlr(SequentialTest):
         self.window = int(window)
         self._history: deque[float] = deque(maxlen=self.window)
         self._lengths = drift_lengths(self.window)
+        self._denominators = self._lengths * (self._lengths + 1) * (2 * self._lengths + 1) / 6.0
+        #: ``N_l = Σ_(p<l) (l - p)·e_(T-p)`` for every length l = 1..window: a new value
+        #: ``x`` gives ``N'_l = l·x + N_(l-1)``, so an update costs no sum over the window.
+        self._numerators = np.zeros(self.window)
+        self._steps = np.arange(1.0, self.window + 1.0)
         self._statistic = 0.0
         self.rate = 0.0
         self.length = 0
@@ -77,19 +82,20 @@ class DriftGlr(SequentialTest):
         return self._statistic
 
     def update(self, value: float) -> bool:
-        self._history.append(float(value))
-        recent = np.asarray(self._history)[::-1]
-        count = len(recent)
+        value = float(value)
+        self._history.append(value)
+        numerators = self._numerators
+        numerators[1:] = numerators[:-1] + value * self._steps[1:]
+        numerators[0] = value
+        count = len(self._history)
         if count < MINIMUM_DRIFT_LENGTH:
             self._statistic = 0.0
             return False
         # For a start m samples back, the weights of e_T, e_(T-1), ... are m, m-1, ..., 1.
-        lengths = self._lengths[self._lengths <= count]
-        position = np.arange(count, dtype=float)
-        prefix = np.cumsum(recent)
-        weighted = np.cumsum(position * recent)
-        numerator = lengths * prefix[lengths - 1] - weighted[lengths - 1]
-        denominator = lengths * (lengths + 1) * (2 * lengths + 1) / 6.0
+        usable = int(np.searchsorted(self._lengths, count, side="right"))
+        lengths = self._lengths[:usable]
+        numerator = numerators[lengths - 1]
+        denominator = self._denominators[:usable]
         ratio = numerator**2 / (2.0 * denominator)
         best = int(np.argmax(ratio))
         self._statistic = float(ratio[best])
@@ -97,15 +103,31 @@ class DriftGlr(SequentialTest):
         self.length = int(lengths[best])
         return self._statistic >= self._threshold
 
+    def _recount(self) -> None:
+        """The numerators from the history (after a restore or a batch run)."""
+        recent = np.asarray(self._history, dtype=float)[::-1]
+        numerators = np.zeros(self.window)
+        if len(recent):
+            lengths = np.arange(1, len(recent) + 1)
+            prefix = np.cumsum(recent)
+            weighted = np.cumsum(np.arange(len(recent)) * recent)
+            numerators[: len(recent)] = lengths * prefix - weighted
+            # Lengths beyond the history: the samples before it count as zeros.
+            numerators[len(recent) :] = numerators[len(recent) - 1] + prefix[-1] * (
+                np.arange(len(recent) + 1, self.window + 1) - len(recent))
+        self._numerators = numerators
+
     def get_state(self) -> dict[str, object]:
         return {"history": list(self._history), "statistic": self._statistic}
 
     def set_state(self, state: dict[str, object]) -> None:
         self._history = deque(state["history"], maxlen=self.window)  # type: ignore[call-overload]
         self._statistic = float(state["statistic"])  # type: ignore[arg-type]
+        self._recount()
 
     def reset(self) -> None:
         self._history.clear()
+        self._numerators = np.zeros(self.window)
         self._statistic = 0.0
         self.rate = 0.0
         self.length = 0
@@ -131,6 +153,7 @@ class DriftGlr(SequentialTest):
             out[ok] = np.maximum(out[ok], numerator**2 / (2.0 * denominator))
         for value in x[-self.window :]:
             self._history.append(float(value))
+        self._recount()
         if len(x):
             self._statistic = float(out[-1])
         return out

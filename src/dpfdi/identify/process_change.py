@@ -26,8 +26,7 @@ from typing import Any
 import numpy as np
 import pandas as pd
 from numpy.typing import ArrayLike, NDArray
-from scipy.special import ndtri
-from scipy.stats import chi2
+from scipy.special import chdtri, ndtri
 
 from dpfdi.errors import ConfigError
 from dpfdi.identify.model import IdentifiedModel
@@ -212,7 +211,7 @@ class ProcessChangeDetector:
         }
         share = false_alarm / len(self._slices)
         self.thresholds = {
-            name: float(chi2.isf(share, where.stop - where.start))
+            name: float(chdtri(where.stop - where.start, share))
             for name, where in self._slices.items()
         }
         #: Per-parameter critical value of ``|z|``, the budget shared by all parameters.

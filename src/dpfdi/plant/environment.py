@@ -45,7 +45,6 @@ from typing import TypeVar, overload
 
 import numpy as np
 from numpy.typing import NDArray
-from scipy.signal import lfilter
 
 from dpfdi.errors import ConfigError
 from dpfdi.plant.hull import VesselParameters
@@ -172,6 +171,8 @@ def _ornstein_uhlenbeck(
     decay = math.exp(-step / time_constant)
     noise = rng.standard_normal(count)
     start = rng.standard_normal()
+    from scipy.signal import lfilter  # imported here: scipy.signal is slow to import
+
     filtered, _ = lfilter([math.sqrt(1.0 - decay**2)], [1.0, -decay], noise, zi=[decay * start])
     return np.asarray(filtered)
 

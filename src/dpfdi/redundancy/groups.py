@@ -5,10 +5,9 @@ from __future__ import annotations
 from collections.abc import Mapping
 from dataclasses import dataclass, field
 from itertools import combinations
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
-import pandas as pd
 from numpy.typing import NDArray
 
 from dpfdi.detect.block_noise import NoiseWeights
@@ -16,7 +15,10 @@ from dpfdi.filters import GaussianSmoother
 from dpfdi.redundancy.system import THRUSTER, System
 
 if TYPE_CHECKING:
+    import pandas as pd
+
     from dpfdi.identify.model import IdentifiedModel
+
 
 __all__ = ["GroupOutputs", "evaluate_groups", "group_inputs"]
 
@@ -71,15 +73,17 @@ class GroupOutputs:
                             smoother)
 
 
-def group_inputs(table: pd.DataFrame, sensors: dict[str, str]) -> dict[str, FloatArray]:
+def group_inputs(
+    table: pd.DataFrame | Mapping[str, Any], sensors: dict[str, str]
+) -> dict[str, FloatArray]:
     """The group's inputs by role, read from the recording's columns."""
-    return {role: table[column].to_numpy(float) for role, column in sensors.items()}
+    return {role: np.asarray(table[column], dtype=float) for role, column in sensors.items()}
 
 
 def evaluate_groups(
-    table: pd.DataFrame, model: IdentifiedModel, system: System = THRUSTER
+    table: pd.DataFrame | Mapping[str, Any], model: IdentifiedModel, system: System = THRUSTER
 ) -> GroupOutputs:
-    """Evaluate every group's function on a recording.
+    """Evaluate every group's function on a recording (a table, or its columns by name).
 
     >>> from dpfdi.plant import StepTest, simulate
     >>> from dpfdi.sensors import measure
@@ -90,7 +94,8 @@ def evaluate_groups(
     (4, 3000)
     """
     smoother = model.smoother
-    samples = len(table)
+    time = np.asarray(table["time"], dtype=float)
+    samples = len(time)
     values = []
     variances = []
     sensitivities: list[dict[str, tuple[FloatArray, FloatArray]] | None] = []
@@ -111,7 +116,6 @@ def evaluate_groups(
         gradient = np.zeros((samples, len(model.theta)))
         gradient[:, where] = regressors
         gradients.append(gradient)
-    time = table["time"].to_numpy(float)
     valid = np.ones(samples, dtype=bool)
     valid[: smoother.margin] = False
     valid[samples - smoother.margin :] = False
@@ -139,7 +143,8 @@ _REALISATIONS = 4
 
 
 def _joint_variance(
-    table: pd.DataFrame, model: IdentifiedModel, system: System, first: int, second: int
+    table: pd.DataFrame | Mapping[str, Any], model: IdentifiedModel, system: System,
+    first: int, second: int,
 ) -> FloatArray:
     """Variance of ``MV_first - MV_second`` from the noise of every instrument they read,
     the same realisation entering both where they share one (numerical propagation)."""
@@ -147,7 +152,7 @@ def _joint_variance(
     groups = (system.groups[first], system.groups[second])
     devices = sorted(set(groups[0].devices) | set(groups[1].devices))
 
-    def difference(data: pd.DataFrame) -> FloatArray:
+    def difference(data: pd.DataFrame | Mapping[str, Any]) -> FloatArray:
         out = []
         for group in groups:
             function = system.functions[group.function]
@@ -159,9 +164,9 @@ def _joint_variance(
     rng = np.random.default_rng(7)
     total = np.zeros_like(base)
     for _ in range(_REALISATIONS):
-        noisy = table.copy()
+        noisy = dict(table.items()) if isinstance(table, Mapping) else table.copy()
         for device in devices:
-            values = noisy[device].to_numpy(float)
+            values = np.asarray(noisy[device], dtype=float)
             noisy[device] = values + model.noise[device] * rng.standard_normal(values.shape)
         total += (difference(noisy) - base) ** 2 / _REALISATIONS
     width = 2 * smoother.margin + 1

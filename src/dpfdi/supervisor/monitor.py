@@ -18,7 +18,6 @@ from itertools import combinations
 from typing import Any
 
 import numpy as np
-import pandas as pd
 
 from dpfdi.detect.freeze import MINIMUM_REPEATS, FreezeTest
 from dpfdi.detect.range import RangeCheck
@@ -97,6 +96,8 @@ class Monitor:
         self._buffer: deque[tuple[float, tuple[float, ...]]] = deque(
             maxlen=FRAME + 2 * self.delay + 1
         )
+        self._twins_for: Mapping[str, float] | None = None
+        self._twin_steps: list[tuple[str, int, int, float, ResidualStream]] = []
 
     def _twin_whitener(self, a: str, b: str) -> Any:
         try:
@@ -168,15 +169,12 @@ class Monitor:
                     found.append(Evidence("frozen", device, time, "freeze", since))
             values.append(value)
         index = self.count
-        for a, b in self.twin_keys:
-            x, y = values[self.devices.index(a)], values[self.devices.index(b)]
-            spread = max(math.hypot(self.model.noise[a], self.model.noise[b]), 1e-12)
+        for key, first, second, spread, stream in self._twin_plan():
+            x, y = values[first], values[second]
             ok = math.isfinite(x) and math.isfinite(y)
-            difference = (x - y) / spread if ok else 0.0
-            stream = self.twins[f"{a}|{b}"]
-            alarm = stream.push(np.array([difference]), np.array([ok]))
+            alarm = stream.push_one((x - y) / spread if ok else 0.0, ok)
             if alarm is not None:
-                found.append(self._evidence("twins", f"{a}|{b}", alarm, time, index))
+                found.append(self._evidence("twins", key, alarm, time, index))
         self._buffer.append((time, tuple(values)))
         self.count += 1
         while self.count - self.delay - self.processed >= FRAME:
@@ -189,6 +187,18 @@ class Monitor:
                 for device in item.key.split("|"):
                     self.device_since.setdefault(device, item.time)
         return found
+
+    def _twin_plan(self) -> list[tuple[str, int, int, float, ResidualStream]]:
+        """Each twin comparison's key, columns, spread and stream (the model's noise)."""
+        noise = self.model.noise
+        if self._twins_for is not noise:
+            self._twins_for = noise
+            self._twin_steps = [
+                (f"{a}|{b}", self.devices.index(a), self.devices.index(b),
+                 max(math.hypot(noise[a], noise[b]), 1e-12), self.twins[f"{a}|{b}"])
+                for a, b in self.twin_keys
+            ]
+        return self._twin_steps
 
     def _evidence(self, kind: str, key: str, alarm: Any, time: float, index: int) -> Evidence:
         period = 1.0 / self.model.sample_rate
@@ -210,8 +220,8 @@ class Monitor:
         window = rows[start : last + self.delay - offset + 1]
         times = np.array([t for t, _ in window])
         data = np.array([v for _, v in window], dtype=float)
-        table = pd.DataFrame(np.nan_to_num(data), columns=list(self.devices))
-        table.insert(0, "time", times)
+        readings = np.nan_to_num(data)
+        table = {"time": times, **{d: readings[:, k] for k, d in enumerate(self.devices)}}
         outputs = evaluate_groups(table, self.model, self.system)
         inner = slice(self.delay, self.delay + FRAME)
         missing = ~np.isfinite(data)

@@ -138,7 +138,7 @@ class ResidualStream:
         gradient = None if weights is None else weights.gradient
         if gradient is not None or self._gradient is not None:
             width = (self._gradient.shape[1] if self._gradient is not None
-                     else np.shape(gradient)[1])
+                     else np.asarray(gradient).shape[1])
             if self._gradient is None:
                 self._gradient = np.zeros((known, width))
             added = np.zeros((count, width)) if gradient is None else np.asarray(

@@ -6,20 +6,19 @@ import math
 from collections import deque
 from typing import Any
 
+import numpy as np
+
 from dpfdi.identify.model import IdentifiedModel
 from dpfdi.supervisor.alarms import AlarmManager
 from dpfdi.supervisor.monitor import Monitor
+from dpfdi.supervisor.packed import pack, unpack
 from dpfdi.supervisor.scheduler import Phase, Supervisor
 from dpfdi.supervisor.tracking import Tracker
 
 __all__ = ["restore_supervisor", "supervisor_state"]
 
-#: Version of the checkpoint layout.
-CHECKPOINT_VERSION = 1
-
-
-def _clean(value: float) -> float | None:
-    return value if math.isfinite(value) else None
+#: Version of the checkpoint layout (2: the history packed; 1 is still read).
+CHECKPOINT_VERSION = 2
 
 
 def supervisor_state(supervisor: Supervisor) -> dict[str, Any]:
@@ -43,14 +42,32 @@ def supervisor_state(supervisor: Supervisor) -> dict[str, Any]:
         "alarms": s.alarms.snapshot(),
         "monitor": None if s.monitor is None else s.monitor.get_state(),
         "tracker": None if s.tracker is None else s.tracker.state(),
-        "history": [[t, [_clean(v) for v in values]] for t, values in s.history],
+        "history": _packed_history(s.history),
     }
+
+
+def _packed_history(history: deque[tuple[float, tuple[float, ...]]]) -> dict[str, Any]:
+    """The recent samples, times in the first column, as :func:`~dpfdi.supervisor.packed.pack`."""
+    if not history:
+        return pack(np.zeros((0, 0)))
+    return pack(np.column_stack([np.fromiter((t for t, _ in history), float, len(history)),
+                                 np.array([values for _, values in history], dtype=float)]))
+
+
+def _history(saved: Any) -> deque[tuple[float, tuple[float, ...]]]:
+    if isinstance(saved, dict):  # version 2
+        rows = unpack(saved).tolist()
+        return deque((row[0], tuple(row[1:])) for row in rows)
+    return deque(
+        (float(t), tuple(math.nan if v is None else float(v) for v in values))
+        for t, values in saved
+    )
 
 
 def restore_supervisor(supervisor: Supervisor, state: dict[str, Any]) -> None:
     """Bring a freshly built supervisor (same system and options) to a saved state."""
     s = supervisor
-    if state.get("version") != CHECKPOINT_VERSION:
+    if state.get("version") not in (1, CHECKPOINT_VERSION):
         raise ValueError(f"unknown checkpoint version {state.get('version')!r}")
     if state["model"] is not None:
         s.model = IdentifiedModel.from_dict(state["model"], source="checkpoint")
@@ -80,8 +97,5 @@ def restore_supervisor(supervisor: Supervisor, state: dict[str, Any]) -> None:
     if tracked is not None and s.model is not None and s.options.tracking is not None:
         s.tracker = Tracker(s.system, s.model, s.options.tracking, adapted=True)
         s.tracker.restore(tracked)
-    s.history = deque(
-        (float(t), tuple(math.nan if v is None else float(v) for v in values))
-        for t, values in state["history"]
-    )
+    s.history = _history(state["history"])
     s.pending = []

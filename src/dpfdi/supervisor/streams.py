@@ -27,6 +27,7 @@ from dpfdi.detect.block_noise import (
 from dpfdi.detect.decorrelate import NOISE_ORDER, Whitener
 from dpfdi.filters import GaussianSmoother
 from dpfdi.rules.sequential import residual_tests
+from dpfdi.supervisor.packed import pack, unpack
 
 __all__ = ["ResidualAlarm", "ResidualStream"]
 
@@ -244,8 +245,8 @@ class ResidualStream:
         """JSON-ready memory."""
         return {
             "index": self.index, "sum": self._sum, "valid": self._valid,
-            "weights": self._weights.tolist(),
-            "gradient": None if self._gradient is None else self._gradient.tolist(),
+            "weights": pack(self._weights),
+            "gradient": None if self._gradient is None else pack(self._gradient),
             "size": self._size,
             "means": [x if math.isfinite(x) else None for x in self._means],
             "rows": [row.tolist() for row in self._rows],
@@ -264,9 +265,9 @@ class ResidualStream:
         """Restore :meth:`get_state` output."""
         self.index = int(state["index"])
         self._sum = float(state["sum"])
-        self._weights = np.array(state["weights"], dtype=float).reshape(4, -1)
+        self._weights = _array(state["weights"]).reshape(4, -1)
         gradient = state.get("gradient")
-        self._gradient = None if gradient is None else np.array(gradient, dtype=float)
+        self._gradient = None if gradient is None else _array(gradient)
         self._size = state.get("size")
         self._means.clear()
         self._means.extend(math.nan if x is None else float(x) for x in state.get("means", []))
@@ -288,6 +289,11 @@ class ResidualStream:
         self.alarm = None if alarm is None else ResidualAlarm(**alarm)
         for name, test_state in state["tests"].items():
             self.tests[name].set_state(test_state)
+
+
+def _array(saved: Any) -> FloatArray:
+    """A saved array: packed, or as lists (checkpoints of version 1)."""
+    return unpack(saved) if isinstance(saved, dict) else np.array(saved, dtype=float)
 
 
 def _same(first: FloatArray | None, second: FloatArray | None) -> bool:

@@ -13,6 +13,7 @@ import tempfile
 import time
 from pathlib import Path
 
+from dpfdi.configuration import THRUSTER
 from dpfdi.diagnosis import check_sampling, diagnose
 from dpfdi.identify import identify
 from dpfdi.plant import StepTest, simulate
@@ -34,19 +35,19 @@ def best_of(function: object, repeats: int = REPEATS) -> float:
 
 
 def main() -> None:
-    model = identify(measure(simulate(StepTest(), 600.0), seed=1))
+    model = identify(measure(simulate(StepTest(), 600.0), seed=1), THRUSTER)
     fault = parse_fault("ia_r:bias=200@300")
     table = measure(simulate(SUPERVISION_PROFILE, 600.0), [fault], seed=2)
     with tempfile.TemporaryDirectory() as folder:
         path = Path(folder) / "ten_minutes.csv"
         write_recording(table, path)
         read = best_of(lambda: read_recording(path))
-        work = best_of(lambda: diagnose(table, model))
+        work = best_of(lambda: diagnose(table, model, THRUSTER))
 
         def whole() -> None:
             recording = read_recording(path)
             check_sampling(recording, model, str(path))
-            diagnose(recording, model)
+            diagnose(recording, model, THRUSTER)
 
         total = best_of(whole)
         model_path = Path(folder) / "model.json"

@@ -71,6 +71,7 @@ import numpy as np
 import pandas as pd
 from numpy.typing import NDArray
 
+from dpfdi.configuration import THRUSTER
 from dpfdi.detect import DetectionSettings, first_alarm
 from dpfdi.detect.base import SequentialTest
 from dpfdi.detect.block_noise import NoiseWeights
@@ -80,7 +81,6 @@ from dpfdi.diagnosis import diagnose
 from dpfdi.identify import IdentifiedModel, identify
 from dpfdi.plant import Profile, Ramp, StationKeeping, StepTest, simulate
 from dpfdi.redundancy.groups import evaluate_groups
-from dpfdi.redundancy.system import THRUSTER
 from dpfdi.rules.devices import twin_difference
 from dpfdi.rules.residuals import normalised_pair
 from dpfdi.rules.sequential import RESIDUAL_TESTS, residual_tests
@@ -370,7 +370,8 @@ def diagnose_segments(
         piece = table.iloc[start : start + segment].reset_index(drop=True)
         first_time = float(piece["time"].iloc[0])
         for target, tally in tallies.items():
-            verdict = diagnose(piece, model, settings=DetectionSettings(run_length=target))
+            verdict = diagnose(piece, model, THRUSTER,
+                               settings=DetectionSettings(run_length=target))
             tally.segments += 1
             tally.verdicts[verdict.status] += 1
             if verdict.detected_at is None:
@@ -408,7 +409,8 @@ def print_main_table(target: float, tally: Tally, label: str, title: str) -> Non
 def main() -> None:
     started = time.perf_counter()
     identification = simulate(StepTest(), IDENTIFICATION_SECONDS, sample_rate=SAMPLE_RATE)
-    models = [identify(measure(identification, seed=seed)) for seed in IDENTIFICATION_SEEDS]
+    models = [identify(measure(identification, seed=seed), THRUSTER)
+              for seed in IDENTIFICATION_SEEDS]
     model = models[0]
     recordings: list[Recording] = []
     moments: dict[str, Moments] = defaultdict(Moments)

@@ -31,6 +31,7 @@ import pandas as pd
 from typer.testing import CliRunner
 
 from dpfdi.cli import app
+from dpfdi.configuration import THRUSTER
 from dpfdi.diagnosis import diagnose
 from dpfdi.filters import GaussianSmoother
 from dpfdi.identify import identify
@@ -86,7 +87,7 @@ def bare_pass(table: pd.DataFrame, model: IdentifiedModel) -> np.ndarray:
 
 
 def main() -> int:
-    model = identify(measure(simulate(StepTest(), 600.0), seed=1))
+    model = identify(measure(simulate(StepTest(), 600.0), seed=1), THRUSTER)
     fault = parse_fault("ia_r:bias=200@300")
     table = measure(simulate(SUPERVISION_PROFILE, DURATION), [fault], seed=2)
     samples = len(table)
@@ -115,7 +116,7 @@ def main() -> int:
             return once
 
         figures["bare numpy pass"] = cpu_seconds(lambda: bare_pass(table, model), 20)
-        figures["diagnose"] = cpu_seconds(lambda: diagnose(table, model), 3)
+        figures["diagnose"] = cpu_seconds(lambda: diagnose(table, model, THRUSTER), 3)
         figures["dpfdi run --no-tracking"] = cpu_seconds(online("--no-tracking"), 2)
         figures["dpfdi run --tracking"] = cpu_seconds(
             online("--config", str(config), "--tracking"), 2)

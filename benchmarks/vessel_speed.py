@@ -17,10 +17,10 @@ from __future__ import annotations
 import time
 from collections.abc import Callable
 
+from dpfdi.configuration import THRUSTER
 from dpfdi.identify import identify
 from dpfdi.plant import StationKeeping, StepTest, simulate
 from dpfdi.plant.vessel import simulate_vessel
-from dpfdi.redundancy.system import THRUSTER
 from dpfdi.sensors import measure
 from dpfdi.supervisor.fleet import Fleet
 from dpfdi.supervisor.scheduler import Supervisor, SupervisorOptions
@@ -55,7 +55,7 @@ def main() -> None:
 
 
 def supervise() -> None:
-    model = identify(measure(simulate(StepTest(), 600.0), seed=11))
+    model = identify(measure(simulate(StepTest(), 600.0), seed=11), THRUSTER)
     table = simulate_vessel(SUPERVISED, "moderate", seed=1).table(seed=5)
     columns = list(table.columns[1:])
     values = table[columns].to_numpy().tolist()

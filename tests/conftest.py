@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import pytest
 
+from dpfdi.configuration import THRUSTER
 from dpfdi.identify import IdentifiedModel, identify
 from dpfdi.plant import PlantRun, StepTest, simulate
 from dpfdi.scenario import SUPERVISION_PROFILE
@@ -17,7 +18,7 @@ def step_run() -> PlantRun:
 
 @pytest.fixture(scope="session")
 def model(step_run: PlantRun) -> IdentifiedModel:
-    return identify(measure(step_run, seed=1))
+    return identify(measure(step_run, seed=1), THRUSTER)
 
 
 @pytest.fixture(scope="session")

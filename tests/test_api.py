@@ -126,9 +126,9 @@ def test_dpfdi_run_tracks_with_the_variation_of_the_station_keeping_tests(
     model: IdentifiedModel, tmp_path: Path, monkeypatch: pytest.MonkeyPatch
 ) -> None:
     """The command ships the tuned variation the acceptance tests use, from thruster.toml."""
+    import test_station_keeping
     from typer.testing import CliRunner
 
-    import test_station_keeping
     from dpfdi.cli import app
     from dpfdi.supervisor.fleet import Fleet
 

@@ -5,6 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
+from dpfdi.configuration import THRUSTER
 from dpfdi.detect import Whitener
 from dpfdi.detect.block_noise import (
     NoiseWeights,
@@ -16,7 +17,6 @@ from dpfdi.filters import GaussianSmoother
 from dpfdi.identify import identify
 from dpfdi.plant import StationKeeping, StepTest, simulate
 from dpfdi.redundancy.groups import evaluate_groups
-from dpfdi.redundancy.system import THRUSTER
 from dpfdi.rules.residuals import normalised_pair
 from dpfdi.rules.sequential import RESIDUAL_TESTS
 from dpfdi.rules.sequential import test_residual as batch_tests
@@ -76,7 +76,7 @@ def test_kernel_whitener_stays_white_at_every_mix_where_a_fixed_ar_model_does_no
 
 
 def test_the_stream_gives_the_batch_numbers_with_kernel_weights() -> None:
-    model = identify(measure(simulate(StepTest(), 600.0), seed=1))
+    model = identify(measure(simulate(StepTest(), 600.0), seed=1), THRUSTER)
     run = simulate(StationKeeping(demand=0.2, variation=0.3, correlation=10.0, seed=12), 240.0)
     table = measure(run, seed=5)
     outputs = evaluate_groups(table, model, THRUSTER)
@@ -141,7 +141,7 @@ def test_the_monitor_gives_the_batch_numbers_of_its_frames_for_every_pair(
     from dpfdi.detect.settings import DetectionSettings
     from dpfdi.supervisor.monitor import FRAME, Monitor
 
-    model = identify(measure(simulate(StepTest(), 600.0), seed=1))
+    model = identify(measure(simulate(StepTest(), 600.0), seed=1), THRUSTER)
     run = simulate(StationKeeping(demand=0.2, variation=0.3, correlation=10.0, seed=12), 120.0)
     table = measure(run, seed=5)
     monitor = Monitor(model, THRUSTER, DetectionSettings())

@@ -18,6 +18,7 @@ from typer.testing import CliRunner
 from dpfdi.cli_config import config_app, summary_lines
 from dpfdi.configuration import (
     EXAMPLES,
+    THRUSTER,
     PlantConfig,
     default_config,
     example_config,
@@ -27,7 +28,7 @@ from dpfdi.configuration import (
 from dpfdi.detect.settings import DAY
 from dpfdi.errors import ConfigError
 from dpfdi.filters import GaussianSmoother
-from dpfdi.redundancy import THRUSTER, ThrusterActive, ThrusterReactive
+from dpfdi.redundancy import ThrusterActive, ThrusterReactive
 from dpfdi.redundancy.expression_function import ExpressionFunction
 from dpfdi.sensors import COLUMNS, DEFAULT_INSTRUMENTS
 from dpfdi.supervisor.alarms import Priority

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import pytest
 
+from dpfdi.configuration import THRUSTER
 from dpfdi.detect import DetectionSettings
 from dpfdi.diagnosis import diagnose
 from dpfdi.identify import IdentifiedModel
@@ -41,7 +42,7 @@ def test_each_fault_type_on_each_sensor_is_isolated_exactly(
     model: IdentifiedModel, supervision_run: PlantRun, sensor: str, kind: str
 ) -> None:
     table = measure(supervision_run, [parse_fault(spec(sensor, kind))], seed=7)
-    verdict = diagnose(table, model)
+    verdict = diagnose(table, model, THRUSTER)
     assert verdict.status == "isolated", verdict.explanation
     assert verdict.faulty_device == sensor
     assert verdict.faulty_group == GROUP_OF[sensor]
@@ -56,7 +57,7 @@ def test_smaller_faults_of_the_other_sign_are_identified_with_their_size(
     model: IdentifiedModel, supervision_run: PlantRun, sensor: str, kind: str
 ) -> None:
     table = measure(supervision_run, [parse_fault(spec(sensor, kind, 150.0, SMALL_SIZES))], seed=9)
-    verdict = diagnose(table, model)
+    verdict = diagnose(table, model, THRUSTER)
     assert (verdict.status, verdict.faulty_device) == ("isolated", sensor), verdict.explanation
     check_identified(verdict, table, sensor, kind, SMALL_SIZES)
 
@@ -77,7 +78,7 @@ def check_identified(verdict, table, sensor, kind, sizes) -> None:  # type: igno
 
 def test_the_paper_fault_gives_table_ii(model: IdentifiedModel, supervision_run: PlantRun) -> None:
     table = measure(supervision_run, [parse_fault("ia_r:bias=200@120")], seed=2)
-    verdict = diagnose(table, model)
+    verdict = diagnose(table, model, THRUSTER)
     assert verdict.groups == ("MVa", "MVr", "MVa'", "MVr'")
     assert verdict.matrix == [[1, 1, 0, 1], [1, 1, 0, 1], [0, 0, 1, 0], [1, 1, 0, 1]]
     assert (verdict.faulty_group, verdict.faulty_device) == ("MVa'", "ia_r")
@@ -86,14 +87,14 @@ def test_the_paper_fault_gives_table_ii(model: IdentifiedModel, supervision_run:
 @pytest.mark.parametrize("seed", [21, 22, 23])
 def test_ten_minutes_of_steps_without_fault_are_healthy(model: IdentifiedModel, seed: int) -> None:
     run = simulate(StepTest(levels=(0.4, 0.8, -0.5, 0.1, 0.95, 0.6, -0.2), dwell=30.0), 600.0)
-    verdict = diagnose(measure(run, seed=seed), model)
+    verdict = diagnose(measure(run, seed=seed), model, THRUSTER)
     assert verdict.status == "healthy", verdict.explanation
     assert verdict.detected_at is None and verdict.faulty_device is None
 
 
 def test_ten_minutes_of_station_keeping_without_fault_are_healthy(model: IdentifiedModel) -> None:
     run = simulate(StationKeeping(seed=5), 600.0)
-    assert diagnose(measure(run, seed=5), model).status == "healthy"
+    assert diagnose(measure(run, seed=5), model, THRUSTER).status == "healthy"
 
 
 @pytest.mark.parametrize(
@@ -109,7 +110,8 @@ def test_ten_minutes_of_station_keeping_without_fault_are_healthy(model: Identif
 def test_two_simultaneous_faults_never_blame_a_healthy_device(
     model: IdentifiedModel, supervision_run: PlantRun, faults: tuple[str, str]
 ) -> None:
-    verdict = diagnose(measure(supervision_run, [parse_fault(f) for f in faults], seed=3), model)
+    verdict = diagnose(measure(supervision_run, [parse_fault(f) for f in faults], seed=3), model,
+                       THRUSTER)
     faulty = {f.split(":")[0] for f in faults}
     assert verdict.status in ("ambiguous", "isolated")
     if verdict.status == "isolated":
@@ -123,7 +125,7 @@ def test_an_hour_of_station_keeping_with_transients_raises_no_alarm(
     model: IdentifiedModel,
 ) -> None:
     run = simulate(StationKeeping(demand=0.45, variation=0.15, correlation=15.0, seed=8), 3600.0)
-    verdict = diagnose(measure(run, seed=8), model)
+    verdict = diagnose(measure(run, seed=8), model, THRUSTER)
     assert verdict.status == "healthy", verdict.statistics
 
 
@@ -134,8 +136,8 @@ def test_a_fault_present_from_the_start_is_never_guessed_under_an_unmeasured_loa
     wrong stays open (both candidates named); at the quay, where every pair of groups
     is tested, the same recording is isolated before the whitening window fills."""
     table = measure(supervision_run, [parse_fault("n:bias=0.05@0")], seed=3)
-    verdict = diagnose(table, model)
+    verdict = diagnose(table, model, THRUSTER)
     assert verdict.status == "ambiguous" and set(verdict.candidates) == {"n", "n_r"}
     assert "fault-free" in verdict.explanation
-    quay = diagnose(table, model, settings=DetectionSettings(unmeasured_load=False))
+    quay = diagnose(table, model, THRUSTER, settings=DetectionSettings(unmeasured_load=False))
     assert (quay.status, quay.faulty_device) == ("isolated", "n")

@@ -7,9 +7,9 @@ from pathlib import Path
 import pandas as pd
 import pytest
 
+from dpfdi.configuration import THRUSTER
 from dpfdi.identify import IdentifiedModel
 from dpfdi.plant import PlantRun, StepTest, simulate
-from dpfdi.redundancy.system import THRUSTER
 from dpfdi.sensors import measure, parse_fault
 from dpfdi.sources.stream import table_samples
 from dpfdi.store.sqlite import Store

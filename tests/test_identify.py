@@ -10,6 +10,7 @@ import numpy as np
 import pytest
 from scipy.stats import binom
 
+from dpfdi.configuration import THRUSTER
 from dpfdi.errors import ModelFileError
 from dpfdi.identify import GaussianSmoother, IdentifiedModel, fit_least_squares, identify
 from dpfdi.plant import PlantRun, ThrusterParameters
@@ -39,7 +40,7 @@ def test_true_parameters_lie_in_their_95_percent_intervals_across_seeds(
     inside = 0
     total = 0
     for seed in SEEDS:
-        model = identify(measure(step_run, seed=seed))
+        model = identify(measure(step_run, seed=seed), THRUSTER)
         low, high = model.interval(0.95)
         inside += int(np.sum((low <= truth) & (truth <= high)))
         total += truth.size
@@ -63,7 +64,7 @@ def test_plain_least_squares_on_noisy_regressors_is_biased_but_ours_is_not(
     inside = slice(smoother.margin, -smoother.margin)
     plain = fit_least_squares(x[inside], power[inside])
     truth = true_parameters(step_run.parameters)
-    model = identify(table)
+    model = identify(table, THRUSTER)
     assert abs(model.theta[1] - truth[1]) < abs(plain.theta[1] - truth[1])
 
 

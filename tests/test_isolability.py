@@ -5,8 +5,8 @@ from __future__ import annotations
 from dataclasses import replace
 
 from dpfdi.cli_supervisor import supervised_system
-from dpfdi.configuration import default_config, example_config
-from dpfdi.redundancy.system import THRUSTER, Group
+from dpfdi.configuration import THRUSTER, default_config, example_config
+from dpfdi.redundancy.system import Group
 from dpfdi.rules.isolability import isolability
 
 

@@ -11,6 +11,7 @@ import numpy as np
 import pandas as pd
 import pytest
 
+from dpfdi.configuration import THRUSTER
 from dpfdi.diagnosis import diagnose
 from dpfdi.errors import ConfigError
 from dpfdi.identify import IdentifiedModel, fit_least_squares
@@ -22,7 +23,6 @@ from dpfdi.plant import PlantRun, StationKeeping, StepTest, ThrusterParameters, 
 from dpfdi.plant.profiles import Profile
 from dpfdi.plant.propeller import propeller_loads
 from dpfdi.plant.thruster import state_derivative
-from dpfdi.redundancy.system import THRUSTER
 from dpfdi.sensors import measure, parse_fault
 
 RHO_D5 = ThrusterParameters().water_density * ThrusterParameters().diameter ** 5
@@ -151,7 +151,7 @@ def test_tracks_propeller_fouling_and_reports_a_rise_of_the_load_term(
 ) -> None:
     start, end, rise = 300.0, 600.0, 0.10
     table = measure(fouling_run(StationKeeping(seed=3), 1200.0, start, end, rise), seed=4)
-    detector = ProcessChangeDetector(model, persistence=60.0)
+    detector = ProcessChangeDetector(model, THRUSTER, persistence=60.0)
     load = THRUSTER.parameter_names.index("reactive.load_ahead")
     reports = []
     for chunk in chunks(table, 100):
@@ -183,9 +183,9 @@ def test_freezing_at_detection_keeps_the_pre_fault_model_while_learning_would_dr
 ) -> None:
     run = simulate(StationKeeping(seed=3), 600.0)
     table = measure(run, [parse_fault("n:drift=0.0005@300")], seed=4)
-    detected_at = diagnose(table, model).detected_at
+    detected_at = diagnose(table, model, THRUSTER).detected_at
     assert detected_at is not None and 300.0 < detected_at < 330.0
-    detector = ProcessChangeDetector(model, persistence=60.0)
+    detector = ProcessChangeDetector(model, THRUSTER, persistence=60.0)
     unfrozen = OnlineIdentifier(THRUSTER, model, gate=None)
     gated = OnlineIdentifier(THRUSTER, model)
     pre_fault = frozen_at = None
@@ -215,10 +215,10 @@ def test_state_round_trips_through_json(
     model: IdentifiedModel, station_table: pd.DataFrame
 ) -> None:
     first, rest = station_table.iloc[:1999], station_table.iloc[1999:]
-    original = ProcessChangeDetector(model)
+    original = ProcessChangeDetector(model, THRUSTER)
     original.update(first)
     original.identifier.estimator.freeze("test")
-    resumed = ProcessChangeDetector(model)
+    resumed = ProcessChangeDetector(model, THRUSTER)
     resumed.restore(json.loads(json.dumps(original.state())))
     assert resumed.identifier.estimator.frozen == "test"
     for detector in (original, resumed):

@@ -53,7 +53,7 @@ def test_matrix_must_be_square() -> None:
 
 
 def test_a_device_is_not_blamed_for_model_checks_that_failed_well_before_it() -> None:
-    from dpfdi.redundancy.system import THRUSTER
+    from dpfdi.configuration import THRUSTER
     from dpfdi.rules.decision import decide
 
     pattern = expected_pattern(4, 3)  # MVr' disagrees with everything

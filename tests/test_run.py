@@ -12,6 +12,7 @@ from pathlib import Path
 
 import pytest
 
+from dpfdi.configuration import THRUSTER
 from dpfdi.diagnosis import diagnose
 from dpfdi.identify import IdentifiedModel
 from dpfdi.plant import PlantRun
@@ -55,7 +56,8 @@ def test_replaying_the_paper_scenario_gives_the_diagnose_verdict(
     db = tmp_path / "vessel.db"
     dpfdi("run", "--source", f"csv:{recording['csv']}", "--model", recording["model"],
           "--db", db, check=True)
-    batch = diagnose(read_recording(recording["csv"]), IdentifiedModel.load(recording["model"]))
+    batch = diagnose(read_recording(recording["csv"]), IdentifiedModel.load(recording["model"]),
+                     THRUSTER)
     with Store(db) as store:
         verdicts = store.verdicts()
         mode = sqlite3.connect(db).execute("PRAGMA journal_mode").fetchone()[0]

@@ -56,7 +56,7 @@ def test_a_fault_free_hour_in_moderate_weather_raises_no_alarm(model: Identified
     vessel = simulate_vessel(3600.0, "moderate", seed=3)
     # The inflow is real: the bollard model alone does not describe station keeping.
     first = thruster_table(vessel.table(seed=5), "T1")
-    assert diagnose(first.iloc[:3000], model).status != "healthy"
+    assert diagnose(first.iloc[:3000], model, CONFIG.system()).status != "healthy"
     fleet, events = supervise(vessel.table(seed=5), model, vessel.layout.names)
     assert [a.message for a in fleet.alarms.alarms()] == []
     assert [e.message for e in events if e.kind in ("verdict", "process-change")] == []
@@ -145,7 +145,7 @@ def test_each_fault_type_on_each_sensor_of_two_thrusters_is_isolated_in_station_
     faults = {thruster: [parse_fault(spec(sensor, kind, FAULT_AT))]}
     table = station.table(faults, seed=6)
     recording = thruster_table(table[table["time"] >= ADAPTED], thruster).reset_index(drop=True)
-    verdict = diagnose(recording, adapted[thruster])
+    verdict = diagnose(recording, adapted[thruster], CONFIG.system())
     assert (verdict.status, verdict.faulty_device) == ("isolated", sensor), verdict.explanation
     assert verdict.faulty_group == GROUP_OF[sensor]
     assert verdict.detected_at is not None and FAULT_AT - 1.1 <= verdict.detected_at

@@ -9,9 +9,9 @@ import numpy as np
 import pandas as pd
 import pytest
 
+from dpfdi.configuration import THRUSTER
 from dpfdi.identify import IdentifiedModel, identify
 from dpfdi.plant import PlantRun, StepTest, simulate
-from dpfdi.redundancy.system import THRUSTER
 from dpfdi.sensors import DEFAULT_INSTRUMENTS, Instrument, measure, parse_fault
 from dpfdi.supervisor.alarms import AlarmState, Priority
 from dpfdi.supervisor.checkpoint import restore_supervisor, supervisor_state

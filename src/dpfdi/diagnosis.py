@@ -13,7 +13,7 @@ from dpfdi.detect.settings import DetectionSettings
 from dpfdi.errors import InputDataError, ModelFileError
 from dpfdi.identify.model import IdentifiedModel
 from dpfdi.redundancy.groups import evaluate_groups
-from dpfdi.redundancy.system import THRUSTER, System
+from dpfdi.redundancy.system import System
 from dpfdi.rules.attribution import (
     Attribution,
     AttributionSettings,
@@ -109,8 +109,8 @@ class _Evidence:
 def diagnose(
     table: pd.DataFrame,
     model: IdentifiedModel,
+    system: System,
     *,
-    system: System = THRUSTER,
     settings: DetectionSettings | None = None,
 ) -> Diagnosis:
     """Run the FDI on a recording.

@@ -7,6 +7,7 @@ from dataclasses import dataclass
 
 import pandas as pd
 
+from dpfdi.configuration import THRUSTER
 from dpfdi.diagnosis import Diagnosis, diagnose
 from dpfdi.identify.model import IdentifiedModel, identify
 from dpfdi.plant.parameters import ThrusterParameters
@@ -52,8 +53,8 @@ def run_scenario(
     parameters = parameters or ThrusterParameters()
     step_run = simulate(StepTest(), step_test_duration, parameters)
     identification_data = measure(step_run, seed=seed)
-    model = identify(identification_data, source="step test")
+    model = identify(identification_data, THRUSTER, source="step test")
     supervision_run = simulate(SUPERVISION_PROFILE, supervision_duration, parameters)
     supervision_data = measure(supervision_run, faults, seed=seed + 1)
-    verdict = diagnose(supervision_data, model)
+    verdict = diagnose(supervision_data, model, THRUSTER)
     return Scenario(identification_data, model, supervision_data, tuple(faults), verdict)

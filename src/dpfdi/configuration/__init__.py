@@ -10,6 +10,8 @@ the bench, in one line naming the file, the field and what was expected, never a
 
 >>> [group.name for group in default_config().system().groups]
 ['MVa', 'MVr', "MVa'", "MVr'"]
+>>> THRUSTER.variables["shaft_speed"]  # the same system, read once
+('n', 'n_r')
 >>> PlantConfig.from_toml_text("[system]\\nname = 'x'\\nspeed = 1\\n", "plant.toml")
 ... # doctest: +ELLIPSIS
 Traceback (most recent call last):
@@ -17,6 +19,8 @@ dpfdi.errors.ConfigError: plant.toml: system.speed: unknown field 'speed'; the a
 """
 
 from __future__ import annotations
+
+from typing import TYPE_CHECKING, Any
 
 from dpfdi.configuration.files import (
     EXAMPLES,
@@ -38,6 +42,7 @@ from dpfdi.configuration.sections import (
 
 __all__ = [
     "EXAMPLES",
+    "THRUSTER",
     "AlarmSection",
     "DetectionSection",
     "FunctionSection",
@@ -51,3 +56,17 @@ __all__ = [
     "example_text",
     "load_config",
 ]
+
+if TYPE_CHECKING:
+    from dpfdi.redundancy.system import System
+
+    #: The DP thruster of the paper: ``configs/thruster.toml``'s system, read on first use.
+    THRUSTER: System
+
+
+def __getattr__(name: str) -> Any:
+    if name == "THRUSTER":
+        system = default_config().system()
+        globals()["THRUSTER"] = system
+        return system
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")

@@ -28,7 +28,7 @@ from dpfdi.identify.equations import (
     integrated_correlation_time,
 )
 from dpfdi.identify.virtual import VirtualSensor, fit_virtual_sensors
-from dpfdi.redundancy.system import THRUSTER, Group, System
+from dpfdi.redundancy.system import Group, System
 
 __all__ = ["MODEL_FORMAT", "IdentifiedModel", "PairCalibration", "identify"]
 
@@ -118,7 +118,7 @@ class IdentifiedModel:
     smoother_width: float
     noise: dict[str, float]
     calibration: dict[str, PairCalibration] = field(default_factory=dict)
-    system: str = THRUSTER.name
+    system: str = ""
     repeat_probability: dict[str, float] = field(default_factory=dict)
     virtual: dict[str, VirtualSensor] = field(default_factory=dict)
 
@@ -212,7 +212,7 @@ class IdentifiedModel:
                 smoother_width=read("smoother_width", float),
                 noise=read("noise", lambda value: {str(k): float(v) for k, v in value.items()}),
                 calibration=calibration,
-                system=str(data.get("system", THRUSTER.name)),
+                system=str(data.get("system", "")),
                 repeat_probability=repeats,
                 virtual=virtual,
             )
@@ -248,7 +248,7 @@ class IdentifiedModel:
 
 def identify(
     table: pd.DataFrame,
-    system: System = THRUSTER,
+    system: System,
     *,
     smoother_width: float = 0.3,
     source: str = "<data>",
@@ -264,9 +264,10 @@ def identify(
     The residual of filtered data is correlated in time and its spread depends on
     the operating point, so the covariance (10) is computed in its Newey–West form.
 
+    >>> from dpfdi.configuration import THRUSTER
     >>> from dpfdi.plant import StepTest, simulate
     >>> from dpfdi.sensors import measure
-    >>> model = identify(measure(simulate(StepTest(), 600.0), seed=3))
+    >>> model = identify(measure(simulate(StepTest(), 600.0), seed=3), THRUSTER)
     >>> shaft_inertia = model.parameters["reactive.inertia_term"] / (4 * np.pi**2)
     >>> bool(abs(shaft_inertia - 25_000.0) < 500.0)
     True

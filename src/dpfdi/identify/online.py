@@ -36,9 +36,9 @@ class OnlineIdentifier:
 
     >>> from dpfdi.identify import identify
     >>> from dpfdi.plant import StationKeeping, StepTest, simulate
-    >>> from dpfdi.redundancy.system import THRUSTER
+    >>> from dpfdi.configuration import THRUSTER
     >>> from dpfdi.sensors import measure
-    >>> model = identify(measure(simulate(StepTest(), 600.0), seed=1))
+    >>> model = identify(measure(simulate(StepTest(), 600.0), seed=1), THRUSTER)
     >>> online = OnlineIdentifier(THRUSTER, model)
     >>> online.update(measure(simulate(StationKeeping(), 120.0), seed=2))
     >>> online.estimator.rows, round(online.time, 1)

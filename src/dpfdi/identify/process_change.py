@@ -31,7 +31,7 @@ from scipy.special import chdtri, ndtri
 from dpfdi.errors import ConfigError
 from dpfdi.identify.model import IdentifiedModel
 from dpfdi.identify.online import OnlineIdentifier
-from dpfdi.redundancy.system import THRUSTER, System
+from dpfdi.redundancy.system import System
 
 __all__ = [
     "ParameterChange",
@@ -58,7 +58,7 @@ def wald_statistic(difference: ArrayLike, covariance: ArrayLike) -> float:
     return float(d @ np.linalg.pinv((c + c.T) / 2.0, hermitian=True) @ d)
 
 
-def groups_disagree(matrix: ArrayLike, system: System = THRUSTER) -> bool:
+def groups_disagree(matrix: ArrayLike, system: System) -> bool:
     """Whether two groups of the same function are inconsistent in the rule ``matrix``.
 
     Groups of one function on twin instruments agree whatever the plant does, so
@@ -66,9 +66,10 @@ def groups_disagree(matrix: ArrayLike, system: System = THRUSTER) -> bool:
     (with the twin comparisons of the instruments). A plant change makes only
     groups of different functions disagree with the reference model.
 
-    >>> groups_disagree([[1, 0, 1, 0], [0, 1, 0, 1], [1, 0, 1, 0], [0, 1, 0, 1]])
+    >>> from dpfdi.configuration import THRUSTER
+    >>> groups_disagree([[1, 0, 1, 0], [0, 1, 0, 1], [1, 0, 1, 0], [0, 1, 0, 1]], THRUSTER)
     False
-    >>> groups_disagree([[1, 1, 0, 1], [1, 1, 0, 1], [0, 0, 1, 0], [1, 1, 0, 1]])
+    >>> groups_disagree([[1, 1, 0, 1], [1, 1, 0, 1], [0, 0, 1, 0], [1, 1, 0, 1]], THRUSTER)
     True
     """
     m = np.asarray(matrix)
@@ -175,9 +176,10 @@ class ProcessChangeDetector:
 
     >>> from dpfdi.identify import identify
     >>> from dpfdi.plant import StationKeeping, StepTest, simulate
+    >>> from dpfdi.configuration import THRUSTER
     >>> from dpfdi.sensors import measure
-    >>> model = identify(measure(simulate(StepTest(), 600.0), seed=1))
-    >>> detector = ProcessChangeDetector(model)
+    >>> model = identify(measure(simulate(StepTest(), 600.0), seed=1), THRUSTER)
+    >>> detector = ProcessChangeDetector(model, THRUSTER)
     >>> detector.update(measure(simulate(StationKeeping(), 120.0), seed=2)) is None
     True
     >>> {name: round(value, 1) for name, value in detector.thresholds.items()}
@@ -187,7 +189,7 @@ class ProcessChangeDetector:
     def __init__(
         self,
         reference: IdentifiedModel,
-        system: System = THRUSTER,
+        system: System,
         *,
         false_alarm: float = 1e-3,
         persistence: float = 300.0,

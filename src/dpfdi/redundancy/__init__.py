@@ -5,11 +5,10 @@ from __future__ import annotations
 from dpfdi.redundancy.functions import PARAMETER_NAMES, ThrusterActive, ThrusterReactive
 from dpfdi.redundancy.groups import GroupOutputs, evaluate_groups
 from dpfdi.redundancy.model_function import ModelFunction
-from dpfdi.redundancy.system import THRUSTER, Group, System
+from dpfdi.redundancy.system import Group, System
 
 __all__ = [
     "PARAMETER_NAMES",
-    "THRUSTER",
     "Group",
     "GroupOutputs",
     "ModelFunction",

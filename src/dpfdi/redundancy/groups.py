@@ -12,7 +12,7 @@ from numpy.typing import NDArray
 
 from dpfdi.detect.block_noise import NoiseWeights
 from dpfdi.filters import GaussianSmoother
-from dpfdi.redundancy.system import THRUSTER, System
+from dpfdi.redundancy.system import System
 
 if TYPE_CHECKING:
     import pandas as pd
@@ -81,15 +81,16 @@ def group_inputs(
 
 
 def evaluate_groups(
-    table: pd.DataFrame | Mapping[str, Any], model: IdentifiedModel, system: System = THRUSTER
+    table: pd.DataFrame | Mapping[str, Any], model: IdentifiedModel, system: System
 ) -> GroupOutputs:
     """Evaluate every group's function on a recording (a table, or its columns by name).
 
     >>> from dpfdi.plant import StepTest, simulate
     >>> from dpfdi.sensors import measure
+    >>> from dpfdi.configuration import THRUSTER
     >>> from dpfdi.identify import identify
     >>> table = measure(simulate(StepTest(), 300.0), seed=1)
-    >>> out = evaluate_groups(table, identify(table))
+    >>> out = evaluate_groups(table, identify(table, THRUSTER), THRUSTER)
     >>> out.values.shape
     (4, 3000)
     """

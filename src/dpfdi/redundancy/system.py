@@ -2,7 +2,8 @@
 
 A group evaluates one model function on its own instruments (eq. (26)); each
 instrument may have a twin, its redundant instrument. The DP thruster of the
-paper is :data:`THRUSTER`; other plants are described by configuration files.
+paper is ``configs/thruster.toml`` (``dpfdi.configuration.THRUSTER``), as every
+other plant is: a configuration file.
 """
 
 from __future__ import annotations
@@ -10,10 +11,9 @@ from __future__ import annotations
 from collections.abc import Mapping
 from dataclasses import dataclass, field, replace
 
-from dpfdi.redundancy.functions import ThrusterActive, ThrusterReactive
 from dpfdi.redundancy.model_function import ModelFunction
 
-__all__ = ["THRUSTER", "Group", "System"]
+__all__ = ["Group", "System"]
 
 
 @dataclass(frozen=True)
@@ -56,6 +56,7 @@ class System:
     prior), and of its drift over one tracking memory (see
     :class:`~dpfdi.supervisor.tracking.TrackingOptions`).
 
+    >>> from dpfdi.configuration import THRUSTER
     >>> THRUSTER.parameter_names[0]
     'active.armature_resistance'
     >>> [g.name for g in THRUSTER.groups]
@@ -155,42 +156,3 @@ class System:
                 if dict(other.sensors) == wanted:
                     return other
         return None
-
-
-#: The DP thruster of the paper: MVa, MVr on the primary instruments, MVa', MVr' on the twins.
-THRUSTER = System(
-    name="DP thruster",
-    functions={"active": ThrusterActive(), "reactive": ThrusterReactive()},
-    groups=(
-        Group("MVa", "active", {"current": "ia", "voltage": "va"}),
-        Group("MVr", "reactive", {"speed": "n"}),
-        Group("MVa'", "active", {"current": "ia_r", "voltage": "va_r"}),
-        Group("MVr'", "reactive", {"speed": "n_r"}),
-    ),
-    twins={"ia": "ia_r", "ia_r": "ia", "va": "va_r", "va_r": "va", "n": "n_r", "n_r": "n"},
-    # A thruster that never turned astern during identification: its astern load is taken
-    # as the ahead one times K_Q0 astern / K_Q0 ahead of the reference propeller (0.0628/0.0666).
-    priors={"reactive.load_astern": ("reactive.load_ahead", 0.0628 / 0.0666)},
-    # The inflow of station keeping lowers the load at a given speed (the V_A·n² part
-    # of K_Q(J)·n²·|n| goes to the small friction term, which can change sign); fouling
-    # raises it by 10 % in hours; R_a follows the winding temperature; I_s is constant.
-    variation={
-        "active.armature_resistance": (0.0, 0.02),
-        "reactive.inertia_term": (0.0, 0.0),
-        "reactive.friction_term": (2.0, 0.5),
-        "reactive.load_ahead": (0.2, 0.1),
-        "reactive.load_astern": (0.2, 0.1),
-    },
-    variables={
-        "armature_current": ("ia", "ia_r"),
-        "armature_voltage": ("va", "va_r"),
-        "shaft_speed": ("n", "n_r"),
-    },
-    notes={
-        "sp_q": (
-            "the torque set-point has no twin and is common to MVa and MVa': read by both, a "
-            "set-point fault would disturb both active groups at once, a pattern no single "
-            "group explains; it is the command, not a measurement, so the groups do not read it"
-        )
-    },
-)

@@ -325,7 +325,7 @@ def twin_sets(system: System) -> list[tuple[int, int]] | None:
     group and that has exactly two functions — the structure the attribution needs —
     or None.
 
-    >>> from dpfdi.redundancy.system import THRUSTER
+    >>> from dpfdi.configuration import THRUSTER
     >>> twin_sets(THRUSTER)
     [(0, 2), (1, 3)]
     """
@@ -364,7 +364,7 @@ def attributed_matrix(
     other function's groups are 0 too. Entries between different functions are
     otherwise 1: their residual carries the load, which no sensor explains.
 
-    >>> from dpfdi.redundancy.system import THRUSTER
+    >>> from dpfdi.configuration import THRUSTER
     >>> attributed_matrix(4, [(0, 2), (1, 3)], [0], {0: Attribution("second")}).tolist()
     [[1, 1, 0, 1], [1, 1, 0, 1], [0, 0, 1, 0], [1, 1, 0, 1]]
     """

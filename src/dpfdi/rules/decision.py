@@ -53,7 +53,7 @@ def decide(
     first disagreement with its twin, or freeze) guard against blaming a device for
     model checks that failed well before it did.
 
-    >>> from dpfdi.redundancy.system import THRUSTER
+    >>> from dpfdi.configuration import THRUSTER
     >>> table_2 = [[1, 1, 0, 1], [1, 1, 0, 1], [0, 0, 1, 0], [1, 1, 0, 1]]
     >>> decide(THRUSTER, table_2, [frozenset({"ia", "ia_r"})], []).device
     'ia_r'

@@ -44,7 +44,7 @@ class SensorIsolability:
 def isolability(system: System, sensors: Sequence[str] = ()) -> list[SensorIsolability]:
     """Report every instrument the groups read, plus the extra ``sensors`` (e.g. ``sp_q``).
 
-    >>> from dpfdi.redundancy.system import THRUSTER
+    >>> from dpfdi.configuration import THRUSTER
     >>> report = {r.sensor: r for r in isolability(THRUSTER, ["sp_q"])}
     >>> report["ia_r"].isolable, report["sp_q"].detectable
     (True, False)

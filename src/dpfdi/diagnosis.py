@@ -10,6 +10,7 @@ import numpy as np
 import pandas as pd
 
 from dpfdi.detect.settings import DetectionSettings
+from dpfdi.enums import Status, member
 from dpfdi.errors import InputDataError, ModelFileError
 from dpfdi.identify.model import IdentifiedModel
 from dpfdi.redundancy.groups import evaluate_groups
@@ -53,6 +54,10 @@ class Diagnosis:
     fault: FaultEstimate | None = None
     explanation: str = ""
     statistics: dict[str, Any] = field(default_factory=dict)
+
+    def __post_init__(self) -> None:
+        if not isinstance(self.status, Status):
+            object.__setattr__(self, "status", member(Status, self.status, "Diagnosis.status"))
 
     def to_dict(self) -> dict[str, Any]:
         """JSON-ready representation (the keys of ``dpfdi diagnose --json``)."""

@@ -7,7 +7,7 @@ with status 2 instead of a traceback.
 
 from __future__ import annotations
 
-__all__ = ["ConfigError", "DpfdiError", "InputDataError", "ModelFileError"]
+__all__ = ["ConfigError", "DpfdiError", "InputDataError", "ModelFileError", "ParameterError"]
 
 
 class DpfdiError(Exception):
@@ -57,3 +57,11 @@ class ModelFileError(DpfdiError, ValueError):
 
 class ConfigError(DpfdiError, ValueError):
     """A configuration value (fault specification, option, configuration file) is invalid."""
+
+
+class ParameterError(DpfdiError, ValueError):
+    """A parameter given to a dpfdi object is outside what it accepts.
+
+    The message names the parameter, the value and what was expected, e.g.
+    ``VarianceCusum: shift -3: expected a number above 1``.
+    """

@@ -22,6 +22,7 @@ import numpy as np
 from dpfdi.detect.freeze import MINIMUM_REPEATS, FreezeTest
 from dpfdi.detect.range import RangeCheck
 from dpfdi.detect.settings import DetectionSettings
+from dpfdi.enums import EvidenceKind, member
 from dpfdi.identify.model import IdentifiedModel
 from dpfdi.identify.process_change import groups_disagree
 from dpfdi.redundancy.groups import evaluate_groups
@@ -45,6 +46,10 @@ class Evidence:
     time: float
     test: str
     change_time: float
+
+    def __post_init__(self) -> None:
+        if not isinstance(self.kind, EvidenceKind):
+            object.__setattr__(self, "kind", member(EvidenceKind, self.kind, "Evidence.kind"))
 
     def to_dict(self) -> dict[str, Any]:
         """JSON-ready representation."""

@@ -17,6 +17,7 @@ import typer
 from rich.console import Console
 
 from dpfdi.cli_config import config_app
+from dpfdi.cli_hmi import register as register_hmi
 from dpfdi.cli_supervisor import register as register_supervisor
 from dpfdi.errors import ConfigError, DpfdiError
 
@@ -34,31 +35,6 @@ console = Console()
 errors = Console(stderr=True)
 
 F = TypeVar("F", bound=Callable[..., Any])
-
-
-def write_error(path: Path, error: OSError) -> ConfigError:
-    """One line saying why ``path`` cannot be written (a missing folder is named)."""
-    folder = path.parent
-    if not folder.is_dir():
-        return ConfigError(f"{path}: cannot write: the folder {folder} does not exist")
-    return ConfigError(f"{path}: cannot write: {error.strerror or error}")
-
-
-def _show_version(value: bool) -> None:
-    if value:
-        from dpfdi import __version__
-
-        console.print(f"dpfdi {__version__}", highlight=False)
-        raise typer.Exit()
-
-
-@app.callback()
-def _options(
-    version: Annotated[bool, typer.Option(
-        "--version", callback=_show_version, is_eager=True,
-        help="Print dpfdi's version and exit.")] = False,
-) -> None:
-    """Sensor fault detection and isolation for DP thrusters (Ferreiro, Haro & Calvo)."""
 
 
 def _user_errors(command: F) -> F:
@@ -110,10 +86,8 @@ def simulate(
     inflow_seed: Annotated[
         int | None, typer.Option(help="Seed of the inflow (default: --seed).")
     ] = None,
-    config: Annotated[Path | None, typer.Option(
-        help="Configuration file (TOML) of the plant (default: the DP thruster).")] = None,
 ) -> None:
-    """Simulate the plant (or the DP vessel) with duplicated instruments; write a CSV.
+    """Simulate the thruster (or the DP vessel) with duplicated instruments; write a CSV.
 
     ``--inflow`` adds an advance speed no instrument measures (current, vessel motion,
     waves): off by default, as in a step test at the quay.
@@ -121,30 +95,29 @@ def simulate(
     With ``--vessel`` the columns are prefixed by thruster, ``T1.ia`` …, and a fault names
     its thruster: ``--fault T2.n:bias=0.05@600``.
     """
-    from dpfdi.api import load_config
-    from dpfdi.api import simulate as simulate_plant
+    from dpfdi.plant import make_profile
+    from dpfdi.plant import simulate as simulate_plant
+    from dpfdi.sensors import COLUMNS, measure, parse_fault
     from dpfdi.sources import write_recording
 
-    plant = load_config(config)
     if duration <= 0 or rate <= 0:
         raise ConfigError("--duration and --rate must be positive")
-    if duration * rate < 1:
-        raise ConfigError(f"--duration {duration:g}: no sample at {rate:g} Hz; expected at "
-                          f"least {1 / rate:g} s")
-    from dpfdi.cli_supervisor import check_fault_times
-
-    check_fault_times(fault or [], duration, vessel)
     if vessel:
         _simulate_vessel(out, duration, seed, fault or [], rate, weather)
         return
+    try:
+        chosen = make_profile(profile, seed=seed)
+    except ValueError as error:
+        raise ConfigError(f"--profile: {error}") from None
+    faults = [parse_fault(spec, COLUMNS[1:]) for spec in fault or []]
     inflow_draw = seed if inflow_seed is None else inflow_seed
     disturbance = _inflow(inflow, current, inflow_peak, inflow_draw)
-    table = simulate_plant(plant, profile=profile, duration=duration, faults=fault or [],
-                           seed=seed, sample_rate=rate, inflow=disturbance)
+    run = simulate_plant(chosen, duration, sample_rate=rate, inflow=disturbance)
+    table = measure(run, faults, seed=seed)
     try:
         write_recording(table, out)
     except OSError as error:
-        raise write_error(out, error) from None
+        raise ConfigError(f"{out}: cannot write: {error.strerror}") from None
     console.print(f"wrote {len(table)} samples ({duration:g} s at {rate:g} Hz) to {out}")
 
 
@@ -178,7 +151,7 @@ def _simulate_vessel(
     try:
         write_recording(table, out)
     except OSError as error:
-        raise write_error(out, error) from None
+        raise ConfigError(f"{out}: cannot write: {error.strerror}") from None
     console.print(f"wrote {len(table)} samples of 4 thrusters ({duration:g} s, {weather}) to {out}")
 
 
@@ -187,18 +160,17 @@ def _simulate_vessel(
 def identify(
     data: Annotated[Path, typer.Argument(help="Fault-free step-test recording (CSV).")],
     out: Annotated[Path, typer.Option(help="Model file to write (JSON).")],
-    config: Annotated[Path | None, typer.Option(
-        help="Configuration file (TOML) of the plant (default: the DP thruster).")] = None,
 ) -> None:
-    """Identify every model function by least squares from a fault-free step test."""
-    from dpfdi.api import identify as identify_model
-    from dpfdi.api import load_config
+    """Identify both model functions by least squares from a fault-free step test."""
+    from dpfdi.identify import identify as identify_model
+    from dpfdi.sources import read_recording
 
-    model = identify_model(data, load_config(config))
+    table = read_recording(data)
+    model = identify_model(table, source=str(data))
     try:
         model.save(out)
     except OSError as error:
-        raise write_error(out, error) from None
+        raise ConfigError(f"{out}: cannot write: {error.strerror}") from None
     from dpfdi.report import print_model
 
     print_model(console, model)
@@ -211,15 +183,18 @@ def diagnose(
     data: Annotated[Path, typer.Argument(help="Recording to diagnose (CSV).")],
     model: Annotated[Path, typer.Option(help="Identified model (JSON).")],
     as_json: Annotated[bool, typer.Option("--json", help="Print one JSON object.")] = False,
-    config: Annotated[Path | None, typer.Option(
-        help="Configuration file (TOML) of the plant (default: the DP thruster).")] = None,
 ) -> None:
     """Diagnose a recording: rule matrix, faulty group, faulty device, detection time."""
-    from dpfdi.api import diagnose as run_diagnosis
-    from dpfdi.api import load_config
+    from dpfdi.diagnosis import check_sampling
+    from dpfdi.diagnosis import diagnose as run_diagnosis
+    from dpfdi.identify import IdentifiedModel
     from dpfdi.report import print_diagnosis
+    from dpfdi.sources import read_recording
 
-    verdict = run_diagnosis(data, model, load_config(config))
+    thruster_model = IdentifiedModel.load(model)
+    table = read_recording(data)
+    check_sampling(table, thruster_model, str(data))
+    verdict = run_diagnosis(table, thruster_model)
     if as_json:
         sys.stdout.write(json.dumps(verdict.to_dict()) + "\n")
     else:
@@ -250,13 +225,14 @@ def isolability(
     as_json: Annotated[bool, typer.Option("--json", help="Print one JSON object.")] = False,
 ) -> None:
     """Which single sensor faults the groups can detect and isolate, and why not."""
-    from dpfdi.api import load_config
+    from dpfdi.cli_supervisor import supervised_system
+    from dpfdi.configuration import default_config, load_config
     from dpfdi.report import print_isolability
     from dpfdi.rules.isolability import isolability as report_isolability
 
-    plant = load_config(config)
+    plant = load_config(config) if config is not None else default_config()
     names = [i.name for i in plant.instruments]
-    report = report_isolability(plant.system(), names)
+    report = report_isolability(supervised_system(plant), names)
     if as_json:
         sys.stdout.write(json.dumps([entry.to_dict() for entry in report]) + "\n")
     else:
@@ -264,6 +240,7 @@ def isolability(
 
 
 register_supervisor(app, _user_errors)
+register_hmi(app, _user_errors)
 app.add_typer(config_app, name="config")
 
 

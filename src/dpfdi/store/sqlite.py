@@ -154,7 +154,6 @@ class Store:
     def __init__(self, path: str | os.PathLike[str]) -> None:
         self.path = os.fspath(path)
         self._depth = 0
-        _check_header(self.path)
         try:
             connection = sqlite3.connect(self.path, timeout=BUSY_TIMEOUT, isolation_level=None)
         except sqlite3.Error as error:
@@ -168,6 +167,8 @@ class Store:
             self._migrate()
         except BaseException as error:
             connection.close()
+            if isinstance(error, sqlite3.DatabaseError) and "not a database" in str(error):
+                raise StoreError(_not_sqlite(self.path)) from None
             if isinstance(error, sqlite3.Error):
                 raise StoreError(f"{self.path}: cannot open the store: {error}") from error
             raise
@@ -392,14 +393,12 @@ def _alarm(row: sqlite3.Row) -> Alarm:
     return Alarm.from_dict({**dict(row), "active": bool(row["active"])})
 
 
-def _check_header(path: str) -> None:
-    """Refuse a file that exists, is not empty and is not a SQLite database."""
-    expected = b"SQLite format 3\x00"
-    try:
-        with open(path, "rb") as file:
-            header = file.read(len(expected))
-    except OSError:
-        return
-    if header and header != expected:
-        raise StoreError(f"{path}: not a SQLite database; expected a dpfdi store "
-                         f"(SQLite, schema version {SCHEMA_VERSION})")
+def _not_sqlite(path: str) -> str:
+    """What is wrong with a file that exists, is not empty and is not a SQLite database.
+
+    SQLite itself reads the header (``PRAGMA journal_mode`` fails on such a file): opening
+    and closing the file here would drop every POSIX lock this process holds on it, those
+    of its other connections too, and another process could then delete the WAL in use.
+    """
+    return (f"{path}: not a SQLite database; expected a dpfdi store "
+            f"(SQLite, schema version {SCHEMA_VERSION})")

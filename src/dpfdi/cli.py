@@ -37,6 +37,31 @@ errors = Console(stderr=True)
 F = TypeVar("F", bound=Callable[..., Any])
 
 
+def write_error(path: Path, error: OSError) -> ConfigError:
+    """One line saying why ``path`` cannot be written (a missing folder is named)."""
+    folder = path.parent
+    if not folder.is_dir():
+        return ConfigError(f"{path}: cannot write: the folder {folder} does not exist")
+    return ConfigError(f"{path}: cannot write: {error.strerror or error}")
+
+
+def _show_version(value: bool) -> None:
+    if value:
+        from dpfdi import __version__
+
+        console.print(f"dpfdi {__version__}", highlight=False)
+        raise typer.Exit()
+
+
+@app.callback()
+def _options(
+    version: Annotated[bool, typer.Option(
+        "--version", callback=_show_version, is_eager=True,
+        help="Print dpfdi's version and exit.")] = False,
+) -> None:
+    """Sensor fault detection and isolation for DP thrusters (Ferreiro, Haro & Calvo)."""
+
+
 def _user_errors(command: F) -> F:
     """Turn dpfdi's input errors into one line on stderr and exit status 2."""
 
@@ -86,8 +111,10 @@ def simulate(
     inflow_seed: Annotated[
         int | None, typer.Option(help="Seed of the inflow (default: --seed).")
     ] = None,
+    config: Annotated[Path | None, typer.Option(
+        help="Configuration file (TOML) of the plant (default: the DP thruster).")] = None,
 ) -> None:
-    """Simulate the thruster (or the DP vessel) with duplicated instruments; write a CSV.
+    """Simulate the plant (or the DP vessel) with duplicated instruments; write a CSV.
 
     ``--inflow`` adds an advance speed no instrument measures (current, vessel motion,
     waves): off by default, as in a step test at the quay.
@@ -95,29 +122,30 @@ def simulate(
     With ``--vessel`` the columns are prefixed by thruster, ``T1.ia`` …, and a fault names
     its thruster: ``--fault T2.n:bias=0.05@600``.
     """
-    from dpfdi.plant import make_profile
-    from dpfdi.plant import simulate as simulate_plant
-    from dpfdi.sensors import COLUMNS, measure, parse_fault
+    from dpfdi.api import load_config
+    from dpfdi.api import simulate as simulate_plant
     from dpfdi.sources import write_recording
 
+    plant = load_config(config)
     if duration <= 0 or rate <= 0:
         raise ConfigError("--duration and --rate must be positive")
+    if duration * rate < 1:
+        raise ConfigError(f"--duration {duration:g}: no sample at {rate:g} Hz; expected at "
+                          f"least {1 / rate:g} s")
+    from dpfdi.cli_supervisor import check_fault_times
+
+    check_fault_times(fault or [], duration, vessel)
     if vessel:
         _simulate_vessel(out, duration, seed, fault or [], rate, weather)
         return
-    try:
-        chosen = make_profile(profile, seed=seed)
-    except ValueError as error:
-        raise ConfigError(f"--profile: {error}") from None
-    faults = [parse_fault(spec, COLUMNS[1:]) for spec in fault or []]
     inflow_draw = seed if inflow_seed is None else inflow_seed
     disturbance = _inflow(inflow, current, inflow_peak, inflow_draw)
-    run = simulate_plant(chosen, duration, sample_rate=rate, inflow=disturbance)
-    table = measure(run, faults, seed=seed)
+    table = simulate_plant(plant, profile=profile, duration=duration, faults=fault or [],
+                           seed=seed, sample_rate=rate, inflow=disturbance)
     try:
         write_recording(table, out)
     except OSError as error:
-        raise ConfigError(f"{out}: cannot write: {error.strerror}") from None
+        raise write_error(out, error) from None
     console.print(f"wrote {len(table)} samples ({duration:g} s at {rate:g} Hz) to {out}")
 
 
@@ -151,7 +179,7 @@ def _simulate_vessel(
     try:
         write_recording(table, out)
     except OSError as error:
-        raise ConfigError(f"{out}: cannot write: {error.strerror}") from None
+        raise write_error(out, error) from None
     console.print(f"wrote {len(table)} samples of 4 thrusters ({duration:g} s, {weather}) to {out}")
 
 
@@ -160,17 +188,18 @@ def _simulate_vessel(
 def identify(
     data: Annotated[Path, typer.Argument(help="Fault-free step-test recording (CSV).")],
     out: Annotated[Path, typer.Option(help="Model file to write (JSON).")],
+    config: Annotated[Path | None, typer.Option(
+        help="Configuration file (TOML) of the plant (default: the DP thruster).")] = None,
 ) -> None:
-    """Identify both model functions by least squares from a fault-free step test."""
-    from dpfdi.identify import identify as identify_model
-    from dpfdi.sources import read_recording
+    """Identify every model function by least squares from a fault-free step test."""
+    from dpfdi.api import identify as identify_model
+    from dpfdi.api import load_config
 
-    table = read_recording(data)
-    model = identify_model(table, source=str(data))
+    model = identify_model(data, load_config(config))
     try:
         model.save(out)
     except OSError as error:
-        raise ConfigError(f"{out}: cannot write: {error.strerror}") from None
+        raise write_error(out, error) from None
     from dpfdi.report import print_model
 
     print_model(console, model)
@@ -183,18 +212,15 @@ def diagnose(
     data: Annotated[Path, typer.Argument(help="Recording to diagnose (CSV).")],
     model: Annotated[Path, typer.Option(help="Identified model (JSON).")],
     as_json: Annotated[bool, typer.Option("--json", help="Print one JSON object.")] = False,
+    config: Annotated[Path | None, typer.Option(
+        help="Configuration file (TOML) of the plant (default: the DP thruster).")] = None,
 ) -> None:
     """Diagnose a recording: rule matrix, faulty group, faulty device, detection time."""
-    from dpfdi.diagnosis import check_sampling
-    from dpfdi.diagnosis import diagnose as run_diagnosis
-    from dpfdi.identify import IdentifiedModel
+    from dpfdi.api import diagnose as run_diagnosis
+    from dpfdi.api import load_config
     from dpfdi.report import print_diagnosis
-    from dpfdi.sources import read_recording
 
-    thruster_model = IdentifiedModel.load(model)
-    table = read_recording(data)
-    check_sampling(table, thruster_model, str(data))
-    verdict = run_diagnosis(table, thruster_model)
+    verdict = run_diagnosis(data, model, load_config(config))
     if as_json:
         sys.stdout.write(json.dumps(verdict.to_dict()) + "\n")
     else:
@@ -225,14 +251,13 @@ def isolability(
     as_json: Annotated[bool, typer.Option("--json", help="Print one JSON object.")] = False,
 ) -> None:
     """Which single sensor faults the groups can detect and isolate, and why not."""
-    from dpfdi.cli_supervisor import supervised_system
-    from dpfdi.configuration import default_config, load_config
+    from dpfdi.api import load_config
     from dpfdi.report import print_isolability
     from dpfdi.rules.isolability import isolability as report_isolability
 
-    plant = load_config(config) if config is not None else default_config()
+    plant = load_config(config)
     names = [i.name for i in plant.instruments]
-    report = report_isolability(supervised_system(plant), names)
+    report = report_isolability(plant.system(), names)
     if as_json:
         sys.stdout.write(json.dumps([entry.to_dict() for entry in report]) + "\n")
     else:

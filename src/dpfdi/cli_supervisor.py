@@ -7,6 +7,7 @@ the main application by :func:`register`.
 from __future__ import annotations
 
 import json
+import math
 import sys
 import time as clock
 from collections.abc import Callable, Iterator
@@ -20,7 +21,7 @@ from rich.table import Table
 
 from dpfdi.errors import ConfigError
 
-__all__ = ["register", "supervised_system"]
+__all__ = ["check_fault_times", "register", "supervised_system"]
 
 console = Console()
 
@@ -59,15 +60,17 @@ def register(app: typer.Typer, user_errors: Callable[[Any], Any]) -> None:
     @app.command("run")
     @user_errors
     def run_command(
-        source: Annotated[str, typer.Option(help="csv:PATH, parquet:PATH or sim:PROFILE.")],
+        source: Annotated[str, typer.Option(
+            help="csv:PATH, parquet:PATH, sim:PROFILE or opcua:opc.tcp://HOST:PORT.")],
         db: Annotated[Path, typer.Option(help="SQLite store (created if missing).")],
         config: Annotated[Path | None, typer.Option(help="Configuration file (TOML).")] = None,
         model: Annotated[list[str] | None, typer.Option(
             help="Identified model (JSON); NAME=PATH for one thruster of a vessel.")] = None,
         speed: Annotated[str, typer.Option(help="max, realtime or a factor.")] = "max",
         json_events: Annotated[bool, typer.Option(help="Print each event as JSON.")] = False,
-        duration: Annotated[float, typer.Option(help="Length of a sim: source [s].")] = 600.0,
-        seed: Annotated[int, typer.Option(help="Seed of a sim: source.")] = 0,
+        duration: Annotated[float | None, typer.Option(
+            help="Length of a sim: source [s] (default 600).")] = None,
+        seed: Annotated[int | None, typer.Option(help="Seed of a sim: source (default 0).")] = None,
         fault: Annotated[list[str] | None, typer.Option(help="Fault of a sim: source.")] = None,
         confirmation: Annotated[float, typer.Option(help="Safe-start confirmation [s].")] = 60.0,
         signals: Annotated[
@@ -75,8 +78,8 @@ def register(app: typer.Typer, user_errors: Callable[[Any], Any]) -> None:
         ] = None,
         vessel: Annotated[bool, typer.Option(
             help="With sim:station: the DP vessel's four thrusters.")] = False,
-        weather: Annotated[str, typer.Option(help="With --vessel: calm, moderate or rough.")] = (
-            "moderate"),
+        weather: Annotated[str | None, typer.Option(
+            help="With --vessel: calm, moderate (default) or rough.")] = None,
         thrusters: Annotated[str | None, typer.Option(
             help="Thrusters watched together, e.g. T1,T2: columns T1.ia … "
             "(default: the configuration's [vessel]).")] = None,
@@ -88,11 +91,22 @@ def register(app: typer.Typer, user_errors: Callable[[Any], Any]) -> None:
             "(e.g. 127.0.0.1:8080); it commits every second of data.")] = None,
         users: Annotated[Path | None, typer.Option(
             help="With --hmi: the users file (dpfdi hmi-user); else read-only.")] = None,
+        new_run: Annotated[bool, typer.Option(
+            "--new-run", help="Start a new run in a store that holds another input's run "
+            "(its records are kept).")] = False,
+        resume: Annotated[bool, typer.Option(
+            "--resume", help="Continue the store's run with this input, though it differs "
+            "from the recorded one.")] = False,
+        publish: Annotated[str | None, typer.Option(
+            help="With an opcua: source: serve the validated signals, the scheduler state "
+            "and the alarms at opc.tcp://HOST:PORT.")] = None,
     ) -> None:
         """Run the FDI supervisor on a stream and record everything in the store.
 
         For a vessel (``--thrusters``, ``[vessel]`` or ``--vessel``) one supervisor per
-        thruster runs in this process; events and alarms name the thruster.
+        thruster runs in this process; events and alarms name the thruster. The store
+        records its input (source file's path, size and head hash, configuration and
+        models) and refuses to continue with another unless ``--resume`` or ``--new-run``.
         """
         from dpfdi.cli_fleet import fleet_columns, load_models, thruster_names, vessel_samples
         from dpfdi.sources.stream import open_source
@@ -102,6 +116,14 @@ def register(app: typer.Typer, user_errors: Callable[[Any], Any]) -> None:
         from dpfdi.supervisor.scheduler import Supervisor
 
         plant = _load(config)
+        live_duration = None  # an opcua: source runs until stopped, or --duration seconds
+        if source.startswith("opcua:"):
+            live_duration, duration = duration, None
+        elif publish is not None:
+            raise ConfigError("--publish: only with an opcua: source")
+        chosen = _run_options(source, duration, seed, fault or [], weather, vessel,
+                              confirmation, new_run, resume)
+        duration, seed, weather = chosen["duration"], chosen["seed"], chosen["weather"]
         factor = _speed(speed)
         names = thruster_names(thrusters, plant, vessel)
         columns = fleet_columns({i.column: i.name for i in plant.instruments}, names)
@@ -127,6 +149,20 @@ def register(app: typer.Typer, user_errors: Callable[[Any], Any]) -> None:
                 sys.stdout.write(json.dumps(event.to_dict()) + "\n")
                 sys.stdout.flush()
 
+        if source.startswith("opcua:"):
+            from dpfdi.opcua.cli import run_opcua
+
+            line = run_opcua(source, supervisor, plant, names, db, config, publish,
+                             live_duration, show)
+            if not json_events:
+                console.print(line, soft_wrap=True, highlight=False)
+            return
+        from dpfdi.supervisor.provenance import run_identity, source_identity
+
+        identity = run_identity(source_identity(source, chosen["simulation"]), names, config,
+                                model or [])
+        if not source.startswith("sim:"):
+            next(iter(raw()), None)  # a bad header is refused before the store is touched
         writer = _SignalWriter(signals) if signals is not None else None
         from dpfdi.cli_hmi import live_checkpoint, station_beside
 
@@ -135,16 +171,18 @@ def register(app: typer.Typer, user_errors: Callable[[Any], Any]) -> None:
                 summary = run(renamed, supervisor, store, speed=factor, on_event=show,
                               checkpoint_every=live_checkpoint(factor) if hmi else 100,
                               on_progress=_progress() if not json_events else None,
-                              on_sample=writer.write if writer is not None else None)
+                              on_sample=writer.write if writer is not None else None,
+                              identity=identity, continuation=chosen["continuation"])
             finally:
                 if writer is not None:
                     writer.close()
         if not json_events:
+            run_label = f"run {summary.run_number}: " if summary.run_number > 1 else ""
             console.print(
-                f"{summary.samples} samples (resumed after {summary.resumed_from}), "
+                f"{run_label}{summary.samples} samples (resumed after {summary.resumed_from}), "
                 f"{summary.events} events, {summary.rejected} rejected samples, "
-                f"{summary.problems} unreadable cells; store {db}",
-                soft_wrap=True,
+                f"{summary.problems} data warnings; store {db}",
+                soft_wrap=True, highlight=False,
             )
 
     @app.command("events")
@@ -158,7 +196,10 @@ def register(app: typer.Typer, user_errors: Callable[[Any], Any]) -> None:
     ) -> None:
         """List the recorded events."""
         from dpfdi.store.sqlite import Store
+        from dpfdi.supervisor.events import KINDS
 
+        if kind is not None and kind not in KINDS:
+            raise ConfigError(f"--kind {kind!r}: expected one of {', '.join(KINDS)}")
         with Store(_existing(db)) as store:
             records = store.events(kind=kind, since=since, limit=limit)
         if as_json:
@@ -220,7 +261,9 @@ class _SignalWriter:
         try:
             self._handle = open(path, "w", encoding="utf-8", newline="")
         except OSError as error:
-            raise ConfigError(f"{path}: cannot write: {error.strerror}") from None
+            from dpfdi.cli import write_error
+
+            raise write_error(path, error) from None
         self._writer: Any = None
 
     def write(self, time: float, signals: list[Any]) -> None:
@@ -239,6 +282,58 @@ class _SignalWriter:
 
     def close(self) -> None:
         self._handle.close()
+
+
+#: Samples per second of a ``sim:`` source.
+SIMULATION_RATE = 10.0
+
+
+def _run_options(
+    source: str, duration: float | None, seed: int | None, faults: list[str],
+    weather: str | None, vessel: bool, confirmation: float, new_run: bool, resume: bool,
+) -> dict[str, Any]:
+    """Check ``run``'s options together, before any store is opened; the chosen values."""
+    simulated = source.startswith("sim:")
+    if not simulated:
+        given = [name for name, value in (("--duration", duration), ("--seed", seed),
+                                          ("--fault", faults or None)) if value is not None]
+        if given:
+            raise ConfigError(f"{', '.join(given)}: only for a sim: source; {source} is a "
+                              "recording (inject a fault with `dpfdi simulate --fault`)")
+    if weather is not None and not vessel:
+        raise ConfigError("--weather: only with --vessel (the simulated DP vessel)")
+    if not (math.isfinite(confirmation) and confirmation >= 0):
+        raise ConfigError(f"--confirmation {confirmation:g}: expected 0 or more seconds")
+    if new_run and resume:
+        raise ConfigError("--new-run and --resume exclude each other: choose one")
+    length = 600.0 if duration is None else duration
+    if simulated:
+        if not (math.isfinite(length) and length > 0):
+            raise ConfigError(f"--duration {length:g}: expected a positive number of seconds")
+        if length * SIMULATION_RATE < 1:
+            raise ConfigError(f"--duration {length:g}: no sample at {SIMULATION_RATE:g} Hz; "
+                              f"expected at least {1 / SIMULATION_RATE:g} s")
+        check_fault_times(faults, length, vessel)
+    settings = {"duration": length, "seed": seed or 0, "faults": faults}
+    if vessel:
+        settings["weather"] = weather or "moderate"
+    return {
+        "duration": length, "seed": seed or 0, "weather": weather or "moderate",
+        "simulation": settings if simulated else None,
+        "continuation": "new-run" if new_run else "resume" if resume else "auto",
+    }
+
+
+def check_fault_times(faults: list[str], duration: float, vessel: bool) -> None:
+    """Refuse a fault that starts after the run's end: it would never be seen."""
+    from dpfdi.sensors import parse_fault
+
+    for spec in faults:
+        text = spec.partition(".")[2] if vessel and "." in spec.partition(":")[0] else spec
+        fault = parse_fault(text)
+        if fault.start >= duration:
+            raise ConfigError(f"fault {spec!r}: starts at {fault.start:g} s, after the run's "
+                              f"end ({duration:g} s); give a longer --duration")
 
 
 def _existing(db: Path) -> Path:

@@ -17,7 +17,7 @@ from __future__ import annotations
 import math
 from collections import deque
 from collections.abc import Mapping
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from enum import StrEnum
 from typing import Any, Protocol
 
@@ -370,10 +370,10 @@ class Supervisor:
                           fault_parameters=fault.to_dict())
         if self.phase is not Phase.FAULT_DETECTED:
             return
-        decision = decide(self.system, self.monitor.matrix(), self.monitor.disagreeing_pairs(),
-                          self.monitor.frozen_devices(),
-                          matrix_since=self.monitor.first_pair_time,
-                          device_since=self.monitor.device_since)
+        decision = self.monitor.several_faults() or decide(
+            self.system, self.monitor.matrix(), self.monitor.disagreeing_pairs(),
+            self.monitor.frozen_devices(), matrix_since=self.monitor.first_pair_time,
+            device_since=self.monitor.device_since)
         if decision.status == "isolated" and decision.device is not None:
             self._isolated(decision.device, time, None, decision.reason)
         elif decision.status == "ambiguous" or (
@@ -382,6 +382,10 @@ class Supervisor:
             if self.tracker is not None and self.monitor.model_mismatch():
                 self._readapt(time)
                 return
+            if not decision.candidates:  # the devices that moved, when the groups do not say
+                moved = {d for pair in self.monitor.disagreeing_pairs() for d in pair}
+                decision = replace(decision, candidates=tuple(
+                    sorted(moved | self.monitor.frozen_devices())))
             candidates = ", ".join(decision.candidates) or "unknown"
             reason = decision.reason or "no single device explains the evidence"
             self.emit(time, "verdict", f"ambiguous: {reason}", status="ambiguous",

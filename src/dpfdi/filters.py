@@ -15,6 +15,8 @@ from functools import cached_property, lru_cache
 import numpy as np
 from numpy.typing import NDArray
 
+from dpfdi.checks import positive
+
 __all__ = ["GaussianSmoother"]
 
 FloatArray = NDArray[np.float64]
@@ -45,6 +47,10 @@ class GaussianSmoother:
     width: float = 0.3
     sample_rate: float = 10.0
     reach: float = 3.5
+
+    def __post_init__(self) -> None:
+        for name in ("width", "sample_rate", "reach"):
+            object.__setattr__(self, name, positive("GaussianSmoother", name, getattr(self, name)))
 
     @cached_property
     def _offsets(self) -> FloatArray:

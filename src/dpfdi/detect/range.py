@@ -3,11 +3,13 @@
 from __future__ import annotations
 
 import math
+from numbers import Real
 
 import numpy as np
 from numpy.typing import NDArray
 
 from dpfdi.detect.base import SequentialTest
+from dpfdi.errors import ParameterError
 
 __all__ = ["RangeCheck"]
 
@@ -25,8 +27,8 @@ class RangeCheck(SequentialTest):
     name = "range"
 
     def __init__(self, low: float = -math.inf, high: float = math.inf) -> None:
-        if low >= high:
-            raise ValueError("the valid range needs low < high")
+        if not (isinstance(low, Real) and isinstance(high, Real)) or not low < high:
+            raise ParameterError(f"RangeCheck: low {low!r}, high {high!r}: expected low < high")
         self.low = float(low)
         self.high = float(high)
         self._excess = 0.0

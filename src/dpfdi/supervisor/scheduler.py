@@ -23,6 +23,7 @@ from typing import Any, Protocol
 
 import pandas as pd
 
+from dpfdi.checks import non_negative, positive
 from dpfdi.detect.settings import DetectionSettings
 from dpfdi.errors import DpfdiError
 from dpfdi.identify.model import IdentifiedModel, identify
@@ -75,6 +76,11 @@ class SupervisorOptions:
     ranges: Mapping[str, tuple[float, float]] = field(default_factory=dict)
     units: Mapping[str, str] = field(default_factory=dict)
     tracking: TrackingOptions | None = None
+
+    def __post_init__(self) -> None:
+        non_negative("SupervisorOptions", "confirmation_time", self.confirmation_time)
+        for name in ("identification_time", "communication_timeout", "history"):
+            positive("SupervisorOptions", name, getattr(self, name))
 
 
 class PlantDescription(Protocol):

@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import math
-from numbers import Real
 
 import numpy as np
 from numpy.typing import NDArray
@@ -27,10 +26,9 @@ class RangeCheck(SequentialTest):
     name = "range"
 
     def __init__(self, low: float = -math.inf, high: float = math.inf) -> None:
-        if not (isinstance(low, Real) and isinstance(high, Real)) or not low < high:
+        self.low, self.high = float(low), float(high)
+        if not self.low < self.high:  # also refuses NaN
             raise ParameterError(f"RangeCheck: low {low!r}, high {high!r}: expected low < high")
-        self.low = float(low)
-        self.high = float(high)
         self._excess = 0.0
 
     @property

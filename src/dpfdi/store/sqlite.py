@@ -19,7 +19,7 @@ from contextlib import contextmanager
 from dataclasses import asdict, dataclass
 from typing import Any, NamedTuple
 
-from dpfdi.errors import ConfigError, DpfdiError
+from dpfdi.errors import ConfigError, StoreError
 from dpfdi.supervisor.alarms import STANDING_STATES, Alarm, AlarmTransition
 
 __all__ = ["SCHEMA_VERSION", "EventRecord", "SignalSample", "Store", "StoreError", "VerdictRecord"]
@@ -71,10 +71,6 @@ SCHEMA_VERSION = len(MIGRATIONS)
 
 #: How long a writer waits for another writer's transaction to end [s].
 BUSY_TIMEOUT = 10.0
-
-class StoreError(DpfdiError, RuntimeError):
-    """The store file cannot be used: not a dpfdi store, too new, or a write was refused."""
-
 
 @dataclass(frozen=True)
 class EventRecord:

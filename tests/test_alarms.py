@@ -318,7 +318,8 @@ def test_records_convert_to_json_ready_dictionaries_and_back() -> None:
     (transition,) = manager.unshelve(1, operator=OPERATOR, time=9.0)
     assert transition.to_dict() == {
         "alarm_id": 1, "key": KEY, "time": 9.0, "from_state": "shelved",
-        "to_state": "active-unacknowledged", "reason": "unshelved", "operator": OPERATOR}
+        "to_state": "active-unacknowledged", "reason": "unshelved", "operator": OPERATOR,
+        "wall_time": None}
     assert AlarmTransition.from_dict(transition.to_dict()) == transition
 
 

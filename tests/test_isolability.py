@@ -22,6 +22,9 @@ def test_every_instrument_of_the_default_thruster_is_isolable_but_the_set_point(
     assert "twin ia" in entries["ia_r"].reason
     assert not entries["sp_q"].detectable and not entries["sp_q"].isolable
     assert "common to MVa and MVa'" in entries["sp_q"].reason
+    # The reason never says the groups read it and do not read it at once.
+    assert "no group reads it" in entries["sp_q"].reason
+    assert "read by both" not in entries["sp_q"].reason
 
 
 def test_shared_and_twinless_instruments_of_the_pump() -> None:

@@ -2,9 +2,11 @@
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import math
 import os
+import re
 import signal
 import sqlite3
 import subprocess
@@ -38,6 +40,11 @@ def alarm_history() -> tuple[AlarmManager, list[AlarmTransition]]:
     return manager, transitions
 
 
+def without_wall_time(transitions: list[AlarmTransition]) -> list[AlarmTransition]:
+    """Transitions as the alarm list made them, before the store stamped the wall clock."""
+    return [dataclasses.replace(t, wall_time=None) for t in transitions]
+
+
 def test_a_new_store_is_in_wal_mode_at_the_current_schema_version(tmp_path: Path) -> None:
     path = tmp_path / "vessel.db"
     with Store(path) as store:
@@ -47,7 +54,7 @@ def test_a_new_store_is_in_wal_mode_at_the_current_schema_version(tmp_path: Path
     connection = sqlite3.connect(path)
     try:
         assert connection.execute("PRAGMA journal_mode").fetchone()[0] == "wal"
-        assert connection.execute("PRAGMA user_version").fetchone()[0] == SCHEMA_VERSION == 1
+        assert connection.execute("PRAGMA user_version").fetchone()[0] == SCHEMA_VERSION == 2
         tables = {row[0] for row in connection.execute(
             "SELECT name FROM sqlite_master WHERE type = 'table'")}
         indexes = {row[0] for row in connection.execute(
@@ -74,11 +81,14 @@ def test_reopening_keeps_every_kind_of_record(tmp_path: Path) -> None:
         store.save_state("supervisor", {"alarms": manager.snapshot()}, time=9.0)
     with Store(path) as store:
         (event,) = store.events()
-        assert event.to_dict() == {
+        recorded = event.to_dict()
+        assert re.fullmatch(r"\d{4}-\d\d-\d\dT\d\d:\d\d:\d\d\.\d{3}Z", recorded.pop("wall_time"))
+        assert recorded == {
             "id": 1, "time": 1.0, "kind": "sensor-fault", "source": "T1", "sensor": "ia_r",
             "message": "ia_r disagrees", "data": {"statistic": 3.5}, "dedupe_key": None}
         assert store.alarms() == manager.alarms()
-        assert store.transitions() == transitions
+        assert without_wall_time(store.transitions()) == transitions
+        assert all(t.wall_time for t in store.transitions())
         (verdict,) = store.verdicts()
         assert (verdict.status, verdict.faulty_group, verdict.faulty_device) == (
             "isolated", "armature", "ia_r")
@@ -102,8 +112,9 @@ def test_alarms_and_transitions_round_trip(tmp_path: Path) -> None:
         assert [alarm.key for alarm in store.alarms(standing_only=True)] == ["T1/n_r/range"]
         assert store.alarm(2) == manager.get(2)
         assert store.alarm(99) is None
-        assert store.transitions(alarm_id=1) == [t for t in transitions if t.alarm_id == 1]
-        assert store.transitions() == transitions
+        assert without_wall_time(store.transitions(alarm_id=1)) == [
+            t for t in transitions if t.alarm_id == 1]
+        assert without_wall_time(store.transitions()) == transitions
         manager.tick(60.0)
         store.save_alarm(manager.get(2))
         assert store.alarm(2) == manager.get(2)
@@ -139,7 +150,7 @@ def test_a_replay_after_a_crash_writes_nothing_twice(tmp_path: Path) -> None:
         assert None not in first
         assert supervise(store) == [None] * len(first)
         assert messages(store) == ["sample 0", "sample 1", "sample 2"]
-        assert len(store.verdicts()) == 1 and store.transitions() == transitions
+        assert len(store.verdicts()) == 1 and without_wall_time(store.transitions()) == transitions
         assert store.append_event(9.0, "range", "T1", "no key") is not None
         assert store.append_event(9.0, "range", "T1", "no key") is not None
         assert len(store.events(kind="range")) == 5
@@ -202,7 +213,7 @@ def test_a_file_that_is_not_a_sqlite_database_is_refused(tmp_path: Path) -> None
     with pytest.raises(StoreError, match="not a SQLite database") as raised:
         Store(path)
     assert str(raised.value).startswith(f"{path}: ")
-    assert "schema version 1" in str(raised.value)
+    assert f"schema version {SCHEMA_VERSION}" in str(raised.value)
     assert path.read_text() == "time,ia\n0.0,1.0\n"
     assert issubclass(StoreError, DpfdiError) and issubclass(StoreError, RuntimeError)
 
@@ -213,7 +224,8 @@ def test_a_store_of_a_newer_schema_is_refused(tmp_path: Path) -> None:
     connection = sqlite3.connect(path)
     connection.execute("PRAGMA user_version = 99")
     connection.close()
-    problem = r"schema version 99 is newer than this dpfdi reads \(version 1 or older\)"
+    problem = (rf"schema version 99 is newer than this dpfdi reads \(version {SCHEMA_VERSION} "
+               r"or older\)")
     with pytest.raises(StoreError, match=problem) as raised:
         Store(path)
     assert str(raised.value).startswith(f"{path}: ")

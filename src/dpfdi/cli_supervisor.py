@@ -17,7 +17,6 @@ from typing import Annotated, Any
 
 import typer
 from rich.console import Console
-from rich.table import Table
 
 from dpfdi.errors import ConfigError
 
@@ -60,8 +59,7 @@ def register(app: typer.Typer, user_errors: Callable[[Any], Any]) -> None:
     @app.command("run")
     @user_errors
     def run_command(
-        source: Annotated[str, typer.Option(
-            help="csv:PATH, parquet:PATH, sim:PROFILE or opcua:opc.tcp://HOST:PORT.")],
+        source: Annotated[str, typer.Option(help="csv:PATH, parquet:PATH or sim:PROFILE.")],
         db: Annotated[Path, typer.Option(help="SQLite store (created if missing).")],
         config: Annotated[Path | None, typer.Option(help="Configuration file (TOML).")] = None,
         model: Annotated[list[str] | None, typer.Option(
@@ -86,20 +84,12 @@ def register(app: typer.Typer, user_errors: Callable[[Any], Any]) -> None:
         tracking: Annotated[bool | None, typer.Option(
             "--tracking/--no-tracking", help="On-line identification (default: the "
             "configuration's [tracking]; on for thrusters of a vessel).")] = None,
-        hmi: Annotated[str | None, typer.Option(
-            help="Serve the operator station from this process at HOST:PORT "
-            "(e.g. 127.0.0.1:8080); it commits every second of data.")] = None,
-        users: Annotated[Path | None, typer.Option(
-            help="With --hmi: the users file (dpfdi hmi-user); else read-only.")] = None,
         new_run: Annotated[bool, typer.Option(
             "--new-run", help="Start a new run in a store that holds another input's run "
             "(its records are kept).")] = False,
         resume: Annotated[bool, typer.Option(
             "--resume", help="Continue the store's run with this input, though it differs "
             "from the recorded one.")] = False,
-        publish: Annotated[str | None, typer.Option(
-            help="With an opcua: source: serve the validated signals, the scheduler state "
-            "and the alarms at opc.tcp://HOST:PORT.")] = None,
     ) -> None:
         """Run the FDI supervisor on a stream and record everything in the store.
 
@@ -116,11 +106,6 @@ def register(app: typer.Typer, user_errors: Callable[[Any], Any]) -> None:
         from dpfdi.supervisor.scheduler import Supervisor
 
         plant = _load(config)
-        live_duration = None  # an opcua: source runs until stopped, or --duration seconds
-        if source.startswith("opcua:"):
-            live_duration, duration = duration, None
-        elif publish is not None:
-            raise ConfigError("--publish: only with an opcua: source")
         chosen = _run_options(source, duration, seed, fault or [], weather, vessel,
                               confirmation, new_run, resume)
         duration, seed, weather = chosen["duration"], chosen["seed"], chosen["weather"]
@@ -149,14 +134,6 @@ def register(app: typer.Typer, user_errors: Callable[[Any], Any]) -> None:
                 sys.stdout.write(json.dumps(event.to_dict()) + "\n")
                 sys.stdout.flush()
 
-        if source.startswith("opcua:"):
-            from dpfdi.opcua.cli import run_opcua
-
-            line = run_opcua(source, supervisor, plant, names, db, config, publish,
-                             live_duration, show)
-            if not json_events:
-                console.print(line, soft_wrap=True, highlight=False)
-            return
         from dpfdi.supervisor.provenance import run_identity, source_identity
 
         identity = run_identity(source_identity(source, chosen["simulation"]), names, config,
@@ -164,12 +141,9 @@ def register(app: typer.Typer, user_errors: Callable[[Any], Any]) -> None:
         if not source.startswith("sim:"):
             next(iter(raw()), None)  # a bad header is refused before the store is touched
         writer = _SignalWriter(signals) if signals is not None else None
-        from dpfdi.cli_hmi import live_checkpoint, station_beside
-
-        with Store(db) as store, station_beside(db, config, users, hmi):
+        with Store(db) as store:
             try:
                 summary = run(renamed, supervisor, store, speed=factor, on_event=show,
-                              checkpoint_every=live_checkpoint(factor) if hmi else 100,
                               on_progress=_progress() if not json_events else None,
                               on_sample=writer.write if writer is not None else None,
                               identity=identity, continuation=chosen["continuation"])
@@ -193,8 +167,10 @@ def register(app: typer.Typer, user_errors: Callable[[Any], Any]) -> None:
         since: Annotated[float | None, typer.Option(help="From this time [s].")] = None,
         limit: Annotated[int | None, typer.Option(help="At most this many.")] = None,
         as_json: Annotated[bool, typer.Option("--json", help="One JSON object per line.")] = False,
+        wide: Annotated[bool, typer.Option(
+            help="Full wall-clock times and every column, for a wide terminal.")] = False,
     ) -> None:
-        """List the recorded events."""
+        """List the recorded events: stream time, UTC wall clock, kind, sensor, message."""
         from dpfdi.store.sqlite import Store
         from dpfdi.supervisor.events import KINDS
 
@@ -206,13 +182,10 @@ def register(app: typer.Typer, user_errors: Callable[[Any], Any]) -> None:
             for record in records:
                 sys.stdout.write(json.dumps(record.to_dict()) + "\n")
             return
-        table = Table(title=f"Events in {db}")
-        for column in ("time [s]", "kind", "source", "sensor", "message"):
-            table.add_column(column)
-        for record in records:
-            table.add_row(f"{record.time:.1f}", record.kind, record.source, record.sensor or "",
-                          record.message)
-        console.print(table)
+        from dpfdi.tables import event_rows, print_rows
+
+        suffix, headers, rows = event_rows(records, wide)
+        print_rows(console, f"Events in {db}{suffix}", headers, rows)
 
     @app.command("alarms")
     @user_errors
@@ -220,6 +193,8 @@ def register(app: typer.Typer, user_errors: Callable[[Any], Any]) -> None:
         db: Annotated[Path, typer.Option(help="SQLite store.")],
         all_alarms: Annotated[bool, typer.Option("--all", help="Include normal ones.")] = False,
         as_json: Annotated[bool, typer.Option("--json", help="One JSON object per line.")] = False,
+        wide: Annotated[bool, typer.Option(
+            help="Full state names, wall-clock times and every column.")] = False,
     ) -> None:
         """List the alarms that need the operator (all of them with --all)."""
         from dpfdi.store.sqlite import Store
@@ -230,14 +205,10 @@ def register(app: typer.Typer, user_errors: Callable[[Any], Any]) -> None:
             for alarm in alarms:
                 sys.stdout.write(json.dumps(alarm.to_dict()) + "\n")
             return
-        table = Table(title=f"Alarms in {db}")
-        for column in ("id", "priority", "state", "source", "sensor", "message",
-                       "acknowledged by"):
-            table.add_column(column)
-        for alarm in alarms:
-            table.add_row(str(alarm.id), alarm.priority.value, alarm.state.value, alarm.source,
-                          alarm.sensor or "", alarm.message, alarm.acknowledged_by or "")
-        console.print(table)
+        from dpfdi.tables import alarm_rows, print_rows
+
+        suffix, headers, rows, notes = alarm_rows(alarms, wide)
+        print_rows(console, f"Alarms in {db}{suffix}", headers, rows, notes, below=not wide)
 
     @app.command("ack")
     @user_errors

@@ -17,12 +17,16 @@ import time as clock
 from collections.abc import Iterable, Iterator, Mapping, Sequence
 from contextlib import contextmanager
 from dataclasses import asdict, dataclass
+from datetime import UTC, datetime
 from typing import Any, NamedTuple
 
-from dpfdi.errors import ConfigError, StoreError
+from dpfdi.errors import ConfigError, DpfdiError
 from dpfdi.supervisor.alarms import STANDING_STATES, Alarm, AlarmTransition
 
-__all__ = ["SCHEMA_VERSION", "EventRecord", "SignalSample", "Store", "StoreError", "VerdictRecord"]
+__all__ = [
+    "SCHEMA_VERSION", "EventRecord", "SignalSample", "Store", "StoreError", "VerdictRecord",
+    "utc_now",
+]
 
 #: ``PRAGMA application_id`` of a dpfdi store ("DPFD" in ASCII).
 APPLICATION_ID = 0x44504644
@@ -64,6 +68,11 @@ MIGRATIONS: tuple[tuple[str, ...], ...] = (
         "CREATE INDEX signals_by_time ON signals (time)",
         "CREATE TABLE state (key TEXT PRIMARY KEY, value TEXT NOT NULL, updated REAL NOT NULL)",
     ),
+    (  # the UTC wall-clock time (ISO 8601) of every event, transition and acknowledgment
+        "ALTER TABLE events ADD COLUMN wall_time TEXT",
+        "ALTER TABLE alarm_transitions ADD COLUMN wall_time TEXT",
+        "ALTER TABLE alarms ADD COLUMN acknowledged_wall_time TEXT",
+    ),
 )
 
 #: Schema version this dpfdi writes and reads.
@@ -71,6 +80,10 @@ SCHEMA_VERSION = len(MIGRATIONS)
 
 #: How long a writer waits for another writer's transaction to end [s].
 BUSY_TIMEOUT = 10.0
+
+class StoreError(DpfdiError, RuntimeError):
+    """The store file cannot be used: not a dpfdi store, too new, or a write was refused."""
+
 
 @dataclass(frozen=True)
 class EventRecord:
@@ -84,6 +97,7 @@ class EventRecord:
     message: str
     data: dict[str, Any]
     dedupe_key: str | None
+    wall_time: str | None = None
 
     def to_dict(self) -> dict[str, Any]:
         """JSON-ready dictionary."""
@@ -150,6 +164,7 @@ class Store:
     def __init__(self, path: str | os.PathLike[str]) -> None:
         self.path = os.fspath(path)
         self._depth = 0
+        _check_header(self.path)
         try:
             connection = sqlite3.connect(self.path, timeout=BUSY_TIMEOUT, isolation_level=None)
         except sqlite3.Error as error:
@@ -163,8 +178,6 @@ class Store:
             self._migrate()
         except BaseException as error:
             connection.close()
-            if isinstance(error, sqlite3.DatabaseError) and "not a database" in str(error):
-                raise StoreError(_not_sqlite(self.path)) from None
             if isinstance(error, sqlite3.Error):
                 raise StoreError(f"{self.path}: cannot open the store: {error}") from error
             raise
@@ -213,11 +226,16 @@ class Store:
     def append_event(
         self, time: float, kind: str, source: str, message: str, *, sensor: str | None = None,
         data: Mapping[str, Any] | None = None, dedupe_key: str | None = None,
+        wall_time: str | None = None,
     ) -> int | None:
-        """Log an event; its id, or ``None`` if ``dedupe_key`` was already written."""
+        """Log an event; its id, or ``None`` if ``dedupe_key`` was already written.
+
+        ``time`` is the stream's; ``wall_time`` the UTC wall clock (ISO 8601), now if not given.
+        """
         return self._insert_once("events", {
             "time": time, "kind": kind, "source": source, "sensor": sensor, "message": message,
-            "data": _json(dict(data or {}), "event data"), "dedupe_key": dedupe_key})
+            "data": _json(dict(data or {}), "event data"), "dedupe_key": dedupe_key,
+            "wall_time": wall_time or utc_now()})
 
     def events(
         self, *, since: float | None = None, until: float | None = None, kind: str | None = None,
@@ -254,9 +272,11 @@ class Store:
     ) -> int | None:
         """Log an alarm transition; its id, or ``None`` if ``dedupe_key`` was already written.
 
-        Its alarm must be saved first, at the latest in the same transaction.
+        Its alarm must be saved first, at the latest in the same transaction. A transition
+        without a wall-clock time gets the present one.
         """
         record = {**transition.to_dict(), "dedupe_key": dedupe_key}
+        record["wall_time"] = record.get("wall_time") or utc_now()
         return self._insert_once("alarm_transitions", record)
 
     def transitions(self, alarm_id: int | None = None) -> list[AlarmTransition]:
@@ -381,6 +401,15 @@ class Store:
         return self._connection.execute(sql, [value for _, value in used]).fetchall()
 
 
+def utc_now() -> str:
+    """The UTC wall-clock time as ISO 8601, to the millisecond.
+
+    >>> utc_now().endswith("Z") and utc_now()[10] == "T"
+    True
+    """
+    return datetime.now(UTC).isoformat(timespec="milliseconds").replace("+00:00", "Z")
+
+
 def _insert(table: str, record: Mapping[str, Any]) -> str:
     return f"INSERT INTO {table} ({', '.join(record)}) VALUES ({', '.join('?' * len(record))})"
 
@@ -389,12 +418,14 @@ def _alarm(row: sqlite3.Row) -> Alarm:
     return Alarm.from_dict({**dict(row), "active": bool(row["active"])})
 
 
-def _not_sqlite(path: str) -> str:
-    """What is wrong with a file that exists, is not empty and is not a SQLite database.
-
-    SQLite itself reads the header (``PRAGMA journal_mode`` fails on such a file): opening
-    and closing the file here would drop every POSIX lock this process holds on it, those
-    of its other connections too, and another process could then delete the WAL in use.
-    """
-    return (f"{path}: not a SQLite database; expected a dpfdi store "
-            f"(SQLite, schema version {SCHEMA_VERSION})")
+def _check_header(path: str) -> None:
+    """Refuse a file that exists, is not empty and is not a SQLite database."""
+    expected = b"SQLite format 3\x00"
+    try:
+        with open(path, "rb") as file:
+            header = file.read(len(expected))
+    except OSError:
+        return
+    if header and header != expected:
+        raise StoreError(f"{path}: not a SQLite database; expected a dpfdi store "
+                         f"(SQLite, schema version {SCHEMA_VERSION})")

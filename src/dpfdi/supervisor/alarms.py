@@ -18,12 +18,16 @@ from enum import StrEnum
 from operator import attrgetter
 from typing import Any, ClassVar, Self
 
-from dpfdi.errors import AlarmError
+from dpfdi.errors import DpfdiError
 
 __all__ = ["Alarm", "AlarmError", "AlarmManager", "AlarmState", "AlarmTransition", "Priority"]
 
 #: Version of the dictionary written by :meth:`AlarmManager.snapshot`.
 SNAPSHOT_VERSION = 1
+
+
+class AlarmError(DpfdiError, ValueError):
+    """An alarm operation is invalid: unknown alarm, wrong state or missing operator."""
 
 
 class AlarmState(StrEnum):
@@ -92,7 +96,9 @@ class _Record:
     @classmethod
     def from_dict(cls, record: Mapping[str, Any]) -> Self:
         """Record from a dictionary written by :meth:`to_dict`."""
-        names = [field.name for field in dataclasses.fields(cls)]
+        fields = dataclasses.fields(cls)
+        names = [field.name for field in fields if field.name in record
+                 or field.default is dataclasses.MISSING]
         missing = [name for name in names if name not in record]
         if missing:
             raise AlarmError(f"{cls.__name__} record lacks the field(s) {', '.join(missing)}")
@@ -109,8 +115,9 @@ class Alarm(_Record):
 
     ``active`` says whether the condition is present now, in every state.
     ``raised_at`` is when the condition last appeared; ``acknowledged_by`` and
-    ``acknowledged_at`` the last acknowledgement; ``shelved_until`` the end of
-    the shelf while the alarm is shelved.
+    ``acknowledged_at`` the last acknowledgement (stream time, and
+    ``acknowledged_wall_time`` the UTC wall clock when the operator acted, ISO 8601);
+    ``shelved_until`` the end of the shelf while the alarm is shelved.
 
     Examples
     --------
@@ -137,11 +144,16 @@ class Alarm(_Record):
     acknowledged_at: float | None
     shelved_until: float | None
     updated_at: float
+    acknowledged_wall_time: str | None = None
 
 
 @dataclass(frozen=True)
 class AlarmTransition(_Record):
-    """A change of an alarm's state, with why and by whom (``None``: the system)."""
+    """A change of an alarm's state, with why and by whom (``None``: the system).
+
+    ``time`` is the stream's clock; ``wall_time`` the UTC wall clock (ISO 8601) of an
+    operator's action, or ``None`` until the store records it (at the present time).
+    """
 
     alarm_id: int
     key: str
@@ -150,6 +162,7 @@ class AlarmTransition(_Record):
     to_state: AlarmState
     reason: str
     operator: str | None
+    wall_time: str | None = None
 
 
 #: What every alarm operation returns: the transitions it caused, in order.
@@ -214,12 +227,14 @@ class AlarmManager:
 
     def activate(
         self, key: str, *, time: float, source: str, sensor: str | None, kind: str,
-        priority: Priority, message: str,
+        priority: Priority, message: str, repeat: bool = False,
     ) -> Transitions:
         """The condition is present: annunciate the alarm unless it is hidden.
 
         The description (source, sensor, kind, priority, message) is refreshed
-        from every call; the key is the alarm's identity.
+        from every call; the key is the alarm's identity. ``repeat``: a new occurrence
+        of the condition (a second verdict after the operator acknowledged the first and
+        repaired): an acknowledged alarm is annunciated again, so it can be acknowledged.
         """
         if not key:
             raise AlarmError("an alarm key must not be empty")
@@ -235,11 +250,27 @@ class AlarmManager:
         described = dataclasses.replace(alarm, source=source, sensor=sensor, kind=kind,
                                         priority=priority, message=message, active=True,
                                         raised_at=raised_at)
-        if alarm.state in (AlarmState.NORMAL, AlarmState.RETURNED_UNACKNOWLEDGED):
-            return self._move(described, AlarmState.UNACKNOWLEDGED, time=time, reason=message,
-                              acknowledged_by=None, acknowledged_at=None)
+        again = repeat and alarm.state is AlarmState.ACKNOWLEDGED
+        if again or alarm.state in (AlarmState.NORMAL, AlarmState.RETURNED_UNACKNOWLEDGED):
+            reason = f"raised again: {message}" if again else message
+            return self._move(described, AlarmState.UNACKNOWLEDGED, time=time, reason=reason,
+                              acknowledged_by=None, acknowledged_at=None,
+                              acknowledged_wall_time=None)
         self._update(described, time)
         return []
+
+    def refine(self, key: str, *, time: float, message: str) -> Transitions:
+        """A better description of a standing alarm's condition (its fault estimate, refined).
+
+        The message changes in place, the state does not; the returned transition (from
+        and to the same state) keeps the refinement in the alarm's history.
+        """
+        alarm = self._require_key(key)
+        if alarm.message == message:
+            return []
+        self._update(dataclasses.replace(alarm, message=message), time)
+        return [AlarmTransition(alarm.id, alarm.key, time, alarm.state, alarm.state,
+                                f"refined: {message}", None)]
 
     def clear(self, key: str, *, time: float, reason: str) -> Transitions:
         """The condition is gone; a key that was never activated has nothing to clear."""
@@ -255,9 +286,10 @@ class AlarmManager:
         return []
 
     def acknowledge(
-        self, alarm_id: int, *, operator: str, time: float, comment: str = ""
+        self, alarm_id: int, *, operator: str, time: float, comment: str = "",
+        wall_time: str | None = None,
     ) -> Transitions:
-        """The operator acknowledges an unacknowledged alarm."""
+        """The operator acknowledges an unacknowledged alarm (``wall_time``: when, UTC)."""
         alarm, name = self._operated(alarm_id, operator)
         targets = {
             AlarmState.UNACKNOWLEDGED: AlarmState.ACKNOWLEDGED,
@@ -270,7 +302,15 @@ class AlarmManager:
             }.get(alarm.state, f"is {alarm.state.value} and cannot be acknowledged")
             raise AlarmError(f"{_label(alarm)} {problem}")
         return self._move(alarm, targets[alarm.state], time=time, reason=comment or "acknowledged",
-                          operator=name, acknowledged_by=name, acknowledged_at=time)
+                          operator=name, acknowledged_by=name, acknowledged_at=time,
+                          acknowledged_wall_time=wall_time, wall_time=wall_time)
+
+    def stamp_acknowledgment(self, alarm_id: int, *, time: float, wall_time: str) -> None:
+        """Record when the operator acted on an acknowledgment applied later (stream, UTC)."""
+        alarm = self.get(alarm_id)
+        if alarm.acknowledged_by is not None:
+            self._alarms[alarm.key] = dataclasses.replace(
+                alarm, acknowledged_at=time, acknowledged_wall_time=wall_time)
 
     def shelve(self, alarm_id: int, *, operator: str, time: float, until: float) -> Transitions:
         """The operator hides the alarm until ``until`` (see :meth:`tick`)."""
@@ -377,17 +417,20 @@ class AlarmManager:
 
     def _move(
         self, alarm: Alarm, state: AlarmState, *, time: float, reason: str,
-        operator: str | None = None, shelved_until: float | None = None, **changes: Any,
+        operator: str | None = None, shelved_until: float | None = None,
+        wall_time: str | None = None, **changes: Any,
     ) -> Transitions:
         """Store ``alarm`` in ``state`` (a shelf end only if given); return the transition."""
         moved = dataclasses.replace(
             alarm, state=state, updated_at=time, shelved_until=shelved_until, **changes
         )
         self._alarms[alarm.key] = moved
-        return [AlarmTransition(alarm.id, alarm.key, time, alarm.state, state, reason, operator)]
+        return [AlarmTransition(alarm.id, alarm.key, time, alarm.state, state, reason, operator,
+                                wall_time)]
 
     def _return(self, alarm: Alarm, time: float, reason: str, operator: str | None) -> Transitions:
         """Bring a hidden alarm back: unacknowledged if its condition is present, else normal."""
         state = AlarmState.UNACKNOWLEDGED if alarm.active else AlarmState.NORMAL
-        fresh = {"acknowledged_by": None, "acknowledged_at": None} if alarm.active else {}
+        fresh = ({"acknowledged_by": None, "acknowledged_at": None,
+                  "acknowledged_wall_time": None} if alarm.active else {})
         return self._move(alarm, state, time=time, reason=reason, operator=operator, **fresh)

@@ -16,12 +16,12 @@ stopped, and :func:`expire_idle_shelves` ends shelves by the wall clock instead.
 
 from __future__ import annotations
 
+import dataclasses
 import time as clock
 from collections.abc import Sequence
-from datetime import UTC, datetime
 from typing import Any
 
-from dpfdi.store.sqlite import Store
+from dpfdi.store.sqlite import Store, utc_now
 from dpfdi.supervisor.alarms import AlarmError, AlarmManager, AlarmState, AlarmTransition
 
 __all__ = [
@@ -50,11 +50,12 @@ ACTIONS: dict[str, tuple[bool, bool]] = {
 
 def _apply(
     manager: AlarmManager, action: str, alarm_id: int, operator: str, time: float,
-    comment: str, duration: float | None,
+    comment: str, duration: float | None, wall_time: str | None = None,
 ) -> list[AlarmTransition]:
     """One action on ``manager``; the transitions it caused."""
     if action == "acknowledge":
-        return manager.acknowledge(alarm_id, operator=operator, time=time, comment=comment)
+        return manager.acknowledge(alarm_id, operator=operator, time=time, comment=comment,
+                                   wall_time=wall_time)
     if action == "shelve":
         if duration is None or not duration > 0:
             raise AlarmError(f"alarm {alarm_id}: a shelf needs a positive duration in seconds, "
@@ -93,7 +94,7 @@ def record_action(
         raise AlarmError(f"unknown alarm action {action!r}; expected one of {', '.join(ACTIONS)}")
     if not alarm_ids:
         raise AlarmError(f"{action}: no alarm selected")
-    wall = datetime.now(UTC).isoformat(timespec="seconds")
+    wall = utc_now()
     transitions: list[AlarmTransition] = []
     with store.transaction():
         alarms = {a.id: a for a in store.alarms()}
@@ -107,10 +108,12 @@ def record_action(
         idle = dict(store.load_state(IDLE_SHELVES_KEY, {}) or {})
         for alarm_id in dict.fromkeys(alarm_ids):
             alarm = alarms[alarm_id]
-            changed = _apply(manager, action, alarm_id, operator, now, comment, duration)
+            changed = _apply(manager, action, alarm_id, operator, now, comment, duration, wall)
+            changed = [dataclasses.replace(t, wall_time=wall) for t in changed]
             transitions += changed
             queue.append({"action": action, "alarm_id": alarm_id, "operator": operator,
-                          "comment": comment, "duration": duration, "at": clock.time()})
+                          "comment": comment, "duration": duration, "at": clock.time(),
+                          "time": now, "wall_time": wall})
             if action == "shelve" and not live and duration is not None:
                 idle[str(alarm_id)] = clock.time() + duration
             elif action == "unshelve":
@@ -121,7 +124,7 @@ def record_action(
                 store.record_transition(transition, dedupe_key=key)
             store.append_event(
                 now, "alarm", alarm.source, f"{operator} {_past(action)} alarm {alarm_id}",
-                sensor=alarm.sensor, dedupe_key=key,
+                sensor=alarm.sensor, dedupe_key=key, wall_time=wall,
                 data={"operator": operator, "role": role, "comment": comment, "action": action,
                       "duration": duration, "wall_time": wall,
                       **({"transition": changed[0].to_dict()} if changed else {})},
@@ -181,6 +184,10 @@ def apply_command(supervisor: Any, command: dict[str, Any], time: float) -> None
     if action == "acknowledge":
         supervisor.acknowledge(alarm_id, operator=operator, time=time,
                                comment=str(command.get("comment", "")), recorded=True)
+        if command.get("wall_time") is not None:  # when the operator acted, not now
+            supervisor.alarms.stamp_acknowledgment(
+                alarm_id, time=float(command.get("time", time)),
+                wall_time=str(command["wall_time"]))
         return
     duration = command.get("duration")
     _apply(supervisor.alarms, action, alarm_id, operator, time, "",

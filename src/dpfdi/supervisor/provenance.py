@@ -63,8 +63,9 @@ def source_identity(spec: str, simulation: Mapping[str, Any] | None = None) -> d
                 line = head[: error.start].count(b"\n") + 1
                 raise InputDataError(target, "not a text file (expected UTF-8 CSV)",
                                      row=line) from None
-    return {"source": spec, "path": str(path.resolve()), "size": os.path.getsize(path),
-            "head_sha256": head_hash}
+    size = os.path.getsize(path)
+    return {"source": spec, "path": str(path.resolve()), "size": size,
+            "head_sha256": head_hash, "head_bytes": min(size, HEAD_BYTES)}
 
 
 def run_identity(
@@ -121,7 +122,10 @@ def _differences(old: Mapping[str, Any], new: Mapping[str, Any]) -> list[str]:
         if old.get(key) != new.get(key):
             changed.append(key)
     if "path" in new and "path" in old and old.get("head_sha256") != new.get("head_sha256"):
-        changed.append("head")
+        grown = int(new["size"]) > int(old.get("size", 0)) and "head_bytes" in old and (
+            file_hash(Path(new["path"]), int(old["head_bytes"])) == old["head_sha256"])
+        if not grown:
+            changed.append("head")
     if "size" in new and "size" in old and int(new["size"]) < int(old["size"]):
         changed.append("size")
     return changed

@@ -17,13 +17,12 @@ from __future__ import annotations
 import math
 from collections import deque
 from collections.abc import Mapping
-from dataclasses import dataclass, field, replace
+from dataclasses import dataclass, field
 from enum import StrEnum
 from typing import Any, Protocol
 
 import pandas as pd
 
-from dpfdi.checks import non_negative, positive
 from dpfdi.detect.settings import DetectionSettings
 from dpfdi.errors import DpfdiError
 from dpfdi.identify.model import IdentifiedModel, identify
@@ -76,11 +75,6 @@ class SupervisorOptions:
     ranges: Mapping[str, tuple[float, float]] = field(default_factory=dict)
     units: Mapping[str, str] = field(default_factory=dict)
     tracking: TrackingOptions | None = None
-
-    def __post_init__(self) -> None:
-        non_negative("SupervisorOptions", "confirmation_time", self.confirmation_time)
-        for name in ("identification_time", "communication_timeout", "history"):
-            positive("SupervisorOptions", name, getattr(self, name))
 
 
 class PlantDescription(Protocol):
@@ -206,10 +200,12 @@ class Supervisor:
         self.phase = phase
         self.phase_since = time
 
-    def _alarm(self, key: str, kind: str, time: float, message: str, sensor: str | None) -> None:
+    def _alarm(self, key: str, kind: str, time: float, message: str, sensor: str | None,
+               repeat: bool = False) -> None:
         priority = self.options.priorities.get(kind, Priority.MEDIUM)
         for t in self.alarms.activate(key, time=time, source=self.options.source, sensor=sensor,
-                                      kind=kind, priority=priority, message=message):
+                                      kind=kind, priority=priority, message=message,
+                                      repeat=repeat):
             self.emit(time, "alarm", message, sensor=sensor, transition=t.to_dict())
 
     def _clear(self, key: str, time: float, reason: str) -> None:
@@ -374,12 +370,16 @@ class Supervisor:
                 self.emit(time, "fault-estimate", f"refined: {line}",
                           sensor=self.fault_device, fault_type=fault.kind,
                           fault_parameters=fault.to_dict())
+                if self.fault_alarm is not None:  # the crew sees the best estimate
+                    for t in self.alarms.refine(self.fault_alarm, time=time, message=line):
+                        self.emit(time, "alarm", t.reason, sensor=self.fault_device,
+                                  transition=t.to_dict())
         if self.phase is not Phase.FAULT_DETECTED:
             return
-        decision = self.monitor.several_faults() or decide(
-            self.system, self.monitor.matrix(), self.monitor.disagreeing_pairs(),
-            self.monitor.frozen_devices(), matrix_since=self.monitor.first_pair_time,
-            device_since=self.monitor.device_since)
+        decision = decide(self.system, self.monitor.matrix(), self.monitor.disagreeing_pairs(),
+                          self.monitor.frozen_devices(),
+                          matrix_since=self.monitor.first_pair_time,
+                          device_since=self.monitor.device_since)
         if decision.status == "isolated" and decision.device is not None:
             self._isolated(decision.device, time, None, decision.reason)
         elif decision.status == "ambiguous" or (
@@ -388,17 +388,16 @@ class Supervisor:
             if self.tracker is not None and self.monitor.model_mismatch():
                 self._readapt(time)
                 return
-            if not decision.candidates:  # the devices that moved, when the groups do not say
-                moved = {d for pair in self.monitor.disagreeing_pairs() for d in pair}
-                decision = replace(decision, candidates=tuple(
-                    sorted(moved | self.monitor.frozen_devices())))
-            candidates = ", ".join(decision.candidates) or "unknown"
+            candidates = ", ".join(decision.candidates) or (
+                ", ".join(self.system.groups[decision.group].devices)
+                if decision.group is not None else "not narrowed by the evidence")
             reason = decision.reason or "no single device explains the evidence"
             self.emit(time, "verdict", f"ambiguous: {reason}", status="ambiguous",
                       candidates=list(decision.candidates), matrix=self.monitor.matrix().tolist())
             self.fault_alarm = f"{self.options.source}/ambiguous/sensor-fault"
             self._alarm(self.fault_alarm, "sensor-fault", time,
-                        f"sensor fault, device not isolable (candidates: {candidates})", None)
+                        f"sensor fault, device not isolable (candidates: {candidates})", None,
+                        repeat=True)
             self._enter(Phase.AWAITING_REPAIR, time, "ambiguous verdict")
 
     def _readapt(self, time: float) -> None:
@@ -419,7 +418,9 @@ class Supervisor:
         fault_type = kind or (fault.kind if fault else None)
         group = next((g.name for g in self.system.groups if device in g.devices), None)
         unit = self.options.units.get(device, "")
-        description = fault.describe(device, unit) if fault else f"{device}: {fault_type}"
+        description = (fault.describe(device, unit) if fault else
+                       f"{device}: {reason}" if kind == "range" else
+                       f"{device}: sensor fault, type and size not estimated")
         self.emit(time, "verdict", f"isolated {description}", sensor=device, status="isolated",
                   faulty_group=group, faulty_device=device, fault_type=fault_type,
                   fault_parameters=fault.to_dict() if fault else {},
@@ -441,7 +442,8 @@ class Supervisor:
         self.fault_device = device
         self.refine_at = time + REFINEMENT_DELAY if fault is not None else None
         self.fault_alarm = f"{self.options.source}/{device}/{kind or 'sensor-fault'}"
-        self._alarm(self.fault_alarm, kind or "sensor-fault", time, description, device)
+        self._alarm(self.fault_alarm, kind or "sensor-fault", time, description, device,
+                    repeat=True)
         self._enter(Phase.AWAITING_REPAIR, time, f"{device} isolated; waiting for repair")
 
     def _identify_fault(self, device: str) -> Any:

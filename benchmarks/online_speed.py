@@ -115,7 +115,7 @@ def main() -> int:
                     raise SystemExit(f"dpfdi run failed: {result.output}")
             return once
 
-        figures["bare numpy pass"] = cpu_seconds(lambda: bare_pass(table, model), 20)
+        figures["bare numpy pass"] = cpu_seconds(lambda: bare_pass(table, model), 200)
         figures["diagnose"] = cpu_seconds(lambda: diagnose(table, model, THRUSTER), 3)
         figures["dpfdi run --no-tracking"] = cpu_seconds(online("--no-tracking"), 2)
         figures["dpfdi run --tracking"] = cpu_seconds(

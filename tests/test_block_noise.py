@@ -27,14 +27,16 @@ SMOOTHER = GaussianSmoother()
 SAMPLES = 120_000
 
 
-def _mixed_noise(seed: int) -> tuple[np.ndarray, NoiseWeights, np.ndarray]:
+def _mixed_noise(
+    seed: int, samples: int = SAMPLES
+) -> tuple[np.ndarray, NoiseWeights, np.ndarray]:
     """White noise through g and g' with sensitivities that change over time, the
     derivative one changing sign (a shaft speed crossing zero); and the smooth share."""
     rng = np.random.default_rng(seed)
-    t = np.arange(SAMPLES)
+    t = np.arange(samples)
     a = 1.0 + 0.9 * np.sin(2 * np.pi * t / 6000.0)
     b = 3.0 * np.cos(2 * np.pi * t / 2500.0)
-    e = rng.standard_normal(SAMPLES)
+    e = rng.standard_normal(samples)
     residual = SMOOTHER.smooth(a * e) + SMOOTHER.derivative(b * e)
     normaliser = 1.0 / np.sqrt(SMOOTHER.propagate(a, b))
     weights = NoiseWeights(normaliser, a * a, a * b, b * b, SMOOTHER)
@@ -44,8 +46,9 @@ def _mixed_noise(seed: int) -> tuple[np.ndarray, NoiseWeights, np.ndarray]:
 
 def test_block_covariance_matches_the_simulated_block_means() -> None:
     block = 10
-    rows = covariance_rows(_mixed_noise(0)[1], block)
-    means = np.array([_mixed_noise(seed)[0][: 400 * block].reshape(-1, block).mean(axis=1)
+    samples = 401 * block  # the blocks tested, and the kernels' reach past the last
+    rows = covariance_rows(_mixed_noise(0, samples)[1], block)
+    means = np.array([_mixed_noise(seed, samples)[0][: 400 * block].reshape(-1, block).mean(axis=1)
                       for seed in range(300)])
     empirical = np.mean(means[:, 100:] ** 2, axis=0)
     lag1 = np.mean(means[:, 100:] * means[:, 99:-1], axis=0)

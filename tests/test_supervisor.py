@@ -10,6 +10,7 @@ import pandas as pd
 import pytest
 
 from dpfdi.configuration import THRUSTER
+from dpfdi.detect import DetectionSettings
 from dpfdi.identify import IdentifiedModel, identify
 from dpfdi.plant import PlantRun, StepTest, simulate
 from dpfdi.sensors import DEFAULT_INSTRUMENTS, Instrument, measure, parse_fault
@@ -72,11 +73,19 @@ def test_fault_is_isolated_alarmed_acknowledged_and_supervision_resumes(
 def test_a_fault_present_at_start_is_caught_by_the_safe_condition_check(
     model: IdentifiedModel, supervision_run: PlantRun
 ) -> None:
+    """Caught by the safe check; under an unmeasured load no fault-free data tells which
+    twin, so both are named; with every pair tested (at the quay) the device is isolated."""
     table = measure(supervision_run, [parse_fault("n:bias=0.05@5")], seed=6)
     supervisor = Supervisor(THRUSTER, model, options=OPTIONS)
-    events = feed(supervisor, table, until=60.0)
+    events = feed(supervisor, table)
+    assert states(events)[:3] == ["safe-check", "fault-detected", "awaiting-repair"]
+    verdict = next(e for e in events if e.kind == "verdict")
+    assert verdict.data["status"] == "ambiguous" and set(verdict.data["candidates"]) == {
+        "n", "n_r"}
+    quay = Supervisor(THRUSTER, model, DetectionSettings(unmeasured_load=False), OPTIONS)
+    events = feed(quay, table, until=60.0)
     assert states(events)[:2] == ["safe-check", "fault-detected"]
-    assert supervisor.fault_device == "n"
+    assert quay.fault_device == "n"
 
 
 def test_without_a_model_the_stream_step_test_is_identified_first() -> None:

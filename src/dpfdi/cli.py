@@ -17,6 +17,7 @@ import typer
 from rich.console import Console
 
 from dpfdi.cli_config import config_app
+from dpfdi.cli_hmi import register as register_hmi
 from dpfdi.cli_supervisor import register as register_supervisor
 from dpfdi.errors import ConfigError, DpfdiError
 
@@ -264,6 +265,7 @@ def isolability(
 
 
 register_supervisor(app, _user_errors)
+register_hmi(app, _user_errors)
 app.add_typer(config_app, name="config")
 
 

@@ -59,7 +59,8 @@ def register(app: typer.Typer, user_errors: Callable[[Any], Any]) -> None:
     @app.command("run")
     @user_errors
     def run_command(
-        source: Annotated[str, typer.Option(help="csv:PATH, parquet:PATH or sim:PROFILE.")],
+        source: Annotated[str, typer.Option(
+            help="csv:PATH, parquet:PATH, sim:PROFILE or opcua:opc.tcp://HOST:PORT.")],
         db: Annotated[Path, typer.Option(help="SQLite store (created if missing).")],
         config: Annotated[Path | None, typer.Option(help="Configuration file (TOML).")] = None,
         model: Annotated[list[str] | None, typer.Option(
@@ -84,12 +85,20 @@ def register(app: typer.Typer, user_errors: Callable[[Any], Any]) -> None:
         tracking: Annotated[bool | None, typer.Option(
             "--tracking/--no-tracking", help="On-line identification (default: the "
             "configuration's [tracking]; on for thrusters of a vessel).")] = None,
+        hmi: Annotated[str | None, typer.Option(
+            help="Serve the operator station from this process at HOST:PORT "
+            "(e.g. 127.0.0.1:8080); it commits every second of data.")] = None,
+        users: Annotated[Path | None, typer.Option(
+            help="With --hmi: the users file (dpfdi hmi-user); else read-only.")] = None,
         new_run: Annotated[bool, typer.Option(
             "--new-run", help="Start a new run in a store that holds another input's run "
             "(its records are kept).")] = False,
         resume: Annotated[bool, typer.Option(
             "--resume", help="Continue the store's run with this input, though it differs "
             "from the recorded one.")] = False,
+        publish: Annotated[str | None, typer.Option(
+            help="With an opcua: source: serve the validated signals, the scheduler state "
+            "and the alarms at opc.tcp://HOST:PORT.")] = None,
     ) -> None:
         """Run the FDI supervisor on a stream and record everything in the store.
 
@@ -106,6 +115,11 @@ def register(app: typer.Typer, user_errors: Callable[[Any], Any]) -> None:
         from dpfdi.supervisor.scheduler import Supervisor
 
         plant = _load(config)
+        live_duration = None  # an opcua: source runs until stopped, or --duration seconds
+        if source.startswith("opcua:"):
+            live_duration, duration = duration, None
+        elif publish is not None:
+            raise ConfigError("--publish: only with an opcua: source")
         chosen = _run_options(source, duration, seed, fault or [], weather, vessel,
                               confirmation, new_run, resume)
         duration, seed, weather = chosen["duration"], chosen["seed"], chosen["weather"]
@@ -134,6 +148,14 @@ def register(app: typer.Typer, user_errors: Callable[[Any], Any]) -> None:
                 sys.stdout.write(json.dumps(event.to_dict()) + "\n")
                 sys.stdout.flush()
 
+        if source.startswith("opcua:"):
+            from dpfdi.opcua.cli import run_opcua
+
+            line = run_opcua(source, supervisor, plant, names, db, config, publish,
+                             live_duration, show)
+            if not json_events:
+                console.print(line, soft_wrap=True, highlight=False)
+            return
         from dpfdi.supervisor.provenance import run_identity, source_identity
 
         identity = run_identity(source_identity(source, chosen["simulation"]), names, config,
@@ -141,9 +163,12 @@ def register(app: typer.Typer, user_errors: Callable[[Any], Any]) -> None:
         if not source.startswith("sim:"):
             next(iter(raw()), None)  # a bad header is refused before the store is touched
         writer = _SignalWriter(signals) if signals is not None else None
-        with Store(db) as store:
+        from dpfdi.cli_hmi import live_checkpoint, station_beside
+
+        with Store(db) as store, station_beside(db, config, users, hmi):
             try:
                 summary = run(renamed, supervisor, store, speed=factor, on_event=show,
+                              checkpoint_every=live_checkpoint(factor) if hmi else 100,
                               on_progress=_progress() if not json_events else None,
                               on_sample=writer.write if writer is not None else None,
                               identity=identity, continuation=chosen["continuation"])

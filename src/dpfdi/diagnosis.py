@@ -10,6 +10,7 @@ import numpy as np
 import pandas as pd
 
 from dpfdi.detect.settings import DetectionSettings
+from dpfdi.enums import Status, member
 from dpfdi.errors import InputDataError, ModelFileError
 from dpfdi.identify.model import IdentifiedModel
 from dpfdi.redundancy.groups import evaluate_groups
@@ -19,8 +20,10 @@ from dpfdi.rules.attribution import (
     AttributionSettings,
     attribute,
     attributed_matrix,
+    attribution_block,
     block_means,
     references,
+    sets_with_disagreeing_twins,
     twin_sets,
 )
 from dpfdi.rules.decision import decide
@@ -53,6 +56,10 @@ class Diagnosis:
     fault: FaultEstimate | None = None
     explanation: str = ""
     statistics: dict[str, Any] = field(default_factory=dict)
+
+    def __post_init__(self) -> None:
+        if not isinstance(self.status, Status):
+            object.__setattr__(self, "status", member(Status, self.status, "Diagnosis.status"))
 
     def to_dict(self) -> dict[str, Any]:
         """JSON-ready representation (the keys of ``dpfdi diagnose --json``)."""
@@ -209,14 +216,16 @@ def _diagnose_under_load(
             "agreed (pairs of different functions carry the unmeasured load)",
             statistics=_statistics(evidence, names, len(time) - 1),
         )
-    block = model_block(model.sample_rate)
-    tracks = _Attributions(system, evidence, sets, block)
+    block = attribution_block(model.sample_rate)
+    delay = model.smoother.margin
+    tracks = _Attributions(system, evidence, sets, block, delay)
     first = events[0]
     detected_at = float(time[first])
     horizon = int(np.searchsorted(time, detected_at + settings.horizon, side="right")) - 1
     horizon = min(horizon, len(time) - 1)
-    checkpoints = sorted({e for e in events if e <= horizon}
-                         | set(range(first - first % block + block - 1, horizon + 1, block)))
+    # A block's group values are known once the filter's half-length after it has arrived.
+    ends = range(first + (delay - first - 1) % block, horizon + 1, block)
+    checkpoints = sorted({e for e in events if e <= horizon} | set(ends))
     verdicts: dict[int, Attribution] = {}
     for index in checkpoints:
         pairs = {frozenset((d, system.twins[d])) for d, v in evidence.twins.items()
@@ -224,6 +233,15 @@ def _diagnose_under_load(
         frozen = evidence.frozen_by(index)
         parted, verdicts = tracks.at(index)
         matrix = attributed_matrix(len(names), sets, parted, verdicts)
+        if len(sets_with_disagreeing_twins(system, sets, pairs)) > 1:
+            moved = tuple(sorted(_moved(evidence, index)))
+            return Diagnosis(
+                "ambiguous", names, matrix.tolist(), None, None, detected_at,
+                float(time[index]), moved,
+                explanation="devices of both functions disagree with their twins "
+                f"({', '.join(moved)}): more than one sensor is at fault",
+                statistics=_statistics(evidence, names, index, verdicts, sets),
+            )
         decision = decide(system, matrix, pairs, frozen)
         if decision.status == "isolated" and decision.device is not None:
             g = decision.group if decision.group is not None else 0
@@ -255,15 +273,6 @@ def _diagnose_under_load(
     )
 
 
-def model_block(sample_rate: float) -> int:
-    """Samples per block of the attribution: one second's worth.
-
-    >>> model_block(10.0)
-    10
-    """
-    return max(1, int(round(sample_rate)))
-
-
 def _moved(evidence: _Evidence, index: int) -> set[str]:
     return evidence.disagreeing(index)
 
@@ -272,11 +281,13 @@ class _Attributions:
     """Each twin set's attribution at any raw index, from its first twin alarm on."""
 
     def __init__(
-        self, system: System, evidence: _Evidence, sets: list[tuple[int, int]], block: int
+        self, system: System, evidence: _Evidence, sets: list[tuple[int, int]], block: int,
+        delay: int,
     ) -> None:
         assert evidence.values is not None and evidence.valid is not None
         self.sets = sets
         self.block = block
+        self.delay = delay
         self.since: dict[int, tuple[int, int]] = {}
         self.paths: dict[int, list[Attribution]] = {}
         other = references(system, sets)
@@ -308,7 +319,7 @@ class _Attributions:
         verdicts = {}
         for s in parted:
             onset = self.since[s][1] // self.block
-            known = (index + 1) // self.block - 1   # the last complete block
+            known = (index + 1 - self.delay) // self.block - 1   # the last block known
             k = known - onset
             path = self.paths[s]
             if 0 <= k < len(path):

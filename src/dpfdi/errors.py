@@ -7,7 +7,16 @@ with status 2 instead of a traceback.
 
 from __future__ import annotations
 
-__all__ = ["ConfigError", "DpfdiError", "InputDataError", "ModelFileError"]
+__all__ = [
+    "AlarmError",
+    "ConfigError",
+    "DpfdiError",
+    "InputDataError",
+    "ModelFileError",
+    "ParameterError",
+    "Problems",
+    "StoreError",
+]
 
 
 class DpfdiError(Exception):
@@ -57,3 +66,32 @@ class ModelFileError(DpfdiError, ValueError):
 
 class ConfigError(DpfdiError, ValueError):
     """A configuration value (fault specification, option, configuration file) is invalid."""
+
+
+class ParameterError(DpfdiError, ValueError):
+    """A parameter given to a dpfdi object is outside what it accepts.
+
+    The message names the parameter, the value and what was expected, e.g.
+    ``VarianceCusum: shift -3: expected a number above 1``.
+    """
+
+
+class AlarmError(DpfdiError, ValueError):
+    """An alarm operation is invalid: unknown alarm, wrong state or missing operator."""
+
+
+class StoreError(DpfdiError, RuntimeError):
+    """The store file cannot be used: not a dpfdi store, too new, or a write was refused."""
+
+
+class Problems(ValueError):
+    """Problems of a configuration found across fields, each at its own location.
+
+    Raised inside the validation of a configuration's table, with locations relative
+    to that table (``(("valid_range",), "low 3 must be below high 1")``), and turned
+    into one :class:`ConfigError` line naming the file and the field.
+    """
+
+    def __init__(self, *items: tuple[tuple[str | int, ...], str]) -> None:
+        super().__init__("; ".join(message for _, message in items))
+        self.items = items

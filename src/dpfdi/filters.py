@@ -10,10 +10,12 @@ would multiply its noise by ``1/dt``; the kernel derivative keeps it small.
 from __future__ import annotations
 
 from dataclasses import dataclass
-from functools import cached_property
+from functools import cached_property, lru_cache
 
 import numpy as np
 from numpy.typing import NDArray
+
+from dpfdi.checks import positive
 
 __all__ = ["GaussianSmoother"]
 
@@ -45,6 +47,10 @@ class GaussianSmoother:
     width: float = 0.3
     sample_rate: float = 10.0
     reach: float = 3.5
+
+    def __post_init__(self) -> None:
+        for name in ("width", "sample_rate", "reach"):
+            object.__setattr__(self, name, positive("GaussianSmoother", name, getattr(self, name)))
 
     @cached_property
     def _offsets(self) -> FloatArray:
@@ -110,7 +116,12 @@ class GaussianSmoother:
             raise ValueError(
                 f"need at least {kernel.size} samples to filter, got {values.size}"
             )
-        # Edge padding by hand: np.pad costs more than the convolution of a short frame.
-        margin = self.margin
-        padded = np.concatenate([np.full(margin, values[0]), values, np.full(margin, values[-1])])
+        # Edge padding by a cached index: np.pad costs more than the convolution of a frame.
+        padded = values[_edge_index(values.size, self.margin)]
         return np.convolve(padded, kernel[::-1], mode="valid")
+
+
+@lru_cache(maxsize=32)
+def _edge_index(size: int, margin: int) -> NDArray[np.intp]:
+    """Indices of a signal of ``size`` samples padded by ``margin`` copies of each end."""
+    return np.clip(np.arange(-margin, size + margin), 0, size - 1)

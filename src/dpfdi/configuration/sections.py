@@ -14,7 +14,7 @@ from typing import Annotated, Any, Literal
 
 from pydantic import BaseModel, ConfigDict, Field, model_validator
 
-from dpfdi.errors import ConfigError
+from dpfdi.errors import ConfigError, Problems
 from dpfdi.redundancy.expression_function import ExpressionFunction
 from dpfdi.redundancy.functions import ThrusterActive, ThrusterReactive
 from dpfdi.redundancy.model_function import ModelFunction
@@ -51,17 +51,6 @@ IDENTIFIER = r"^[A-Za-z_][A-Za-z0-9_]*$"
 Identifier = Annotated[str, Field(pattern=IDENTIFIER)]
 #: Where a field sits in the file, as pydantic gives it: ``("groups", 2, "sensors")``.
 Location = tuple[str | int, ...]
-
-
-class Problems(ValueError):
-    """Problems found across fields, each at its own location.
-
-    Locations are relative to the model that raises them.
-    """
-
-    def __init__(self, *items: tuple[Location, str]) -> None:
-        super().__init__("; ".join(message for _, message in items))
-        self.items = items
 
 
 class Section(BaseModel):

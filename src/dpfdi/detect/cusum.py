@@ -24,7 +24,9 @@ from numpy.polynomial.legendre import leggauss
 from numpy.typing import NDArray
 from scipy.special import ndtr
 
+from dpfdi.checks import above, positive
 from dpfdi.detect.base import SequentialTest
+from dpfdi.errors import ParameterError
 
 __all__ = [
     "DESIGN_SHIFTS",
@@ -161,7 +163,12 @@ class MeanCusum(SequentialTest):
     def __init__(
         self, component_run_length: float, shifts: Sequence[float] = DESIGN_SHIFTS
     ) -> None:
-        self.component_run_length = float(component_run_length)
+        self.component_run_length = above("MeanCusum", "component_run_length",
+                                          component_run_length, 1.0, infinite=True)
+        if len(shifts) == 0:
+            raise ParameterError("MeanCusum: shifts (): expected at least one design shift")
+        for shift in shifts:
+            positive("MeanCusum", "shift", shift)
         self.references = np.asarray(shifts, dtype=float) / 2.0
         self.limits = np.array(
             [component_threshold(self.component_run_length, float(k)) for k in self.references]

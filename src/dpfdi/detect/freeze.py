@@ -14,6 +14,7 @@ import math
 import numpy as np
 from numpy.typing import NDArray
 
+from dpfdi.checks import count, non_negative
 from dpfdi.detect.base import SequentialTest
 
 __all__ = ["FreezeTest", "repeat_probability"]
@@ -52,8 +53,8 @@ class FreezeTest(SequentialTest):
     name = "freeze"
 
     def __init__(self, repeats: int, resolution: float = 0.0) -> None:
-        self.repeats = int(repeats)
-        self.resolution = float(resolution)
+        self.repeats = count("FreezeTest", "repeats", repeats, 2)
+        self.resolution = non_negative("FreezeTest", "resolution", resolution)
         self._previous: float | None = None
         self._count = 0
 

@@ -13,6 +13,7 @@ from collections import deque
 import numpy as np
 from numpy.typing import NDArray
 
+from dpfdi.checks import count, positive
 from dpfdi.detect.base import SequentialTest
 
 __all__ = ["DEFAULT_DRIFT_WINDOW", "DriftGlr", "drift_lengths"]
@@ -53,8 +54,8 @@ class DriftGlr(SequentialTest):
     name = "drift"
 
     def __init__(self, threshold: float, window: int = DEFAULT_DRIFT_WINDOW) -> None:
-        self._threshold = float(threshold)
-        self.window = int(window)
+        self._threshold = positive("DriftGlr", "threshold", threshold, infinite=True)
+        self.window = count("DriftGlr", "window", window, MINIMUM_DRIFT_LENGTH)
         self._history: deque[float] = deque(maxlen=self.window)
         self._lengths = drift_lengths(self.window)
         self._denominators = self._lengths * (self._lengths + 1) * (2 * self._lengths + 1) / 6.0

@@ -8,6 +8,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from dpfdi.detect.base import SequentialTest
+from dpfdi.errors import ParameterError
 
 __all__ = ["RangeCheck"]
 
@@ -25,10 +26,9 @@ class RangeCheck(SequentialTest):
     name = "range"
 
     def __init__(self, low: float = -math.inf, high: float = math.inf) -> None:
-        if low >= high:
-            raise ValueError("the valid range needs low < high")
-        self.low = float(low)
-        self.high = float(high)
+        self.low, self.high = float(low), float(high)
+        if not self.low < self.high:  # also refuses NaN
+            raise ParameterError(f"RangeCheck: low {low!r}, high {high!r}: expected low < high")
         self._excess = 0.0
 
     @property

@@ -4,6 +4,8 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
+from dpfdi.checks import above, positive
+
 __all__ = ["DAY", "DetectionSettings"]
 
 #: Seconds per day.
@@ -49,10 +51,10 @@ class DetectionSettings:
     unmeasured_load: bool = True
 
     def __post_init__(self) -> None:
-        if self.false_alarm_interval <= 0:
-            raise ValueError("false_alarm_interval must be positive")
-        if self.run_length is not None and self.run_length <= 1:
-            raise ValueError("run_length must exceed one sample")
+        positive("DetectionSettings", "false_alarm_interval", self.false_alarm_interval)
+        if self.run_length is not None:
+            above("DetectionSettings", "run_length", self.run_length, 1.0)
+        positive("DetectionSettings", "horizon", self.horizon)
 
     def test_run_length(self, tests: int, sample_rate: float) -> float:
         """ARL0 of each test in samples: the system's budget shared equally by ``tests`` tests."""

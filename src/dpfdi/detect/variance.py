@@ -13,6 +13,7 @@ import math
 import numpy as np
 from numpy.typing import NDArray
 
+from dpfdi.checks import above, positive
 from dpfdi.detect.base import SequentialTest
 from dpfdi.detect.cusum import one_sided_cusum
 
@@ -37,9 +38,8 @@ class VarianceCusum(SequentialTest):
     name = "variance"
 
     def __init__(self, threshold: float, ratio: float = DESIGN_VARIANCE_RATIO) -> None:
-        if ratio <= 1.0:
-            raise ValueError("the design variance ratio must exceed 1")
-        self._threshold = float(threshold)
+        above("VarianceCusum", "ratio", ratio, 1.0)
+        self._threshold = positive("VarianceCusum", "threshold", threshold, infinite=True)
         self.reference = math.log(ratio) / (1.0 - 1.0 / ratio)
         self._state = 0.0
 

@@ -35,7 +35,8 @@ made. ``sigma²`` is the innovations' variance of ``s`` and ``kappa`` their long
 ratio (Bartlett, measured before the onset): a slow fault (a drift) makes ``e_f``
 nearly constant, so the sum sees the innovations' low-frequency power, which an
 AR model of limited order leaves. The hypotheses are ``1/se`` standard errors
-apart (the *separation*); one is chosen when the separation reaches
+apart (the *separation*); one is chosen when ``S`` stands out of the noise's own
+energy (``signal``), the separation reaches
 ``separation`` and ``gamma`` lies within ``fit`` standard errors, or within
 ``tolerance``, of it. A load that jumps with the onset (a set-point step at that
 very moment) biases ``gamma`` by the ratio of its jump to the fault's; within the
@@ -66,8 +67,10 @@ __all__ = [
     "AttributionSettings",
     "attribute",
     "attributed_matrix",
+    "attribution_block",
     "block_means",
     "references",
+    "sets_with_disagreeing_twins",
     "twin_sets",
 ]
 
@@ -90,6 +93,9 @@ class AttributionSettings:
         is heard. A jump (bias, gain, stuck) shows there; later, the sum of that
         model's innovations is the load's own change of level, which tells nothing.
     separation : standard errors between the hypotheses before one is chosen.
+    signal : how many standard deviations of the noise's own energy ``S`` must exceed
+        (``q·sqrt(2·k)``): below it ``S`` is the noise's fluctuation and ``gamma`` means
+        nothing, however small its apparent standard error.
     fit : standard errors within which ``gamma`` must lie of the chosen one.
     tolerance : or the distance within which it must lie, whichever is larger
         (at most 0.5, halfway to the other hypothesis).
@@ -102,6 +108,7 @@ class AttributionSettings:
     lags: int = 20
     jump_window: int = 10
     separation: float = 8.0
+    signal: float = 5.0
     fit: float = 3.0
     tolerance: float = 0.25
 
@@ -115,6 +122,7 @@ class AttributionSettings:
             "jump_window": self.jump_window >= 1,
             "separation": self.separation > 2 * self.fit > 0,
             "fit": self.fit > 0,
+            "signal": self.signal > 0,
             "tolerance": 0 <= self.tolerance < 0.5,
         }
         for name, ok in checks.items():
@@ -270,7 +278,8 @@ def _path(
         se = np.sqrt(kappa * variance * energy[k]) / signal[k]
         separation = 1.0 / se
         verdict = "undecided"
-        if separation >= settings.separation:
+        significant = signal[k] >= settings.signal * noise * np.sqrt(2.0 * max(counted[k], 1))
+        if separation >= settings.separation and significant:
             margin = max(settings.fit * se, settings.tolerance)
             if abs(gamma - 0.5) <= margin:
                 verdict = "first"
@@ -318,6 +327,15 @@ def _innovations(series: FloatArray, coefficients: FloatArray, start: int) -> Fl
         past = series[t - order : t][::-1]
         out[t - start] = series[t] - coefficients[0] - coefficients[1:] @ past
     return out
+
+
+def attribution_block(sample_rate: float) -> int:
+    """Samples per block of the attribution: one second's worth.
+
+    >>> attribution_block(10.0)
+    10
+    """
+    return max(1, int(round(sample_rate)))
 
 
 def twin_sets(system: System) -> list[tuple[int, int]] | None:
@@ -383,3 +401,24 @@ def attributed_matrix(
             for other in (other_first, other_second):
                 matrix[faulty, other] = matrix[other, faulty] = 0
     return matrix
+
+
+def sets_with_disagreeing_twins(
+    system: System, sets: list[tuple[int, int]], pairs: Collection[frozenset[str]]
+) -> set[int]:
+    """The twin sets (by first group) in which some device disagrees with its twin.
+
+    The unmeasured load never parts twins, so devices disagreeing in two sets are two
+    faults: no single device explains them.
+
+    >>> from dpfdi.configuration import THRUSTER
+    >>> sorted(sets_with_disagreeing_twins(
+    ...     THRUSTER, [(0, 2), (1, 3)], [frozenset({"ia", "ia_r"}), frozenset({"n", "n_r"})]))
+    [0, 1]
+    """
+    out = set()
+    for first, second in sets:
+        members = set(system.groups[first].devices) | set(system.groups[second].devices)
+        if any(pair & members for pair in pairs):
+            out.add(first)
+    return out

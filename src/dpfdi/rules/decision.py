@@ -17,6 +17,7 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import ArrayLike
 
+from dpfdi.enums import Status, member
 from dpfdi.redundancy.system import System
 from dpfdi.rules.isolate import faulty_group
 
@@ -32,6 +33,10 @@ class Decision:
     device: str | None = None
     candidates: tuple[str, ...] = ()
     reason: str = ""
+
+    def __post_init__(self) -> None:
+        if not isinstance(self.status, Status):
+            object.__setattr__(self, "status", member(Status, self.status, "Decision.status"))
 
 
 #: A device is not blamed for model checks that failed this long before its own evidence [s].

@@ -32,6 +32,8 @@ from numpy.typing import NDArray
 from scipy.ndimage import uniform_filter1d
 from scipy.special import chdtri, ndtri
 
+from dpfdi.enums import FaultKind, member
+
 __all__ = ["FaultEstimate", "identify_fault"]
 
 FloatArray = NDArray[np.float64]
@@ -55,6 +57,10 @@ class FaultEstimate:
     since: float
     parameters: dict[str, tuple[float, float, float]] = field(default_factory=dict)
     criteria: dict[str, float] = field(default_factory=dict)
+
+    def __post_init__(self) -> None:
+        if not isinstance(self.kind, FaultKind):
+            object.__setattr__(self, "kind", member(FaultKind, self.kind, "FaultEstimate.kind"))
 
     def to_dict(self) -> dict[str, object]:
         """JSON-ready: ``{"name": {"value": v, "low": lo, "high": hi}}`` per parameter."""

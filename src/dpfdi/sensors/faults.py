@@ -30,6 +30,7 @@ from typing import ClassVar
 import numpy as np
 from numpy.typing import NDArray
 
+from dpfdi.checks import above, finite, non_negative
 from dpfdi.errors import ConfigError
 
 __all__ = [
@@ -55,6 +56,20 @@ class Fault(ABC):
     start: float
     end: float | None = None
     kind: ClassVar[str] = ""
+
+    def __post_init__(self) -> None:
+        owner = type(self).__name__
+        non_negative(owner, "start", self.start)
+        if self.end is not None:
+            above(owner, "end", self.end, self.start)
+        for name in ("size", "rate", "factor"):
+            if hasattr(self, name):
+                finite(owner, name, getattr(self, name))
+        if hasattr(self, "sigma"):
+            non_negative(owner, "sigma", self.sigma)
+        value = getattr(self, "value", None)
+        if value is not None:
+            finite(owner, "value", value)
 
     def active(self, time: FloatArray) -> NDArray[np.bool_]:
         """Boolean mask of the samples at which the fault is active."""

@@ -14,6 +14,7 @@ from typing import Protocol
 import numpy as np
 import pandas as pd
 
+from dpfdi.checks import non_negative
 from dpfdi.errors import ConfigError
 from dpfdi.plant.simulate import PlantRun
 from dpfdi.sensors.faults import Fault
@@ -47,6 +48,10 @@ class Instrument:
     unit: str
     noise: float = 0.0
     quantum: float = 0.0
+
+    def __post_init__(self) -> None:
+        non_negative("Instrument", "noise", self.noise)
+        non_negative("Instrument", "quantum", self.quantum)
 
     def read(self, true: np.ndarray, rng: np.random.Generator) -> np.ndarray:
         """Noisy, quantised reading of the true signal."""

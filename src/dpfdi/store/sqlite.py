@@ -20,7 +20,7 @@ from dataclasses import asdict, dataclass
 from datetime import UTC, datetime
 from typing import Any, NamedTuple
 
-from dpfdi.errors import ConfigError, DpfdiError
+from dpfdi.errors import ConfigError, StoreError
 from dpfdi.supervisor.alarms import STANDING_STATES, Alarm, AlarmTransition
 
 __all__ = [
@@ -80,10 +80,6 @@ SCHEMA_VERSION = len(MIGRATIONS)
 
 #: How long a writer waits for another writer's transaction to end [s].
 BUSY_TIMEOUT = 10.0
-
-class StoreError(DpfdiError, RuntimeError):
-    """The store file cannot be used: not a dpfdi store, too new, or a write was refused."""
-
 
 @dataclass(frozen=True)
 class EventRecord:
@@ -164,7 +160,6 @@ class Store:
     def __init__(self, path: str | os.PathLike[str]) -> None:
         self.path = os.fspath(path)
         self._depth = 0
-        _check_header(self.path)
         try:
             connection = sqlite3.connect(self.path, timeout=BUSY_TIMEOUT, isolation_level=None)
         except sqlite3.Error as error:
@@ -178,6 +173,8 @@ class Store:
             self._migrate()
         except BaseException as error:
             connection.close()
+            if isinstance(error, sqlite3.DatabaseError) and "not a database" in str(error):
+                raise StoreError(_not_sqlite(self.path)) from None
             if isinstance(error, sqlite3.Error):
                 raise StoreError(f"{self.path}: cannot open the store: {error}") from error
             raise
@@ -418,14 +415,12 @@ def _alarm(row: sqlite3.Row) -> Alarm:
     return Alarm.from_dict({**dict(row), "active": bool(row["active"])})
 
 
-def _check_header(path: str) -> None:
-    """Refuse a file that exists, is not empty and is not a SQLite database."""
-    expected = b"SQLite format 3\x00"
-    try:
-        with open(path, "rb") as file:
-            header = file.read(len(expected))
-    except OSError:
-        return
-    if header and header != expected:
-        raise StoreError(f"{path}: not a SQLite database; expected a dpfdi store "
-                         f"(SQLite, schema version {SCHEMA_VERSION})")
+def _not_sqlite(path: str) -> str:
+    """What is wrong with a file that exists, is not empty and is not a SQLite database.
+
+    SQLite itself reads the header (``PRAGMA journal_mode`` fails on such a file): opening
+    and closing the file here would drop every POSIX lock this process holds on it, those
+    of its other connections too, and another process could then delete the WAL in use.
+    """
+    return (f"{path}: not a SQLite database; expected a dpfdi store "
+            f"(SQLite, schema version {SCHEMA_VERSION})")

@@ -18,16 +18,12 @@ from enum import StrEnum
 from operator import attrgetter
 from typing import Any, ClassVar, Self
 
-from dpfdi.errors import DpfdiError
+from dpfdi.errors import AlarmError
 
 __all__ = ["Alarm", "AlarmError", "AlarmManager", "AlarmState", "AlarmTransition", "Priority"]
 
 #: Version of the dictionary written by :meth:`AlarmManager.snapshot`.
 SNAPSHOT_VERSION = 1
-
-
-class AlarmError(DpfdiError, ValueError):
-    """An alarm operation is invalid: unknown alarm, wrong state or missing operator."""
 
 
 class AlarmState(StrEnum):

@@ -5,11 +5,12 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 from typing import Any
 
+from dpfdi.enums import EventKind, member
+
 __all__ = ["KINDS", "Event"]
 
 #: Every kind of event, as :class:`Event` describes them.
-KINDS = ("state", "evidence", "verdict", "alarm", "warning", "identification",
-         "reconfiguration", "process-change", "fault-estimate")
+KINDS = tuple(kind.value for kind in EventKind)
 
 
 @dataclass(frozen=True)
@@ -32,6 +33,10 @@ class Event:
     sensor: str | None = None
     data: dict[str, Any] = field(default_factory=dict)
     sequence: int = 0
+
+    def __post_init__(self) -> None:
+        if not isinstance(self.kind, EventKind):
+            object.__setattr__(self, "kind", member(EventKind, self.kind, "Event.kind"))
 
     @property
     def key(self) -> str:

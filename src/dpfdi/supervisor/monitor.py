@@ -22,10 +22,22 @@ import numpy as np
 from dpfdi.detect.freeze import MINIMUM_REPEATS, FreezeTest
 from dpfdi.detect.range import RangeCheck
 from dpfdi.detect.settings import DetectionSettings
+from dpfdi.enums import EvidenceKind, member
 from dpfdi.identify.model import IdentifiedModel
 from dpfdi.identify.process_change import groups_disagree
 from dpfdi.redundancy.groups import evaluate_groups
 from dpfdi.redundancy.system import System
+from dpfdi.rules.attribution import (
+    Attribution,
+    AttributionSettings,
+    attribute,
+    attributed_matrix,
+    attribution_block,
+    references,
+    sets_with_disagreeing_twins,
+    twin_sets,
+)
+from dpfdi.rules.decision import Decision
 from dpfdi.rules.residuals import normalised_pair
 from dpfdi.rules.sequential import RESIDUAL_TESTS
 from dpfdi.supervisor.streams import ResidualStream
@@ -34,6 +46,9 @@ __all__ = ["Evidence", "Monitor"]
 
 #: Samples evaluated together by the group functions.
 FRAME = 10
+
+#: Attribution blocks kept: the fit's history, the horizon and a margin.
+_KEPT_BLOCKS = AttributionSettings().history + 600
 
 
 @dataclass(frozen=True)
@@ -45,6 +60,10 @@ class Evidence:
     time: float
     test: str
     change_time: float
+
+    def __post_init__(self) -> None:
+        if not isinstance(self.kind, EvidenceKind):
+            object.__setattr__(self, "kind", member(EvidenceKind, self.kind, "Evidence.kind"))
 
     def to_dict(self) -> dict[str, Any]:
         """JSON-ready representation."""
@@ -66,6 +85,10 @@ class Monitor:
         self.devices = system.instruments
         self.delay = model.smoother.margin
         pairs = list(combinations(range(len(system.groups)), 2))
+        #: Twin sets attributed under an unmeasured load (None: every pair is tested).
+        self.sets = twin_sets(system) if settings.unmeasured_load else None
+        if self.sets is not None:
+            pairs = [pair for pair in pairs if pair in self.sets]
         tests = len(pairs) * len(RESIDUAL_TESTS) + len(self.devices)
         run_length = settings.test_run_length(tests, model.sample_rate)
         names = [g.name for g in system.groups]
@@ -98,6 +121,17 @@ class Monitor:
         )
         self._twins_for: Mapping[str, float] | None = None
         self._twin_steps: list[tuple[str, int, int, float, ResidualStream]] = []
+        self.block = attribution_block(model.sample_rate)
+        self._references = references(system, self.sets) if self.sets else {}
+        #: Per twin set: block means of each twin group minus the other function, from
+        #: global block ``_block_base`` on; the running block; the first alarm and onset.
+        self._blocks: dict[int, tuple[list[float], list[float]]] = {
+            s: ([], []) for s, _ in self.sets or []
+        }
+        self._running: dict[int, list[float]] = {s: [0.0, 0.0, 0.0] for s, _ in self.sets or []}
+        self._block_base = 0
+        self.since: dict[int, tuple[int, int]] = {}
+        self._cache: dict[int, tuple[tuple[int, int, int], Attribution]] = {}
 
     def _twin_whitener(self, a: str, b: str) -> Any:
         try:
@@ -114,8 +148,11 @@ class Monitor:
 
     # -- evidence --------------------------------------------------------------------------
     def matrix(self) -> np.ndarray:
-        """The latched rule matrix now."""
+        """The latched rule matrix now (under an unmeasured load, from the twins and their
+        attribution: :func:`~dpfdi.rules.attribution.attributed_matrix`)."""
         size = len(self.system.groups)
+        if self.sets is not None:
+            return attributed_matrix(size, self.sets, set(self.since), self.attributions())
         m = np.ones((size, size), dtype=np.int8)
         for (i, j), stream in self.pairs.items():
             if stream.alarm is not None:
@@ -139,6 +176,8 @@ class Monitor:
         """Some pair alarmed, but only pairs of different functions: no twin comparison,
         freeze or range alarm and no two groups of one function disagree (a sensor fault
         always parts its group from the twin group of the same function)."""
+        if self.sets is not None:
+            return False  # pairs of different functions are not tested
         matrix = self.matrix()
         devices = any(s.alarm is not None for s in self.twins.values())
         return bool((matrix == 0).any()) and not (
@@ -148,6 +187,71 @@ class Monitor:
     def frozen_devices(self) -> set[str]:
         """Devices whose freeze test alarmed."""
         return set(self.frozen)
+
+    def attributions(self) -> dict[int, Attribution]:
+        """Each parted twin set's attribution with the blocks known now (by first group)."""
+        out = {}
+        settings = AttributionSettings()
+        for s, (_, change) in self.since.items():
+            first, second = self._blocks[s]
+            onset = change // self.block - self._block_base
+            key = (len(first), onset, self._block_base)
+            cached = self._cache.get(s)
+            if cached is not None and cached[0] == key:
+                out[s] = cached[1]
+                continue
+            if onset < 0 or len(first) <= onset:
+                continue
+            verdict = attribute(np.array(first), np.array(second), onset, settings)[-1]
+            self._cache[s] = (key, verdict)
+            out[s] = verdict
+        return out
+
+    def several_faults(self) -> Decision | None:
+        """An ambiguous decision when devices of both functions disagree with their twins
+        under an unmeasured load (the load never parts twins: two faults), else None."""
+        if self.sets is None:
+            return None
+        pairs = self.disagreeing_pairs()
+        if len(sets_with_disagreeing_twins(self.system, self.sets, pairs)) < 2:
+            return None
+        moved = tuple(sorted({d for pair in pairs for d in pair} | set(self.frozen)))
+        return Decision("ambiguous", None, None, moved,
+                        f"devices of both functions disagree with their twins "
+                        f"({', '.join(moved)}): more than one sensor is at fault")
+
+    def _parted(self, devices: set[str], groups: set[int], alarm: int, change: int) -> None:
+        """Record a twin set's first alarm (by sample index) and its onset."""
+        for first, second in self.sets or []:
+            members = set(self.system.groups[first].devices) | set(
+                self.system.groups[second].devices)
+            if members & devices or {first, second} & groups:
+                self.since[first] = min(self.since.get(first, (alarm, change)), (alarm, change))
+
+    def _accumulate(self, values: np.ndarray, ok: list[np.ndarray], start: int) -> None:
+        """Add a frame's group values (global sample index ``start`` on) to the blocks."""
+        for s, (a, b) in self._references.items():
+            second = next(t for f, t in self.sets or [] if f == s)
+            reference = (values[a] + values[b]) / 2.0
+            u, v = values[s] - reference, values[second] - reference
+            good = ok[s] & ok[second] & ok[a] & ok[b]
+            running = self._running[s]
+            firsts, seconds = self._blocks[s]
+            for k in range(len(u)):
+                if good[k]:
+                    running[0] += u[k]
+                    running[1] += v[k]
+                    running[2] += 1.0
+                if (start + k + 1) % self.block == 0:
+                    complete = running[2] == self.block
+                    firsts.append(running[0] / self.block if complete else math.nan)
+                    seconds.append(running[1] / self.block if complete else math.nan)
+                    running[:] = [0.0, 0.0, 0.0]
+            excess = len(firsts) - _KEPT_BLOCKS
+            if excess > 0:
+                del firsts[:excess], seconds[:excess]
+                if s == next(iter(self._references)):
+                    self._block_base += excess
 
     # -- data ------------------------------------------------------------------------------
     def push(self, time: float, reading: Mapping[str, float]) -> list[Evidence]:
@@ -165,6 +269,7 @@ class Monitor:
             if math.isfinite(value) and self.freeze[device].update(value):
                 if device not in self.frozen:
                     self.frozen[device] = time
+                    self._parted({device}, set(), self.count, self.count)
                     since = time - self.freeze[device].repeats / self.model.sample_rate
                     found.append(Evidence("frozen", device, time, "freeze", since))
             values.append(value)
@@ -174,6 +279,7 @@ class Monitor:
             ok = math.isfinite(x) and math.isfinite(y)
             alarm = stream.push_one((x - y) / spread if ok else 0.0, ok)
             if alarm is not None:
+                self._parted(set(key.split("|")), set(), alarm.index, alarm.change_index)
                 found.append(self._evidence("twins", key, alarm, time, index))
         self._buffer.append((time, tuple(values)))
         self.count += 1
@@ -181,6 +287,8 @@ class Monitor:
             found.extend(self._frame())
         for item in found:
             if item.kind == "pair":
+                if self.sets is not None:
+                    continue  # only twin groups are tested: no model checks to lead
                 if self.first_pair_time is None or item.time < self.first_pair_time:
                     self.first_pair_time = item.time
             else:
@@ -216,6 +324,8 @@ class Monitor:
             invalid = np.zeros(FRAME, dtype=bool)
             for stream in self.pairs.values():
                 stream.push(np.zeros(FRAME), invalid)
+            size = len(self.system.groups)
+            self._accumulate(np.zeros((size, FRAME)), [invalid] * size, first)
             return []
         window = rows[start : last + self.delay - offset + 1]
         times = np.array([t for t, _ in window])
@@ -247,6 +357,9 @@ class Monitor:
                 change_offset = alarm.change_index - before
                 change = time + (change_offset - (alarm.index - before)) / self.model.sample_rate
                 found.append(Evidence("pair", f"{names[i]}|{names[j]}", time, alarm.test, change))
+                self._parted(set(), {i, j}, alarm.index, alarm.change_index)
+        if self.sets is not None:
+            self._accumulate(outputs.values[:, inner], group_ok, first)
         return found
 
     # -- checkpoints -----------------------------------------------------------------------
@@ -264,6 +377,13 @@ class Monitor:
             "out_of_range": self.out_of_range,
             "first_pair_time": self.first_pair_time,
             "device_since": self.device_since,
+            "attribution": {
+                "base": self._block_base,
+                "blocks": {str(k): [[v if math.isfinite(v) else None for v in series]
+                                    for series in pair] for k, pair in self._blocks.items()},
+                "running": {str(k): v for k, v in self._running.items()},
+                "since": {str(k): list(v) for k, v in self.since.items()},
+            },
         }
 
     def set_state(self, state: dict[str, Any]) -> None:
@@ -284,3 +404,13 @@ class Monitor:
         self.out_of_range = {k: float(v) for k, v in state["out_of_range"].items()}
         self.first_pair_time = state.get("first_pair_time")
         self.device_since = {k: float(v) for k, v in state.get("device_since", {}).items()}
+        attribution = state.get("attribution")
+        if attribution is not None:
+            self._block_base = int(attribution["base"])
+            for key, pair in attribution["blocks"].items():
+                self._blocks[int(key)] = tuple(  # type: ignore[assignment]
+                    [math.nan if v is None else float(v) for v in series] for series in pair)
+            self._running = {int(k): [float(x) for x in v]
+                             for k, v in attribution["running"].items()}
+            self.since = {int(k): (int(v[0]), int(v[1])) for k, v in attribution["since"].items()}
+            self._cache.clear()

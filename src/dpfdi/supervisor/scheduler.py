@@ -17,12 +17,13 @@ from __future__ import annotations
 import math
 from collections import deque
 from collections.abc import Mapping
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from enum import StrEnum
 from typing import Any, Protocol
 
 import pandas as pd
 
+from dpfdi.checks import non_negative, positive
 from dpfdi.detect.settings import DetectionSettings
 from dpfdi.errors import DpfdiError
 from dpfdi.identify.model import IdentifiedModel, identify
@@ -75,6 +76,11 @@ class SupervisorOptions:
     ranges: Mapping[str, tuple[float, float]] = field(default_factory=dict)
     units: Mapping[str, str] = field(default_factory=dict)
     tracking: TrackingOptions | None = None
+
+    def __post_init__(self) -> None:
+        non_negative("SupervisorOptions", "confirmation_time", self.confirmation_time)
+        for name in ("identification_time", "communication_timeout", "history"):
+            positive("SupervisorOptions", name, getattr(self, name))
 
 
 class PlantDescription(Protocol):
@@ -376,10 +382,10 @@ class Supervisor:
                                   transition=t.to_dict())
         if self.phase is not Phase.FAULT_DETECTED:
             return
-        decision = decide(self.system, self.monitor.matrix(), self.monitor.disagreeing_pairs(),
-                          self.monitor.frozen_devices(),
-                          matrix_since=self.monitor.first_pair_time,
-                          device_since=self.monitor.device_since)
+        decision = self.monitor.several_faults() or decide(
+            self.system, self.monitor.matrix(), self.monitor.disagreeing_pairs(),
+            self.monitor.frozen_devices(), matrix_since=self.monitor.first_pair_time,
+            device_since=self.monitor.device_since)
         if decision.status == "isolated" and decision.device is not None:
             self._isolated(decision.device, time, None, decision.reason)
         elif decision.status == "ambiguous" or (
@@ -388,6 +394,10 @@ class Supervisor:
             if self.tracker is not None and self.monitor.model_mismatch():
                 self._readapt(time)
                 return
+            if not decision.candidates:  # the devices that moved, when the groups do not say
+                moved = {d for pair in self.monitor.disagreeing_pairs() for d in pair}
+                decision = replace(decision, candidates=tuple(
+                    sorted(moved | self.monitor.frozen_devices())))
             candidates = ", ".join(decision.candidates) or (
                 ", ".join(self.system.groups[decision.group].devices)
                 if decision.group is not None else "not narrowed by the evidence")

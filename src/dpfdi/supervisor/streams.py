@@ -53,6 +53,7 @@ class ResidualStream:
     def __init__(self, whitener: Whitener, run_length: float) -> None:
         self.whitener = whitener
         self.tests = residual_tests(whitener, run_length)
+        self._thresholds = {name: test.threshold for name, test in self.tests.items()}
         self.index = 0
         self._sum = 0.0
         self._valid = True
@@ -196,15 +197,17 @@ class ResidualStream:
     def _block(self, mean: float) -> ResidualAlarm | None:
         mean = self._stage_one(mean)
         coefficients = self.whitener.coefficients
-        lags = list(self._history)[::-1]
-        if math.isfinite(mean) and len(lags) >= len(coefficients) and all(
-            math.isfinite(x) for x in lags[: len(coefficients)]
-        ):
-            innovation = (mean - sum(c * x for c, x in zip(coefficients, lags, strict=False)))
-            innovation /= self.whitener.innovation
+        if not coefficients:  # stage 2 is a scale alone
+            innovation = mean / self.whitener.innovation
         else:
-            innovation = math.nan
-        if coefficients:
+            lags = list(self._history)[::-1]
+            if math.isfinite(mean) and len(lags) >= len(coefficients) and all(
+                math.isfinite(x) for x in lags[: len(coefficients)]
+            ):
+                innovation = mean - sum(c * x for c, x in zip(coefficients, lags, strict=False))
+                innovation /= self.whitener.innovation
+            else:
+                innovation = math.nan
             self._history.append(mean)
         if not math.isfinite(innovation):
             # As in the batch tests: an unusable block enters as 0 and cannot alarm.
@@ -217,9 +220,10 @@ class ResidualStream:
         raised = None
         for name, test in self.tests.items():
             alarmed = test.update(innovation)
-            self.ratios[name] = test.statistic / test.threshold
+            statistic = test.statistic
+            self.ratios[name] = statistic / self._thresholds[name]
             if name in self._since_zero:
-                self._since_zero[name] = 0 if test.statistic <= 0 else self._since_zero[name] + 1
+                self._since_zero[name] = 0 if statistic <= 0 else self._since_zero[name] + 1
             if alarmed and self.alarm is None and raised is None:
                 raised = ResidualAlarm(end, name, self._change_index(name, end))
         if raised is not None:

@@ -13,6 +13,7 @@ import math
 from collections.abc import Collection, Mapping
 from dataclasses import dataclass
 
+from dpfdi.enums import Quality
 from dpfdi.identify.virtual import VirtualSensor
 
 __all__ = ["ValidatedSignal", "validate"]
@@ -25,7 +26,7 @@ class ValidatedSignal:
     time: float
     variable: str
     value: float
-    quality: str
+    quality: Quality
     origin: str
 
 
@@ -55,7 +56,7 @@ def validate(
             missing.append(name)
             continue
         value = sum(reading[s] for s in healthy) / len(healthy)
-        quality = "good" if len(healthy) >= 2 and not pending else "uncertain"
+        quality = Quality.GOOD if len(healthy) >= 2 and not pending else Quality.UNCERTAIN
         signals[name] = ValidatedSignal(time, name, value, quality, "+".join(healthy))
     for name in missing:
         sensor = virtual.get(name)
@@ -63,7 +64,7 @@ def validate(
         if sensor is not None and all(i in inputs for i in sensor.inputs):
             estimate = sensor.estimate(inputs)
             if math.isfinite(estimate):
-                signals[name] = ValidatedSignal(time, name, estimate, "uncertain", "model")
+                signals[name] = ValidatedSignal(time, name, estimate, Quality.UNCERTAIN, "model")
                 continue
-        signals[name] = ValidatedSignal(time, name, math.nan, "bad", "none")
+        signals[name] = ValidatedSignal(time, name, math.nan, Quality.BAD, "none")
     return [signals[name] for name in variables]

@@ -30,6 +30,9 @@ app = typer.Typer(
     add_completion=False,
     no_args_is_help=True,
     help="Sensor fault detection and isolation for DP thrusters (Ferreiro, Haro & Calvo).",
+    # Help texts are shown as written: brackets ([s], [vessel]) and colons (sim:station:)
+    # are text, not rich markup or emoji codes.
+    rich_markup_mode=None,
 )
 console = Console()
 errors = Console(stderr=True)

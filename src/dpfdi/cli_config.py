@@ -24,6 +24,7 @@ __all__ = ["config_app", "summary_lines"]
 config_app = typer.Typer(
     no_args_is_help=True,
     help="Plant configuration files: write an example to edit (init), validate one (check).",
+    rich_markup_mode=None,
 )
 
 

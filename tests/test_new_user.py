@@ -166,7 +166,7 @@ def test_short_rows_are_counted_and_recorded(files: dict[str, Path], tmp_path: P
     db = tmp_path / "s.db"
     code, out, _ = dpfdi("run", "--source", f"csv:{short}", "--model", files["model"],
                          "--db", db)
-    assert code == 0 and "1 data warnings" in out
+    assert code == 0 and "1 data warning;" in out
     with Store(db) as store:
         warnings = [e.message for e in store.events(kind="warning")]
     assert warnings == [f"{short}: row 6 has 4 of the header's 8 fields; the missing cells "

@@ -153,7 +153,7 @@ def test_unreadable_cells_are_no_reading_and_reported(
     db = tmp_path / "vessel.db"
     result = dpfdi("run", "--source", f"csv:{damaged}", "--model", recording["model"],
                    "--db", db, check=True)
-    assert "1 data warnings" in result.stdout
+    assert "1 data warning;" in result.stdout
     warnings = [json.loads(line) for line in dpfdi("events", "--db", db, "--kind", "warning",
                                                     "--json", check=True).stdout.splitlines()]
     assert any("row 501, column 'va'" in w["message"] for w in warnings)

@@ -9,7 +9,6 @@ from __future__ import annotations
 import json
 import math
 import sys
-import time as clock
 from collections.abc import Callable, Iterator
 from dataclasses import replace
 from pathlib import Path
@@ -163,24 +162,28 @@ def register(app: typer.Typer, user_errors: Callable[[Any], Any]) -> None:
         if not source.startswith("sim:"):
             next(iter(raw()), None)  # a bad header is refused before the store is touched
         writer = _SignalWriter(signals) if signals is not None else None
+        progress = None if json_events else _run_progress(source, chosen["duration"])
         from dpfdi.cli_hmi import live_checkpoint, station_beside
 
         with Store(db) as store, station_beside(db, config, users, hmi):
             try:
                 summary = run(renamed, supervisor, store, speed=factor, on_event=show,
                               checkpoint_every=live_checkpoint(factor) if hmi else 100,
-                              on_progress=_progress() if not json_events else None,
+                              on_progress=progress.update if progress else None,
                               on_sample=writer.write if writer is not None else None,
                               identity=identity, continuation=chosen["continuation"])
             finally:
                 if writer is not None:
                     writer.close()
+                if progress is not None:
+                    progress.close()
         if not json_events:
             run_label = f"run {summary.run_number}: " if summary.run_number > 1 else ""
             console.print(
                 f"{run_label}{summary.samples} samples (resumed after {summary.resumed_from}), "
-                f"{summary.events} events, {summary.rejected} rejected samples, "
-                f"{summary.problems} data warnings; store {db}",
+                f"{_count(summary.events, 'event')}, "
+                f"{_count(summary.rejected, 'rejected sample')}, "
+                f"{_count(summary.problems, 'data warning')}; store {db}",
                 soft_wrap=True, highlight=False,
             )
 
@@ -352,15 +355,36 @@ def _speed(text: str) -> float | None:
     return factor
 
 
-def _progress() -> Callable[[int, float], None] | None:
-    if not sys.stdout.isatty():
+def _count(number: int, noun: str) -> str:
+    """``3 events``, ``1 event``."""
+    return f"{number} {noun}{'' if number == 1 else 's'}"
+
+
+def _run_progress(source: str, duration: float) -> Any:
+    """A bar on a terminal, else a line on standard error every 5 s, with the total."""
+    from dpfdi.progress import RunProgress
+
+    total = _total_samples(source, duration)
+    if console.is_terminal:
+        return RunProgress(total, console)
+    return RunProgress(total, Console(stderr=True), terminal=False)
+
+
+def _total_samples(source: str, duration: float) -> int | None:
+    """How many samples the source holds, if that is cheap to know."""
+    kind, _, target = source.partition(":")
+    try:
+        if kind == "csv":
+            with open(target, "rb") as handle:
+                lines = sum(chunk.count(b"\n") for chunk in iter(lambda: handle.read(1 << 20), b""))
+            return max(lines - 1, 0)
+        if kind == "parquet":
+            import pyarrow.parquet as parquet
+
+            return int(parquet.ParquetFile(target).metadata.num_rows)
+    except (OSError, ValueError):
         return None
-    started = clock.monotonic()
-
-    def show(count: int, time: float) -> None:
-        rate = count / max(clock.monotonic() - started, 1e-9)
-        console.print(f"\r{count} samples, t = {time:.0f} s, {rate:.0f} samples/s",
-                      end="", highlight=False)
-
-    return show
+    if kind == "sim":
+        return int(round(duration * SIMULATION_RATE))
+    return None
 

@@ -43,7 +43,7 @@ $(BENCH_STAMP): $(BIN)/python pyproject.toml
 	$(BIN)/python -m pip install --quiet -e '.[test,bench]'
 	touch $@ $(TEST_STAMP) $(STAMP)
 
-bench: $(BENCH_STAMP)
+bench: $(BENCH_STAMP) $(CHROMIUM)
 	@for f in benchmarks/*.py; do echo "== $$f"; $(BIN)/python $$f || exit 1; done
 
 clean:

@@ -19,6 +19,9 @@ __all__ = ["Line", "line_chart"]
 WIDTH, HEIGHT = 760, 220
 LEFT, RIGHT, TOP, BOTTOM = 64, 12, 12, 28
 
+#: Drawing order of the styles: the broad twin underneath, the validated value (dashed) on top.
+LAYER = {"twin": 0, "main": 1, "validated": 2}
+
 
 @dataclass(frozen=True)
 class Line:
@@ -80,7 +83,7 @@ def line_chart(
     if limit is not None:
         parts.append(f'<line class="limit" x1="{LEFT}" x2="{WIDTH - RIGHT}" '
                      f'y1="{y(limit):.1f}" y2="{y(limit):.1f}"/>')
-    for line in lines:
+    for line in sorted(lines, key=lambda line: LAYER.get(line.style, 1)):
         segment: list[str] = []
         segments: list[list[str]] = [segment]
         for t, v in zip(line.times, line.values, strict=True):

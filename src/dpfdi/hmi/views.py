@@ -140,6 +140,8 @@ def overview(store: Store, system: Any, units: dict[str, str]) -> list[Tile]:
         phase = str(states[-1].data.get("state", "")) if states else "unknown"
         latest = _latest(store, source, now)
         fault = _fault(events, phase)
+        if fault is not None:
+            fault["unit"] = units.get(str(fault.get("device")), "")
         faulty = {fault["device"]} if fault and fault.get("device") else set()
         instruments = []
         for variable, members in variables.items():

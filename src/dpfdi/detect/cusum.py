@@ -89,7 +89,7 @@ _LARGEST_LOG_RUN_LENGTH = 32.0
 def _run_length_curve(reference: float) -> tuple[FloatArray, FloatArray]:
     """``(h, log ARL0)`` of a one-sided CUSUM: tabulated for the design references in
     ``calibration.json`` (``python -m dpfdi.detect.calibration curves``), else computed."""
-    from dpfdi.detect.calibration import tabulated_curve
+    from dpfdi.detect.thresholds import tabulated_curve
 
     table = tabulated_curve(reference)
     if table is not None:
@@ -127,7 +127,7 @@ def component_threshold(run_length: float, reference: float) -> float:
     if target <= logs[0]:
         return float(thresholds[0])  # even the lowest threshold alarms this rarely
     if target > logs[-1]:  # beyond the curve: Siegmund's asymptote
-        from dpfdi.detect.calibration import extrapolated_threshold
+        from dpfdi.detect.thresholds import extrapolated_threshold
 
         return extrapolated_threshold(target, float(reference), thresholds, logs)
     return float(np.interp(target, logs, thresholds))
@@ -184,7 +184,7 @@ class MeanCusum(SequentialTest):
         cls, run_length: float, shifts: Sequence[float] = DESIGN_SHIFTS
     ) -> MeanCusum:
         """The test whose false-alarm average run length (of the union) is ``run_length``."""
-        from dpfdi.detect.calibration import threshold_for
+        from dpfdi.detect.thresholds import threshold_for
 
         return cls(math.exp(threshold_for("mean", run_length)), shifts)
 

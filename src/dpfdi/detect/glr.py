@@ -70,7 +70,7 @@ class DriftGlr(SequentialTest):
     @classmethod
     def for_run_length(cls, run_length: float, window: int = DEFAULT_DRIFT_WINDOW) -> DriftGlr:
         """The test whose false-alarm average run length is ``run_length`` samples."""
-        from dpfdi.detect.calibration import threshold_for
+        from dpfdi.detect.thresholds import threshold_for
 
         return cls(threshold_for("drift", run_length), window)
 

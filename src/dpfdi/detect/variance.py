@@ -46,7 +46,7 @@ class VarianceCusum(SequentialTest):
     @classmethod
     def for_run_length(cls, run_length: float) -> VarianceCusum:
         """The test whose false-alarm average run length is ``run_length`` samples."""
-        from dpfdi.detect.calibration import threshold_for
+        from dpfdi.detect.thresholds import threshold_for
 
         return cls(threshold_for("variance", run_length))
 

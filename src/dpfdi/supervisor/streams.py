@@ -301,6 +301,8 @@ def _array(saved: Any) -> FloatArray:
 
 
 def _same(first: FloatArray | None, second: FloatArray | None) -> bool:
+    if first is second:
+        return True
     if first is None or second is None:
-        return first is second
+        return False
     return bool(np.array_equal(first, second))

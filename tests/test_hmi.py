@@ -258,8 +258,10 @@ def test_the_trend_of_the_faulted_sensor_shows_it_against_its_twin(
     expect(page.locator(".fault")).to_contain_text("ia_r")
     expect(page.locator(".matrix td.abnormal")).to_have_count(6)
     _save(page, "overview", files["folder"])
-    page.goto(server.url + "/alarms")
-    _save(page, "alarms", files["folder"])
+    engineer = _login(contexts(viewport={"width": 1280, "height": 600}), server.url, "chief")
+    engineer.check("#alarm-1 input.select")
+    engineer.fill("#comment", "ia_r reads 400 A high; DP uses ia")
+    _save(engineer, "alarms", files["folder"])
 
 
 def test_the_journal_is_searched_and_exported(

@@ -22,7 +22,6 @@ from functools import lru_cache
 import numpy as np
 from numpy.polynomial.legendre import leggauss
 from numpy.typing import NDArray
-from scipy.special import ndtr
 
 from dpfdi.checks import above, positive
 from dpfdi.detect.base import SequentialTest
@@ -55,6 +54,8 @@ def cusum_run_length(
     >>> round(cusum_run_length(4.0, 0.5))  # tables give about 336
     335
     """
+    from scipy.special import ndtr  # imported here: commands that test nothing skip scipy
+
     x, weights = leggauss(nodes)
     y = (x + 1.0) * threshold / 2.0
     weights = weights * threshold / 2.0

@@ -36,7 +36,6 @@ from dataclasses import dataclass
 
 import numpy as np
 from numpy.typing import NDArray
-from scipy.linalg import solve_toeplitz
 
 from dpfdi.detect.block_noise import (
     NoiseWeights,
@@ -120,6 +119,8 @@ class Whitener:
         (BIC), and the only estimation error is the noise levels', ``noise_error``
         (relative, of the standard deviation).
         """
+        from scipy.linalg import solve_toeplitz  # imported here: slow to import
+
         block = max(1, int(math.ceil(2.0 * correlation_time)))
         whitener = cls(block, (), 1.0, noise=noise)
         means = whitener._stage_one(np.asarray(residual, dtype=float), valid, weights)

@@ -337,7 +337,7 @@ def _stacked_equations(
 
 def _calibrated(model: IdentifiedModel, table: pd.DataFrame, system: System) -> IdentifiedModel:
     from dpfdi.redundancy.groups import evaluate_groups
-    from dpfdi.rules.residuals import normalised_pair
+    from dpfdi.redundancy.residuals import normalised_pair
 
     outputs = evaluate_groups(table, model, system)
     calibration: dict[str, PairCalibration] = {}

@@ -37,7 +37,6 @@ __all__ = [
     "ParameterChange",
     "ProcessChange",
     "ProcessChangeDetector",
-    "groups_disagree",
     "wald_statistic",
 ]
 
@@ -56,30 +55,6 @@ def wald_statistic(difference: ArrayLike, covariance: ArrayLike) -> float:
     d = np.asarray(difference, dtype=float)
     c = np.asarray(covariance, dtype=float)
     return float(d @ np.linalg.pinv((c + c.T) / 2.0, hermitian=True) @ d)
-
-
-def groups_disagree(matrix: ArrayLike, system: System) -> bool:
-    """Whether two groups of the same function are inconsistent in the rule ``matrix``.
-
-    Groups of one function on twin instruments agree whatever the plant does, so
-    their disagreement points at a sensor: use it as ``sensor_fault_suspected``
-    (with the twin comparisons of the instruments). A plant change makes only
-    groups of different functions disagree with the reference model.
-
-    >>> from dpfdi.configuration import THRUSTER
-    >>> groups_disagree([[1, 0, 1, 0], [0, 1, 0, 1], [1, 0, 1, 0], [0, 1, 0, 1]], THRUSTER)
-    False
-    >>> groups_disagree([[1, 1, 0, 1], [1, 1, 0, 1], [0, 0, 1, 0], [1, 1, 0, 1]], THRUSTER)
-    True
-    """
-    m = np.asarray(matrix)
-    groups = system.groups
-    return any(
-        m[i, j] == 0
-        for i in range(len(groups))
-        for j in range(i + 1, len(groups))
-        if groups[i].function == groups[j].function
-    )
 
 
 @dataclass(frozen=True)
@@ -163,7 +138,7 @@ class ProcessChangeDetector:
 
     Each :meth:`update` takes the next table chunk and the caller's verdict
     ``sensor_fault_suspected`` (from the rule matrix and the twin comparisons,
-    e.g. :func:`groups_disagree`). With a suspected fault the identifier is
+    e.g. :func:`~dpfdi.rules.isolate.groups_disagree`). With a suspected fault the identifier is
     frozen and nothing is reported; otherwise it learns the chunk and each
     function's Wald statistic is compared with its threshold, the chi-square
     quantile at ``false_alarm`` shared equally by the functions. A change

@@ -12,12 +12,11 @@ from numpy.typing import NDArray
 
 from dpfdi.detect.block_noise import NoiseWeights
 from dpfdi.filters import GaussianSmoother
+from dpfdi.redundancy.fitted import FittedModel
 from dpfdi.redundancy.system import System
 
 if TYPE_CHECKING:
     import pandas as pd
-
-    from dpfdi.identify.model import IdentifiedModel
 
 
 __all__ = ["GroupOutputs", "evaluate_groups", "group_inputs"]
@@ -81,7 +80,7 @@ def group_inputs(
 
 
 def evaluate_groups(
-    table: pd.DataFrame | Mapping[str, Any], model: IdentifiedModel, system: System
+    table: pd.DataFrame | Mapping[str, Any], model: FittedModel, system: System
 ) -> GroupOutputs:
     """Evaluate every group's function on a recording (a table, or its columns by name).
 
@@ -144,7 +143,7 @@ _REALISATIONS = 4
 
 
 def _joint_variance(
-    table: pd.DataFrame | Mapping[str, Any], model: IdentifiedModel, system: System,
+    table: pd.DataFrame | Mapping[str, Any], model: FittedModel, system: System,
     first: int, second: int,
 ) -> FloatArray:
     """Variance of ``MV_first - MV_second`` from the noise of every instrument they read,

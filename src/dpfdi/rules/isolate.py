@@ -13,7 +13,9 @@ from collections.abc import Sequence
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-__all__ = ["expected_pattern", "faulty_group", "is_healthy"]
+from dpfdi.redundancy.system import System
+
+__all__ = ["expected_pattern", "faulty_group", "groups_disagree", "is_healthy"]
 
 
 def expected_pattern(groups: int, faulty: int) -> NDArray[np.int8]:
@@ -64,3 +66,27 @@ def faulty_group(matrix: ArrayLike) -> int | None:
 def group_names_pattern(names: Sequence[str], faulty: str) -> list[list[int]]:
     """:func:`expected_pattern` addressed by group names (for documentation and tests)."""
     return expected_pattern(len(names), list(names).index(faulty)).astype(int).tolist()
+
+
+def groups_disagree(matrix: ArrayLike, system: System) -> bool:
+    """Whether two groups of the same function are inconsistent in the rule ``matrix``.
+
+    Groups of one function on twin instruments agree whatever the plant does, so
+    their disagreement points at a sensor: use it as ``sensor_fault_suspected``
+    (with the twin comparisons of the instruments). A plant change makes only
+    groups of different functions disagree with the reference model.
+
+    >>> from dpfdi.configuration import THRUSTER
+    >>> groups_disagree([[1, 0, 1, 0], [0, 1, 0, 1], [1, 0, 1, 0], [0, 1, 0, 1]], THRUSTER)
+    False
+    >>> groups_disagree([[1, 1, 0, 1], [1, 1, 0, 1], [0, 0, 1, 0], [1, 1, 0, 1]], THRUSTER)
+    True
+    """
+    m = np.asarray(matrix)
+    groups = system.groups
+    return any(
+        m[i, j] == 0
+        for i in range(len(groups))
+        for j in range(i + 1, len(groups))
+        if groups[i].function == groups[j].function
+    )

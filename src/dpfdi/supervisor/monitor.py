@@ -24,7 +24,6 @@ from dpfdi.detect.range import RangeCheck
 from dpfdi.detect.settings import DetectionSettings
 from dpfdi.enums import EvidenceKind, member
 from dpfdi.identify.model import IdentifiedModel
-from dpfdi.identify.process_change import groups_disagree
 from dpfdi.redundancy.groups import evaluate_groups
 from dpfdi.redundancy.system import System
 from dpfdi.rules.attribution import (
@@ -38,6 +37,7 @@ from dpfdi.rules.attribution import (
     twin_sets,
 )
 from dpfdi.rules.decision import Decision
+from dpfdi.rules.isolate import groups_disagree
 from dpfdi.rules.residuals import normalised_pair
 from dpfdi.rules.sequential import RESIDUAL_TESTS
 from dpfdi.supervisor.streams import ResidualStream

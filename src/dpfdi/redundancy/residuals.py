@@ -1,0 +1,47 @@
+"""Residuals between pairs of groups and their predicted spread.
+
+A pair's residual is the difference of two groups' functions: it belongs with the
+functions, and identification (which calibrates each pair) and the tests read it here.
+"""
+
+from __future__ import annotations
+
+from dataclasses import replace
+
+import numpy as np
+from numpy.typing import NDArray
+
+from dpfdi.detect.block_noise import NoiseWeights
+from dpfdi.redundancy.fitted import FittedModel
+from dpfdi.redundancy.groups import GroupOutputs
+
+__all__ = ["normalised_pair", "pair_residuals"]
+
+FloatArray = NDArray[np.float64]
+
+
+def pair_residuals(
+    outputs: GroupOutputs, first: int, second: int
+) -> tuple[FloatArray, FloatArray]:
+    """Residual ``MV_first - MV_second`` and the variance the instruments' noise gives it
+    at each sample (the parameters' error is the whitener's parameter filter's)."""
+    residual = outputs.values[first] - outputs.values[second]
+    noise_variance = outputs.shared_variances.get(
+        (first, second), outputs.variances[first] + outputs.variances[second]
+    )
+    floor = 1e-12 * max(float(np.max(noise_variance)), 1.0)
+    return residual, np.maximum(noise_variance, floor)
+
+
+def normalised_pair(
+    outputs: GroupOutputs, model: FittedModel, first: int, second: int, scale: float
+) -> tuple[FloatArray, NoiseWeights | None]:
+    """The residual over ``scale`` times its predicted noise spread, and its noise weights
+    for the whitener (None when a function cannot give its sensitivities)."""
+    residual, noise_variance = pair_residuals(outputs, first, second)
+    normaliser = 1.0 / (scale * np.sqrt(noise_variance))
+    weights = outputs.noise_weights(first, second, normaliser, model.smoother)
+    if weights is not None:
+        gradient = outputs.gradients[first] - outputs.gradients[second]
+        weights = replace(weights, gradient=gradient, covariance=model.covariance)
+    return residual * normaliser, weights

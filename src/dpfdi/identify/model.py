@@ -17,7 +17,6 @@ from typing import Any
 import numpy as np
 import pandas as pd
 from numpy.typing import NDArray
-from scipy.special import ndtri
 
 from dpfdi.detect.decorrelate import NOISE_KINDS, Whitener
 from dpfdi.errors import InputDataError, ModelFileError
@@ -134,6 +133,8 @@ class IdentifiedModel:
 
     def interval(self, level: float = 0.95) -> tuple[FloatArray, FloatArray]:
         """Two-sided confidence interval of each parameter, normal approximation."""
+        from scipy.special import ndtri  # imported here: slow to import
+
         half = ndtri(0.5 + level / 2) * np.sqrt(np.diag(self.covariance))
         return self.theta - half, self.theta + half
 

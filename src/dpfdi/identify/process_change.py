@@ -26,7 +26,6 @@ from typing import Any
 import numpy as np
 import pandas as pd
 from numpy.typing import ArrayLike, NDArray
-from scipy.special import chdtri, ndtri
 
 from dpfdi.errors import ConfigError
 from dpfdi.identify.model import IdentifiedModel
@@ -186,6 +185,8 @@ class ProcessChangeDetector:
             for name, function in system.functions.items()
             if function.parameters
         }
+        from scipy.special import chdtri, ndtri  # imported here: slow to import
+
         share = false_alarm / len(self._slices)
         self.thresholds = {
             name: float(chdtri(where.stop - where.start, share))
@@ -286,6 +287,8 @@ class ProcessChangeDetector:
         estimate = self.identifier.estimator.theta[where]
         total = self.identifier.estimator.covariance + self.reference.covariance
         spread = np.sqrt(np.diag(total)[where])
+        from scipy.special import ndtri
+
         half = float(ndtri(0.5 + self.level / 2.0))
         parameters = []
         for name, ref, value, sd in zip(names, reference, estimate, spread, strict=True):

@@ -29,8 +29,6 @@ from dataclasses import dataclass, field
 
 import numpy as np
 from numpy.typing import NDArray
-from scipy.ndimage import uniform_filter1d
-from scipy.special import chdtri, ndtri
 
 from dpfdi.enums import FaultKind, member
 
@@ -38,7 +36,9 @@ __all__ = ["FaultEstimate", "identify_fault"]
 
 FloatArray = NDArray[np.float64]
 
-_Z95 = float(-ndtri(0.025))
+#: The two-sided 95 % normal quantile, ``-scipy.special.ndtri(0.025)`` (scipy is imported
+#: where it computes, not at start-up).
+_Z95 = 1.9599639845400545
 
 #: Types whose BIC is within this of the lowest are not told apart by the data (a bias
 #: and a gain at a steady operating point): the first of PREFERENCE among them is chosen.
@@ -122,6 +122,8 @@ def identify_fault(
     >>> estimate.kind, round(estimate.parameters["size"][0]), estimate.since
     ('bias', 60, 40.0)
     """
+    from scipy.ndimage import uniform_filter1d  # imported here: slow to import
+
     t = np.asarray(time, dtype=float)
     x = np.asarray(faulty, dtype=float)
     y = x - np.asarray(twin, dtype=float)
@@ -193,6 +195,8 @@ def _fits(
             {"factor": (factor, factor - half, factor + half)},
         )
     if n > 2:
+        from scipy.special import chdtri
+
         spread = float(np.mean((y - bias) ** 2))
         total = max(spread, variance)
         low_total = (n - 1) * spread / chdtri(n - 1, 0.025)

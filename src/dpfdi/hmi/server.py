@@ -60,7 +60,9 @@ class BackgroundServer:
         deadline = clock.monotonic() + timeout
         while not self._server.started:
             if not self._thread.is_alive():
-                raise ConfigError("the operator station could not start (is the port in use?)")
+                config = self._server.config
+                raise ConfigError(f"the operator station could not listen on {config.host}:"
+                                  f"{config.port} (is the port in use?)")
             if clock.monotonic() > deadline:
                 raise ConfigError("the operator station did not start in time")
             clock.sleep(0.05)

@@ -40,6 +40,15 @@ FloatArray = NDArray[np.float64]
 #: where it computes, not at start-up).
 _Z95 = 1.9599639845400545
 
+
+def _moving_mean(values: FloatArray, size: int) -> FloatArray:
+    """Mean over ``size`` samples around each, the ends repeated (``scipy.ndimage``'s
+    ``uniform_filter1d`` with ``mode="nearest"``, without its import time)."""
+    left = size // 2
+    padded = np.concatenate([np.full(left, values[0]), values,
+                             np.full(size - 1 - left, values[-1])])
+    return np.convolve(padded, np.full(size, 1.0 / size), mode="valid")
+
 #: Types whose BIC is within this of the lowest are not told apart by the data (a bias
 #: and a gain at a steady operating point): the first of PREFERENCE among them is chosen.
 BIC_MARGIN = 2.0
@@ -122,12 +131,10 @@ def identify_fault(
     >>> estimate.kind, round(estimate.parameters["size"][0]), estimate.since
     ('bias', 60, 40.0)
     """
-    from scipy.ndimage import uniform_filter1d  # imported here: slow to import
-
     t = np.asarray(time, dtype=float)
     x = np.asarray(faulty, dtype=float)
     y = x - np.asarray(twin, dtype=float)
-    reference = uniform_filter1d(np.asarray(twin, dtype=float), GAIN_WINDOW, mode="nearest")
+    reference = _moving_mean(np.asarray(twin, dtype=float), GAIN_WINDOW)
     variance = noise_faulty**2 + noise_twin**2
     rate = 1.0 / float(np.median(np.diff(t))) if len(t) > 1 else 1.0
     if frozen_index is not None:

@@ -16,11 +16,12 @@ from test_diagnose import GROUP_OF, SENSORS, TYPES, spec
 from test_recursive import fouling_run
 
 from dpfdi.api import load_config
+from dpfdi.detect import DetectionSettings
 from dpfdi.diagnosis import diagnose
 from dpfdi.identify import IdentifiedModel
 from dpfdi.plant import StationKeeping
 from dpfdi.plant.vessel import Fouling, VesselRun, simulate_vessel
-from dpfdi.sensors import measure, parse_fault
+from dpfdi.sensors import measure, measure_vessel, parse_fault
 from dpfdi.supervisor.events import Event
 from dpfdi.supervisor.fleet import Fleet
 from dpfdi.supervisor.scheduler import Supervisor
@@ -52,26 +53,26 @@ def thruster_table(table: pd.DataFrame, name: str) -> pd.DataFrame:
     return part.rename(columns={c: c.partition(".")[2] for c in columns})
 
 
-def test_a_fault_free_hour_in_moderate_weather_raises_no_alarm(model: IdentifiedModel) -> None:
-    vessel = simulate_vessel(3600.0, "moderate", seed=3)
-    # The inflow is real: the bollard model alone does not describe station keeping.
-    first = thruster_table(vessel.table(seed=5), "T1")
-    assert diagnose(first.iloc[:3000], model, CONFIG.system()).status != "healthy"
-    fleet, events = supervise(vessel.table(seed=5), model, vessel.layout.names)
-    assert [a.message for a in fleet.alarms.alarms()] == []
-    assert [e.message for e in events if e.kind in ("verdict", "process-change")] == []
+def test_a_fault_free_hour_in_rough_weather_raises_no_alarm(model: IdentifiedModel) -> None:
+    vessel = simulate_vessel(3600.0, "rough", seed=3)
+    # The inflow is real: the bollard model with every pair of groups tested does not
+    # describe station keeping; the shipped configuration, which lets the load move, does.
+    first = thruster_table(measure_vessel(vessel, seed=5), "T1").iloc[:3000]
+    quay = DetectionSettings(unmeasured_load=False)
+    assert diagnose(first, model, CONFIG.system(), settings=quay).status != "healthy"
+    assert diagnose(first, model, CONFIG.system(), settings=CONFIG.detection()).status == (
+        "healthy")
+    fleet, events = supervise(measure_vessel(vessel, seed=5), model, vessel.layout.names)
+    assert [a.message for a in fleet.alarms.alarms() if a.kind != "process-change"] == []
+    assert [e.message for e in events if e.kind == "verdict"] == []
     adapted = [e.source for e in events if e.kind == "identification" and e.time < ADAPTED + 60]
     assert sorted(adapted) == list(vessel.layout.names)
-    # In this hour T3's speed leaves the range it was adapted on (0.75-0.95 rev/s) for
-    # 0.99 rev/s; the tracked parameters' covariance widens the spread of the functions'
-    # comparison there. Where the functions still part while every twin agrees, the model is
-    # adapted anew without an alarm, once per thruster at most.
-    again = [e.source for e in events if e.data.get("reason") == "model mismatch"]
-    assert len(again) == len(set(again)) <= 2
-    assert {s.phase.value for s in fleet.supervisors.values()} <= {"supervising", "adapting"}
+    # Supervision never stops again after the first adaptation: no model mismatch.
+    assert [e for e in events if e.data.get("reason") == "model mismatch"] == []
+    assert {s.phase.value for s in fleet.supervisors.values()} == {"supervising"}
 
 
-def test_a_sudden_change_of_the_load_is_a_model_mismatch_not_a_sensor_fault(
+def test_a_sudden_change_of_the_load_raises_no_sensor_alarm_and_stops_no_test(
     model: IdentifiedModel,
 ) -> None:
     # K_Q +6 % within 10 s at t = 900 s (a rope in the propeller): every twin still agrees.
@@ -83,10 +84,10 @@ def test_a_sudden_change_of_the_load_is_a_model_mismatch_not_a_sensor_fault(
     for values in table[["time", *columns]].to_numpy().tolist():
         watcher.step(values[0], dict(zip(columns, values[1:], strict=True)))
     events = watcher.drain()
-    again = [e for e in events if e.data.get("reason") == "model mismatch"]
-    assert len(again) == 1 and 900.0 < again[0].time < 1100.0
+    assert [e for e in events if e.data.get("reason") == "model mismatch"] == []
     assert [e for e in events if e.kind == "verdict"] == []
-    assert watcher.alarms.alarms() == []
+    assert [a for a in watcher.alarms.alarms() if a.kind != "process-change"] == []
+    assert watcher.phase.value == "supervising"
 
 
 def test_propeller_fouling_is_a_process_parameter_change_not_a_sensor_fault(
@@ -94,7 +95,7 @@ def test_propeller_fouling_is_a_process_parameter_change_not_a_sensor_fault(
 ) -> None:
     fouling = Fouling("T1", torque_increase=0.10, start=ADAPTED, duration=2400.0)
     vessel = simulate_vessel(3600.0, "moderate", seed=2, fouling=fouling)
-    fleet, events = supervise(vessel.table(seed=5), model, ["T1"])
+    fleet, events = supervise(measure_vessel(vessel, seed=5), model, ["T1"])
     changes = [e for e in events if e.kind == "process-change"]
     assert [e.source for e in changes] == ["T1"]
     change = changes[0].data["change"]
@@ -123,7 +124,7 @@ def station() -> VesselRun:
 @pytest.fixture(scope="module")
 def adapted(station: VesselRun, model: IdentifiedModel) -> Mapping[str, IdentifiedModel]:
     """Each thruster's step-test model adapted on its first fault-free minutes."""
-    table = station.table(seed=6)
+    table = measure_vessel(station, seed=6)
     models = {}
     for name in ("T1", "T3"):
         tracker = Tracker(CONFIG.system(), model, TrackingOptions(adaptation_time=ADAPTED - 10.0))
@@ -143,7 +144,7 @@ def test_each_fault_type_on_each_sensor_of_two_thrusters_is_isolated_in_station_
     kind: str,
 ) -> None:
     faults = {thruster: [parse_fault(spec(sensor, kind, FAULT_AT))]}
-    table = station.table(faults, seed=6)
+    table = measure_vessel(station, faults, seed=6)
     recording = thruster_table(table[table["time"] >= ADAPTED], thruster).reset_index(drop=True)
     verdict = diagnose(recording, adapted[thruster], CONFIG.system())
     assert (verdict.status, verdict.faulty_device) == ("isolated", sensor), verdict.explanation
@@ -157,7 +158,8 @@ def test_faults_on_two_thrusters_are_each_named_with_their_thruster(
 ) -> None:
     faults = {"T2": [parse_fault("n:drift=0.001@700")], "T4": [parse_fault("va_r:bias=30@800")]}
     # T1 watched alongside as the healthy one (the fault-free hour covers all four).
-    fleet, events = supervise(station.table(faults, seed=6), model, ["T1", "T2", "T4"])
+    fleet, events = supervise(measure_vessel(station, faults, seed=6), model,
+                              ["T1", "T2", "T4"])
     verdicts = [(e.source, e.sensor, e.data["status"]) for e in events if e.kind == "verdict"]
     assert verdicts == [("T2", "n", "isolated"), ("T4", "va_r", "isolated")]
     alarms = [(a.source, a.sensor, a.kind) for a in fleet.alarms.alarms()]

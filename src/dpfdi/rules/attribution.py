@@ -36,12 +36,12 @@ ratio (Bartlett, measured before the onset): a slow fault (a drift) makes ``e_f`
 nearly constant, so the sum sees the innovations' low-frequency power, which an
 AR model of limited order leaves. The hypotheses are ``1/se`` standard errors
 apart (the *separation*); one is chosen when ``S`` stands out of the noise's own
-energy (``signal``), the separation reaches
-``separation`` and ``gamma`` lies within ``fit`` standard errors, or within
-``tolerance``, of it. A load that jumps with the onset (a set-point step at that
-very moment) biases ``gamma`` by the ratio of its jump to the fault's; within the
-tolerance the hypothesis still holds by a margin, beyond it neither hypothesis
-fits and no twin is blamed.
+energy (``signal``), the separation reaches ``separation``, and ``gamma`` lies
+within ``fit`` standard errors, or within ``tolerance``, of it and at least
+``reject`` standard errors from the other. A load that jumps with the onset (a
+set-point step at that very moment) biases ``gamma`` by the ratio of its jump to
+the fault's; within the tolerance the hypothesis still holds by a margin, beyond
+it neither hypothesis fits and no twin is blamed.
 
 A step (bias, gain, stuck), extra noise (precision) or a ramp that outgrows the
 disturbance's range (drift) all have innovations the disturbance's model does not
@@ -99,6 +99,7 @@ class AttributionSettings:
     fit : standard errors within which ``gamma`` must lie of the chosen one.
     tolerance : or the distance within which it must lie, whichever is larger
         (at most 0.5, halfway to the other hypothesis).
+    reject : standard errors ``gamma`` must lie from the other hypothesis.
     """
 
     order: int = 4
@@ -111,6 +112,7 @@ class AttributionSettings:
     signal: float = 5.0
     fit: float = 3.0
     tolerance: float = 0.25
+    reject: float = 6.0
 
     def __post_init__(self) -> None:
         checks = {
@@ -124,13 +126,14 @@ class AttributionSettings:
             "fit": self.fit > 0,
             "signal": self.signal > 0,
             "tolerance": 0 <= self.tolerance < 0.5,
+            "reject": self.reject > self.fit,
         }
         for name, ok in checks.items():
             if not ok:
                 raise ConfigError(
                     f"attribution {name} = {getattr(self, name)!r} is out of range (order ≥ 1, "
                     "minimum_history > 3·order, history ≥ minimum_history, guard and lags ≥ 0, "
-                    "separation > 2·fit > 0, 0 ≤ tolerance < 0.5)"
+                    "separation > 2·fit > 0, 0 ≤ tolerance < 0.5, reject > fit)"
                 )
 
 
@@ -281,11 +284,12 @@ def _path(
         significant = signal[k] >= settings.signal * noise * np.sqrt(2.0 * max(counted[k], 1))
         if separation >= settings.separation and significant:
             margin = max(settings.fit * se, settings.tolerance)
-            if abs(gamma - 0.5) <= margin:
+            to_first, to_second = abs(gamma - 0.5), abs(gamma + 0.5)
+            if to_first <= margin and to_second >= settings.reject * se:
                 verdict = "first"
-            elif abs(gamma + 0.5) <= margin:
+            elif to_second <= margin and to_first >= settings.reject * se:
                 verdict = "second"
-            else:
+            elif to_first > margin and to_second > margin:
                 verdict = "neither"
         out.append(Attribution(verdict, float(gamma), float(separation), len(usable)))
     return out

@@ -77,3 +77,16 @@ def test_a_single_source_is_not_repeated_on_every_row(store: Path, tmp_path: Pat
     header = lines_of("events", "--db", db)[1]
     assert "source" not in header
     assert "source" in lines_of("events", "--db", db, "--wide")[1]
+
+
+def test_a_vessels_only_alarm_still_names_its_thruster(tmp_path: Path) -> None:
+    db = tmp_path / "vessel.db"
+    manager = AlarmManager()
+    manager.activate("T2/n/sensor-fault", time=5.0, source="T2", sensor="n",
+                     kind="sensor-fault", priority=Priority.HIGH, message="n: drift")
+    with Store(db) as opened:
+        opened.save_alarm(manager.alarms()[0])
+        for source in ("T1", "T2"):
+            opened.append_event(0.0, "state", source, "a valid model is loaded")
+    first = lines_of("alarms", "--db", db)[2]
+    assert first.split()[:4] == ["1", "high", "unack", "T2.n"]

@@ -18,6 +18,7 @@ from rich.console import Console
 
 from dpfdi.cli_config import config_app
 from dpfdi.cli_hmi import register as register_hmi
+from dpfdi.cli_plot import register as register_plot
 from dpfdi.cli_supervisor import register as register_supervisor
 from dpfdi.errors import ConfigError, DpfdiError
 
@@ -217,17 +218,38 @@ def diagnose(
     as_json: Annotated[bool, typer.Option("--json", help="Print one JSON object.")] = False,
     config: Annotated[Path | None, typer.Option(
         help="Configuration file (TOML) of the plant (default: the DP thruster).")] = None,
+    plot: Annotated[Path | None, typer.Option(
+        help="Also draw the verdict (sensors, test levels, rule matrix) to this PNG.")] = None,
 ) -> None:
     """Diagnose a recording: rule matrix, faulty group, faulty device, detection time."""
     from dpfdi.api import diagnose as run_diagnosis
     from dpfdi.api import load_config
     from dpfdi.report import print_diagnosis
 
-    verdict = run_diagnosis(data, model, load_config(config))
+    plant = load_config(config)
+    verdict = run_diagnosis(data, model, plant)
+    if plot is not None:
+        _plot_verdict(data, model, plant, verdict, plot)
     if as_json:
         sys.stdout.write(json.dumps(verdict.to_dict()) + "\n")
     else:
         print_diagnosis(console, verdict)
+        if plot is not None:
+            console.print(f"figure written to {plot}", highlight=False, soft_wrap=True)
+
+
+def _plot_verdict(data: Path, model: Path, plant: Any, verdict: Any, out: Path) -> None:
+    """The figure of a verdict (:mod:`dpfdi.plotting`)."""
+    from dpfdi.api import recording_table
+    from dpfdi.identify import IdentifiedModel
+    from dpfdi.plotting import diagnosis_figure_data, save_figure
+
+    figure = diagnosis_figure_data(
+        recording_table(data, plant), IdentifiedModel.load(model), plant.system(), verdict,
+        plant.detection(), {i.name: i.unit for i in plant.instruments},
+        title=f"dpfdi diagnose {data.name} — {verdict.status}"
+        + (f": {verdict.faulty_device}" if verdict.faulty_device else ""))
+    save_figure(figure, out)
 
 
 @app.command()
@@ -268,6 +290,7 @@ def isolability(
 
 
 register_supervisor(app, _user_errors)
+register_plot(app, _user_errors)
 register_hmi(app, _user_errors)
 app.add_typer(config_app, name="config")
 

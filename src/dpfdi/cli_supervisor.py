@@ -206,13 +206,14 @@ def register(app: typer.Typer, user_errors: Callable[[Any], Any]) -> None:
             raise ConfigError(f"--kind {kind!r}: expected one of {', '.join(KINDS)}")
         with Store(_existing(db)) as store:
             records = store.events(kind=kind, since=since, limit=limit)
+            several = len(store.sources()) > 1
         if as_json:
             for record in records:
                 sys.stdout.write(json.dumps(record.to_dict()) + "\n")
             return
         from dpfdi.tables import event_rows, print_rows
 
-        suffix, headers, rows = event_rows(records, wide)
+        suffix, headers, rows = event_rows(records, wide, several)
         print_rows(console, f"Events in {db}{suffix}", headers, rows)
 
     @app.command("alarms")
@@ -229,13 +230,14 @@ def register(app: typer.Typer, user_errors: Callable[[Any], Any]) -> None:
 
         with Store(_existing(db)) as store:
             alarms = store.alarms(standing_only=not all_alarms)
+            several = len(store.sources()) > 1
         if as_json:
             for alarm in alarms:
                 sys.stdout.write(json.dumps(alarm.to_dict()) + "\n")
             return
         from dpfdi.tables import alarm_rows, print_rows
 
-        suffix, headers, rows, notes = alarm_rows(alarms, wide)
+        suffix, headers, rows, notes = alarm_rows(alarms, wide, several)
         print_rows(console, f"Alarms in {db}{suffix}", headers, rows, notes, below=not wide)
 
     @app.command("ack")

@@ -79,32 +79,35 @@ def _dates(times: Sequence[str | None]) -> str:
 
 
 def _fold_source(
-    headers: list[str], rows: list[list[str]], wide: bool
+    headers: list[str], rows: list[list[str]], wide: bool, several: bool | None
 ) -> tuple[list[str], list[list[str]]]:
     """Narrow tables: the source joins the sensor as ``T2.n`` (as ``--fault`` names it), and
-    disappears when every row has the same one (a single system)."""
+    disappears for a single system (``several``: the store names several sources; ``None``:
+    the rows tell)."""
     k, j = headers.index("source"), headers.index("sensor")
     if wide:
         return headers, rows
-    if len({row[k] for row in rows}) > 1:
+    if several or (several is None and len({row[k] for row in rows}) > 1):
         for row in rows:
             row[j] = f"{row[k]}.{row[j]}" if row[j] else row[k]
     return headers[:k] + headers[k + 1:], [row[:k] + row[k + 1:] for row in rows]
 
 
-def event_rows(records: Sequence[Any], wide: bool) -> tuple[str, list[str], list[list[str]]]:
+def event_rows(
+    records: Sequence[Any], wide: bool, several: bool | None = None
+) -> tuple[str, list[str], list[list[str]]]:
     """Title suffix, headers and rows of the events table."""
     headers = ["time [s]", "UTC" if not wide else "wall clock (UTC)", "kind", "source",
                "sensor", "message"]
     rows = [[f"{r.time:.1f}", _clock(r.wall_time, wide), r.kind, r.source, r.sensor or "",
              r.message] for r in records]
-    headers, rows = _fold_source(headers, rows, wide)
+    headers, rows = _fold_source(headers, rows, wide, several)
     suffix = "" if wide else _dates([r.wall_time for r in records])
     return suffix, headers, rows
 
 
 def alarm_rows(
-    alarms: Sequence[Any], wide: bool
+    alarms: Sequence[Any], wide: bool, several: bool | None = None
 ) -> tuple[str, list[str], list[list[str]], list[str]]:
     """Title suffix, headers, rows and the legend of the short state names."""
     headers = ["id", "priority", "state", "source", "sensor", "raised [s]", "acknowledged",
@@ -120,7 +123,7 @@ def alarm_rows(
         raised = "" if a.raised_at is None else f"{a.raised_at:.1f}"
         rows.append([str(a.id), a.priority.value, state, a.source, a.sensor or "", raised,
                      acknowledged, a.message])
-    headers, rows = _fold_source(headers, rows, wide)
+    headers, rows = _fold_source(headers, rows, wide, several)
     legend = []
     if not wide:
         used = [s.state.value for s in alarms]

@@ -244,6 +244,11 @@ class Store:
         rows = self._select("events", filters, "time, id", limit)
         return [EventRecord(**{**dict(row), "data": json.loads(row["data"])}) for row in rows]
 
+    def sources(self) -> list[str]:
+        """Every source named by an event or an alarm (a thruster, ``vessel``), sorted."""
+        sql = "SELECT source FROM events UNION SELECT source FROM alarms ORDER BY source"
+        return [row[0] for row in self._connection.execute(sql)]
+
     def save_alarm(self, alarm: Alarm) -> None:
         """Insert or update the alarm's row."""
         record = alarm.to_dict()

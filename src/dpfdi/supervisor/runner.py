@@ -2,10 +2,12 @@
 
 Events, alarm changes, verdicts and the validated-signal historian are written
 together with a checkpoint of the whole supervisor in one transaction, every
-``checkpoint_every`` samples. A run killed between two checkpoints loses only
-uncommitted work; restarted, it resumes from the last checkpoint, replays the
-same samples deterministically and writes the same events — each event's key
-makes a second write of it a no-op — so the store ends as an uninterrupted run's.
+``checkpoint_every`` samples and at least every ``commit_period`` seconds of wall clock
+(so a live stream reaches the store's readers, the operator station, within that). A
+run killed between two checkpoints loses only uncommitted work; restarted, it resumes
+from the last checkpoint, replays the same samples deterministically and writes the
+same events — each event's key makes a second write of it a no-op — so the store ends
+as an uninterrupted run's.
 
 Operator commands (acknowledgments) reach a running supervisor through the
 store's ``commands`` queue, read in the same transaction.
@@ -58,6 +60,7 @@ def run(
     *,
     speed: float | None = None,
     checkpoint_every: int = 100,
+    commit_period: float | None = 1.0,
     historian_period: float = 1.0,
     on_event: Callable[[Event], None] | None = None,
     on_progress: Callable[[int, float], None] | None = None,
@@ -105,6 +108,7 @@ def run(
     problems = 0
     written = 0
     started = clock.monotonic()
+    committed = started
     first_time: float | None = None
     count = 0
     for count, sample in enumerate(samples(), start=1):
@@ -134,7 +138,9 @@ def run(
                 )
                 signals.extend(historian_rows(supervisor))
         pending.extend(supervisor.drain())
-        if count % checkpoint_every == 0:
+        due_by_clock = commit_period is not None and clock.monotonic() - committed >= commit_period
+        if count % checkpoint_every == 0 or due_by_clock:
+            committed = clock.monotonic()
             written += _commit(store, supervisor, pending, signals, count, last_record, on_event,
                                prefix)
             pending, signals = [], []

@@ -21,7 +21,7 @@ from dpfdi.configuration import THRUSTER
 from dpfdi.identify import identify
 from dpfdi.plant import StationKeeping, StepTest, simulate
 from dpfdi.plant.vessel import simulate_vessel
-from dpfdi.sensors import measure
+from dpfdi.sensors import measure, measure_vessel
 from dpfdi.supervisor.fleet import Fleet
 from dpfdi.supervisor.scheduler import Supervisor, SupervisorOptions
 from dpfdi.supervisor.tracking import TrackingOptions
@@ -56,7 +56,7 @@ def main() -> None:
 
 def supervise() -> None:
     model = identify(measure(simulate(StepTest(), 600.0), seed=11), THRUSTER)
-    table = simulate_vessel(SUPERVISED, "moderate", seed=1).table(seed=5)
+    table = measure_vessel(simulate_vessel(SUPERVISED, "moderate", seed=1), seed=5)
     columns = list(table.columns[1:])
     values = table[columns].to_numpy().tolist()
     rows = [dict(zip(columns, row, strict=True)) for row in values]

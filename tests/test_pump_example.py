@@ -17,14 +17,13 @@ from dpfdi.diagnosis import diagnose
 from dpfdi.filters import GaussianSmoother
 from dpfdi.identify import IdentifiedModel, identify
 from dpfdi.plant.pump import (
-    PUMP_INSTRUMENTS,
     PumpParameters,
     PumpRun,
-    measure_pump,
     simulate_pump,
 )
 from dpfdi.redundancy import System
 from dpfdi.sensors import Bias, Fault, Gain
+from dpfdi.sensors.pump import PUMP_INSTRUMENTS, measure_pump
 
 FAULT_START = 300.0
 

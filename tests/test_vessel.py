@@ -22,7 +22,7 @@ from dpfdi.plant.quadrants import (
     pitch_angle,
 )
 from dpfdi.plant.vessel import Fouling, VesselRun, simulate_vessel
-from dpfdi.sensors import COLUMNS, Bias, measure
+from dpfdi.sensors import COLUMNS, Bias, measure, measure_vessel
 
 RHO, D = 1025.0, 4.0
 SETTLED = 60.0  # seconds
@@ -280,7 +280,7 @@ def test_each_thruster_is_a_plant_run_that_the_instruments_read(moderate: Vessel
 def test_table_has_the_documented_columns_and_faults_land_on_their_thruster(
     moderate: VesselRun,
 ) -> None:
-    table = moderate.table({"T2": [Bias("ia_r", start=300.0, size=200.0)]}, seed=4)
+    table = measure_vessel(moderate, {"T2": [Bias("ia_r", start=300.0, size=200.0)]}, seed=4)
     expected = ["time"] + [f"T{k}.{c}" for k in range(1, 5) for c in COLUMNS[1:]]
     assert list(table.columns) == expected
     assert len(table) == len(moderate.time)

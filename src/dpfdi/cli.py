@@ -172,14 +172,14 @@ def _simulate_vessel(
     from dpfdi.plant.environment import WEATHER_PRESETS
     from dpfdi.plant.layout import ThrusterLayout
     from dpfdi.plant.vessel import simulate_vessel
-    from dpfdi.sensors import COLUMNS, parse_thruster_faults
+    from dpfdi.sensors import COLUMNS, measure_vessel, parse_thruster_faults
     from dpfdi.sources import write_recording
 
     if weather not in WEATHER_PRESETS:
         raise ConfigError(f"--weather {weather!r}: expected one of {', '.join(WEATHER_PRESETS)}")
     by_thruster = parse_thruster_faults(faults, ThrusterLayout().names, COLUMNS[1:])
     run = simulate_vessel(duration, weather, sample_rate=rate, seed=seed)
-    table = run.table(by_thruster, seed=seed)  # type: ignore[arg-type]
+    table = measure_vessel(run, by_thruster, seed=seed)  # type: ignore[arg-type]
     try:
         write_recording(table, out)
     except OSError as error:

@@ -83,7 +83,7 @@ def vessel_samples(
         from dpfdi.plant.environment import WEATHER_PRESETS
         from dpfdi.plant.layout import ThrusterLayout
         from dpfdi.plant.vessel import simulate_vessel
-        from dpfdi.sensors import COLUMNS, parse_thruster_faults
+        from dpfdi.sensors import COLUMNS, measure_vessel, parse_thruster_faults
         from dpfdi.sources.stream import table_samples
 
         if profile != "station":
@@ -92,8 +92,9 @@ def vessel_samples(
             raise ConfigError(f"--weather {weather!r}: expected one of "
                               f"{', '.join(WEATHER_PRESETS)}")
         by_thruster = parse_thruster_faults(faults, ThrusterLayout().names, COLUMNS[1:])
-        yield from table_samples(simulate_vessel(duration, weather, seed=seed).table(
-            by_thruster, seed=seed  # type: ignore[arg-type]
+        yield from table_samples(measure_vessel(
+            simulate_vessel(duration, weather, seed=seed), by_thruster,  # type: ignore[arg-type]
+            seed=seed,
         ))
 
     return generate

@@ -11,28 +11,18 @@ less friction loss) by about 0.5 %/°C, so a temperature sensor error shows in t
 power balance. The drive is an equivalent DC machine (torque ∝ current, back-EMF ∝
 speed) and the rotor inertia is neglected, so the balance holds at every sample.
 The pump follows the affinity laws: flow ∝ speed, pressure ∝ speed² less a droop ∝ q².
+:mod:`dpfdi.sensors.pump` reads it with the pump's instruments.
 """
 
 from __future__ import annotations
 
-from collections.abc import Iterable, Sequence
+from collections.abc import Sequence
 from dataclasses import dataclass
 
 import numpy as np
-import pandas as pd
 from numpy.typing import NDArray
 
-from dpfdi.sensors.faults import Fault
-from dpfdi.sensors.instruments import Instrument
-
-__all__ = [
-    "PUMP_INSTRUMENTS",
-    "PumpParameters",
-    "PumpProfile",
-    "PumpRun",
-    "measure_pump",
-    "simulate_pump",
-]
+__all__ = ["PumpParameters", "PumpProfile", "PumpRun", "simulate_pump"]
 
 FloatArray = NDArray[np.float64]
 
@@ -184,38 +174,3 @@ def simulate_pump(
     current = shaft_power / speed / p.torque_constant
     voltage = p.torque_constant * speed + p.resistance * current
     return PumpRun(time, speed, flow, pressure, temperature, shaft_power, current, voltage, p)
-
-
-#: The pump's instruments, as declared in ``configs/pump.toml``: t1 and t2 are twins.
-PUMP_INSTRUMENTS: tuple[Instrument, ...] = (
-    Instrument("i", "current", "A", noise=0.5),
-    Instrument("u", "voltage", "V", noise=1.0),
-    Instrument("q", "flow", "m³/s", noise=0.0002),
-    Instrument("p", "pressure", "Pa", noise=300.0),
-    Instrument("t1", "temperature", "°C", noise=0.3),
-    Instrument("t2", "temperature", "°C", noise=0.3),
-)
-
-
-def measure_pump(
-    run: PumpRun,
-    faults: Iterable[Fault] = (),
-    *,
-    instruments: Sequence[Instrument] = PUMP_INSTRUMENTS,
-    seed: int = 0,
-) -> pd.DataFrame:
-    """Read the pump run with its instruments, apply the faults.
-
-    Returns a table with a ``time`` column and one column per instrument, as
-    :func:`dpfdi.sensors.measure` does for the thruster.
-
-    >>> from dpfdi.sensors import Bias
-    >>> table = measure_pump(simulate_pump(10.0), [Bias("t1", start=5.0, size=5.0)], seed=1)
-    >>> list(table.columns)
-    ['time', 'i', 'u', 'q', 'p', 't1', 't2']
-    >>> bool(abs((table.t1 - table.t2)[table.time >= 5.0].mean() - 5.0) < 0.3)
-    True
-    """
-    from dpfdi.sensors.instruments import measure
-
-    return measure(run, faults, instruments=instruments, seed=seed)

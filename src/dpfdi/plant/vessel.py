@@ -29,12 +29,10 @@ the current gives, so a run has no start-up transient.
 from __future__ import annotations
 
 import math
-from collections.abc import Iterable, Mapping, Sequence
+from collections.abc import Sequence
 from dataclasses import dataclass
-from typing import TYPE_CHECKING
 
 import numpy as np
-import pandas as pd
 from numpy.typing import NDArray
 
 from dpfdi.errors import ConfigError
@@ -58,9 +56,6 @@ from dpfdi.plant.layout import ThrusterLayout
 from dpfdi.plant.quadrants import PropellerBank
 from dpfdi.plant.simulate import PlantRun
 from dpfdi.plant.vessel_dynamics import VesselDynamics, steady_speed
-
-if TYPE_CHECKING:
-    from dpfdi.sensors.faults import Fault
 
 __all__ = [
     "Fouling",
@@ -191,30 +186,6 @@ class VesselRun:
             parameters=self.layout.parameters[k],
         )
 
-    def table(
-        self,
-        faults_by_thruster: Mapping[int | str, Iterable[Fault]] | None = None,
-        seed: int = 0,
-    ) -> pd.DataFrame:
-        """Instrument readings of every thruster in one table, columns ``T1.sp_q`` …
-
-        Each thruster is read by :func:`dpfdi.sensors.measure` with its own noise
-        stream derived from ``seed``; ``faults_by_thruster`` maps names or indices
-        to the faults of that thruster's instruments.
-        """
-        from dpfdi.sensors.instruments import COLUMNS, measure
-
-        faults: dict[int, list[Fault]] = {}
-        for key, items in (faults_by_thruster or {}).items():
-            faults.setdefault(self.layout.index(key), []).extend(items)
-        columns: dict[str, FloatArray] = {"time": self.time}
-        for k, name in enumerate(self.layout.names):
-            stream = int(np.random.SeedSequence([seed, k]).generate_state(1)[0])
-            readings = measure(self.thruster(k), faults.get(k, []), seed=stream)
-            for column in COLUMNS[1:]:
-                columns[f"{name}.{column}"] = readings[column].to_numpy()
-        return pd.DataFrame(columns)
-
 
 def _foulings(
     fouling: Fouling | Sequence[Fouling] | None, layout: ThrusterLayout
@@ -251,7 +222,8 @@ def simulate_vessel(
     >>> run = simulate_vessel(60.0, "moderate", seed=1)
     >>> run.setpoint.shape, bool(np.abs(run.position[:, :2]).max() < 1.0)
     ((600, 4), True)
-    >>> list(run.table(seed=2).columns[:4])
+    >>> from dpfdi.sensors import measure_vessel
+    >>> list(measure_vessel(run, seed=2).columns[:4])
     ['time', 'T1.sp_q', 'T1.ia', 'T1.ia_r']
     """
     if not (math.isfinite(duration) and duration > 0):

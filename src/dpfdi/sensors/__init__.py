@@ -14,6 +14,7 @@ from dpfdi.sensors.faults import (
     parse_thruster_faults,
 )
 from dpfdi.sensors.instruments import COLUMNS, DEFAULT_INSTRUMENTS, Instrument, measure
+from dpfdi.sensors.vessel import measure_vessel
 
 __all__ = [
     "COLUMNS",
@@ -27,6 +28,7 @@ __all__ = [
     "Precision",
     "Stuck",
     "measure",
+    "measure_vessel",
     "parse_fault",
     "parse_thruster_faults",
 ]

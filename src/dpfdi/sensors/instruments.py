@@ -16,7 +16,6 @@ import pandas as pd
 
 from dpfdi.checks import non_negative
 from dpfdi.errors import ConfigError
-from dpfdi.plant.simulate import PlantRun
 from dpfdi.sensors.faults import Fault
 
 __all__ = ["COLUMNS", "DEFAULT_INSTRUMENTS", "Instrument", "Recordable", "measure"]
@@ -82,7 +81,7 @@ class Recordable(Protocol):
 
 
 def measure(
-    run: PlantRun | Recordable,
+    run: Recordable,
     faults: Iterable[Fault] = (),
     *,
     instruments: Sequence[Instrument] = DEFAULT_INSTRUMENTS,

@@ -221,6 +221,17 @@ def test_a_shelved_alarm_leaves_the_list_and_returns_while_still_active(
     assert any(reason.startswith("shelf expired") for reason in reasons)
 
 
+def test_the_trend_follows_the_running_supervisor(
+    live: tuple[Server, Path], contexts: Any,
+) -> None:
+    server, _ = live
+    page = contexts().new_page()
+    page.goto(f"{server.url}/trends?sensor=ia_r&window=60")
+    expect(page.locator("#instrument-trend polyline[data-label='ia_r']")).to_have_count(1)
+    first = page.locator("#trend-now").text_content()
+    expect(page.locator("#trend-now")).not_to_have_text(first or "", timeout=STEP)
+
+
 @pytest.fixture(scope="module")
 def finished(files: dict[str, Path]) -> Iterator[tuple[Server, Path]]:
     """A finished run's store served by ``dpfdi hmi`` (sessions last 3 s)."""

@@ -10,6 +10,13 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 from typer.testing import CliRunner
 
+from dpfdi.application.commands import (
+    COMMANDS_KEY,
+    IDLE_SHELVES_KEY,
+    apply_command,
+    expire_idle_shelves,
+    record_action,
+)
 from dpfdi.cli import app
 from dpfdi.errors import ConfigError
 from dpfdi.hmi import Role, Users, add_user, parse_bind
@@ -18,13 +25,6 @@ from dpfdi.hmi.views import ALARM_SORTS, HIDDEN_STATES, alarm_rows
 from dpfdi.store import Store
 from dpfdi.supervisor import AlarmManager, AlarmState, Priority
 from dpfdi.supervisor.alarms import STANDING_STATES, Alarm, AlarmError
-from dpfdi.supervisor.commands import (
-    COMMANDS_KEY,
-    IDLE_SHELVES_KEY,
-    apply_command,
-    expire_idle_shelves,
-    record_action,
-)
 
 
 def _alarm(index: int, state: AlarmState, priority: Priority, raised: float) -> Alarm:
@@ -97,6 +97,21 @@ def test_an_action_on_several_alarms_is_all_or_none(tmp_path: Path) -> None:
         assert event.data["operator"] == "jsmith" and event.data["role"] == "operator"
 
 
+def test_out_of_service_and_back_and_the_refusals_of_each_state(tmp_path: Path) -> None:
+    with _store_with_alarms(tmp_path / "v.db") as store:
+        record_action(store, "remove-from-service", [1], "chief", comment="sensor replaced")
+        assert store.alarm(1).state is AlarmState.OUT_OF_SERVICE  # type: ignore[union-attr]
+        before = _everything(store)
+        for action in ("acknowledge", "shelve", "remove-from-service", "unshelve"):
+            with pytest.raises(AlarmError):
+                record_action(store, action, [1], "chief", comment="x", duration=10.0)
+        assert _everything(store) == before
+        record_action(store, "return-to-service", [1], "chief")
+        assert store.alarm(1).state is AlarmState.UNACKNOWLEDGED  # type: ignore[union-attr]
+        with pytest.raises(AlarmError, match="unknown alarm action"):
+            record_action(store, "delete", [1], "chief")
+
+
 def test_a_shelf_made_with_no_supervisor_running_ends_by_the_wall_clock(
     tmp_path: Path,
 ) -> None:
@@ -126,7 +141,7 @@ def test_a_queued_shelve_is_applied_by_the_supervisor_and_expires_there() -> Non
     apply_command(running, {"action": "shelve", "alarm_id": 1, "operator": "chief",
                             "duration": 10.0}, 20.0)
     assert running.alarms.get(1).shelved_until == 30.0
-    from dpfdi.supervisor.commands import expire_shelves
+    from dpfdi.application.commands import expire_shelves
 
     expire_shelves(running, 29.0)
     assert running.alarms.get(1).state is AlarmState.SHELVED and not running.emitted

@@ -7,6 +7,7 @@ from pathlib import Path
 import pandas as pd
 import pytest
 
+from dpfdi.application.runner import run
 from dpfdi.configuration import THRUSTER
 from dpfdi.identify import IdentifiedModel
 from dpfdi.plant import PlantRun, StepTest, simulate
@@ -14,7 +15,6 @@ from dpfdi.sensors import measure, parse_fault
 from dpfdi.sources.stream import table_samples
 from dpfdi.store.sqlite import Store
 from dpfdi.supervisor.fleet import Fleet
-from dpfdi.supervisor.runner import run
 from dpfdi.supervisor.scheduler import Supervisor, SupervisorOptions
 from dpfdi.supervisor.tracking import TrackingOptions
 

@@ -106,11 +106,11 @@ def register(app: typer.Typer, user_errors: Callable[[Any], Any]) -> None:
         records its input (source file's path, size and head hash, configuration and
         models) and refuses to continue with another unless ``--resume`` or ``--new-run``.
         """
+        from dpfdi.application.runner import run
         from dpfdi.cli_fleet import fleet_columns, load_models, thruster_names, vessel_samples
         from dpfdi.sources.stream import open_source
         from dpfdi.store.sqlite import Store
         from dpfdi.supervisor.fleet import Fleet
-        from dpfdi.supervisor.runner import run
         from dpfdi.supervisor.scheduler import Supervisor
 
         plant = _load(config)
@@ -155,7 +155,7 @@ def register(app: typer.Typer, user_errors: Callable[[Any], Any]) -> None:
             if not json_events:
                 console.print(line, soft_wrap=True, highlight=False)
             return
-        from dpfdi.supervisor.provenance import run_identity, source_identity
+        from dpfdi.application.provenance import run_identity, source_identity
 
         identity = run_identity(source_identity(source, chosen["simulation"]), names, config,
                                 model or [])
@@ -249,7 +249,7 @@ def register(app: typer.Typer, user_errors: Callable[[Any], Any]) -> None:
         comment: Annotated[str, typer.Option(help="Note kept with the acknowledgment.")] = "",
     ) -> None:
         """Acknowledge an alarm (after repair, for a sensor fault)."""
-        from dpfdi.supervisor.acknowledge import acknowledge
+        from dpfdi.application.acknowledge import acknowledge
 
         message = acknowledge(_existing(db), alarm_id, operator, comment)
         console.print(message, soft_wrap=True)

@@ -13,9 +13,9 @@ from fastapi.responses import JSONResponse, Response
 from fastapi.staticfiles import StaticFiles
 from starlette.exceptions import HTTPException
 
+from dpfdi.application.commands import expire_idle_shelves
 from dpfdi.hmi.context import Station
 from dpfdi.hmi.routers import alarms, auth, configuration, journal, live, overview, trends
-from dpfdi.supervisor.commands import expire_idle_shelves
 
 __all__ = ["create_app"]
 

@@ -14,9 +14,9 @@ from dataclasses import dataclass, field
 from itertools import combinations
 from typing import Any
 
+from dpfdi.application.commands import store_time
 from dpfdi.store.sqlite import EventRecord, SignalSample, Store
 from dpfdi.supervisor.alarms import STANDING_STATES, Alarm, AlarmState
-from dpfdi.supervisor.commands import store_time
 from dpfdi.supervisor.historian import SENSOR_PREFIX, TEST_PREFIX
 
 __all__ = ["Instrument", "Tile", "alarm_rows", "journal", "overview", "sources", "trend"]

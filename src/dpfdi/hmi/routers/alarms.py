@@ -14,11 +14,11 @@ from typing import Annotated, Any
 from fastapi import APIRouter, Depends, HTTPException, Request
 from fastapi.responses import HTMLResponse, JSONResponse, RedirectResponse, Response
 
+from dpfdi.application.commands import ACTIONS, record_action
 from dpfdi.hmi.context import Station, station
 from dpfdi.hmi.security import Session
 from dpfdi.hmi.views import ALARM_SORTS, alarm_rows, sources
 from dpfdi.supervisor.alarms import AlarmError, AlarmState, Priority
-from dpfdi.supervisor.commands import ACTIONS, record_action
 
 router = APIRouter()
 

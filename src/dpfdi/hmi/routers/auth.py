@@ -9,9 +9,9 @@ from typing import Annotated
 from fastapi import APIRouter, Depends, HTTPException, Request
 from fastapi.responses import HTMLResponse, RedirectResponse, Response
 
+from dpfdi.application.commands import store_time
 from dpfdi.hmi.context import Station, station
 from dpfdi.hmi.security import LOGIN_COOKIE, SESSION_COOKIE, check_csrf
-from dpfdi.supervisor.commands import store_time
 
 router = APIRouter()
 

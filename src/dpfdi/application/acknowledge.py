@@ -11,9 +11,9 @@ from __future__ import annotations
 
 from pathlib import Path
 
+from dpfdi.application.commands import record_action
 from dpfdi.store.sqlite import Store
 from dpfdi.supervisor.alarms import AlarmError
-from dpfdi.supervisor.commands import record_action
 
 __all__ = ["acknowledge"]
 

@@ -22,15 +22,15 @@ from collections.abc import Callable, Iterator, Mapping
 from dataclasses import dataclass
 from typing import Any
 
+from dpfdi.application.commands import apply_command, expire_shelves
+from dpfdi.application.provenance import check_continuation
 from dpfdi.errors import DpfdiError
 from dpfdi.sources.stream import Sample
 from dpfdi.store.sqlite import Store, StoreError
 from dpfdi.supervisor.checkpoint import restore_supervisor, supervisor_state
-from dpfdi.supervisor.commands import apply_command, expire_shelves
 from dpfdi.supervisor.events import Event
 from dpfdi.supervisor.fleet import Fleet
 from dpfdi.supervisor.historian import historian_rows
-from dpfdi.supervisor.provenance import check_continuation
 from dpfdi.supervisor.scheduler import Supervisor
 
 __all__ = ["RunSummary", "run"]
@@ -72,7 +72,7 @@ def run(
     1.0 is real time, 10.0 ten times faster. ``on_sample`` receives each sample's
     validated signals (the replay output).
 
-    ``identity`` (:func:`~dpfdi.supervisor.provenance.run_identity`) is recorded in the
+    ``identity`` (:func:`~dpfdi.application.provenance.run_identity`) is recorded in the
     store; a store holding the run of another input is refused unless ``continuation``
     is ``resume`` (continue it) or ``new-run`` (a second run after the first one's records:
     its alarms keep their ids, new ones follow).

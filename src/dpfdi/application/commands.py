@@ -29,7 +29,7 @@ __all__ = [
     "expire_shelves", "record_action", "store_time",
 ]
 
-#: The store's queue of operator commands (read by :mod:`dpfdi.supervisor.runner`).
+#: The store's queue of operator commands (read by :mod:`dpfdi.application.runner`).
 COMMANDS_KEY = "commands"
 
 #: Checkpoint key of the supervisor, whose save time is the stream's clock.

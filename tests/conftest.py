@@ -35,17 +35,16 @@ def supervision_run() -> PlantRun:
     return simulate(SUPERVISION_PROFILE, 300.0)
 
 
-#: Tests ``make quick`` leaves to ``make test``: a file, or a file and a test function.
+#: Tests ``make quick`` leaves to ``make test``: a whole file, or a file's test function.
 SLOW = (
     "test_run.py",  # dpfdi run as real processes, kill -9 and resume
     "test_cli.py",  # every command as a real process
     "test_hmi.py",  # a browser against a live supervisor
     "test_opcua_live.py",  # an OPC UA server and client
-    "test_station_keeping.py::test_a_fault_free_hour_in_moderate_weather_raises_no_alarm",
-    "test_station_keeping.py::test_propeller_fouling_is_a_process_parameter_change_not_a_sensor_fault",
-    "test_station_keeping.py::test_a_sudden_change_of_the_load_is_a_model_mismatch_not_a_sensor_fault",
-    "test_station_keeping.py::test_faults_on_two_thrusters_are_each_named_with_their_thruster",
+    "test_station_keeping.py",  # hours of the vessel in station keeping
     "test_fleet.py::test_the_fleet_resumes_from_its_checkpoint",
+    "test_robustness.py::test_the_stream_gives_the_batch_verdict_at_sea",
+    "test_robustness.py::test_diagnose_from_the_command_line_at_sea",
 )
 
 
@@ -56,16 +55,18 @@ def pytest_configure(config: pytest.Config) -> None:
 
 
 def pytest_collection_modifyitems(config: pytest.Config, items: Sequence[pytest.Item]) -> None:
-    """Mark :data:`SLOW`, and every fault case after the first of its type."""
+    """Mark :data:`SLOW` slow; of a test parametrized by fault ``kind``, the first case of
+    each kind stays quick (in a slow file too) and the others are slow."""
     first_of_type: set[tuple[str, object]] = set()
     for item in items:
         name = getattr(item, "originalname", item.name)
         where = (item.path.name, f"{item.path.name}::{name}")
         callspec = getattr(item, "callspec", None)
-        repeated = False
         if callspec is not None and "kind" in callspec.params:
             key = (where[1], callspec.params["kind"])
-            repeated = key in first_of_type
+            slow = key in first_of_type
             first_of_type.add(key)
-        if repeated or any(entry in SLOW for entry in where):
+        else:
+            slow = any(entry in SLOW for entry in where)
+        if slow:
             item.add_marker(pytest.mark.slow)

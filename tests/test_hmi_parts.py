@@ -97,6 +97,21 @@ def test_an_action_on_several_alarms_is_all_or_none(tmp_path: Path) -> None:
         assert event.data["operator"] == "jsmith" and event.data["role"] == "operator"
 
 
+def test_out_of_service_and_back_and_the_refusals_of_each_state(tmp_path: Path) -> None:
+    with _store_with_alarms(tmp_path / "v.db") as store:
+        record_action(store, "remove-from-service", [1], "chief", comment="sensor replaced")
+        assert store.alarm(1).state is AlarmState.OUT_OF_SERVICE  # type: ignore[union-attr]
+        before = _everything(store)
+        for action in ("acknowledge", "shelve", "remove-from-service", "unshelve"):
+            with pytest.raises(AlarmError):
+                record_action(store, action, [1], "chief", comment="x", duration=10.0)
+        assert _everything(store) == before
+        record_action(store, "return-to-service", [1], "chief")
+        assert store.alarm(1).state is AlarmState.UNACKNOWLEDGED  # type: ignore[union-attr]
+        with pytest.raises(AlarmError, match="unknown alarm action"):
+            record_action(store, "delete", [1], "chief")
+
+
 def test_a_shelf_made_with_no_supervisor_running_ends_by_the_wall_clock(
     tmp_path: Path,
 ) -> None:

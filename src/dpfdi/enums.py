@@ -58,6 +58,7 @@ class EventKind(Name):
     RECONFIGURATION = "reconfiguration"
     PROCESS_CHANGE = "process-change"
     FAULT_ESTIMATE = "fault-estimate"
+    ACCESS = "access"  # a login, logout or failed login at the operator station
 
 
 class EvidenceKind(Name):

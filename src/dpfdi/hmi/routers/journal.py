@@ -12,6 +12,7 @@ from fastapi.responses import HTMLResponse, Response
 
 from dpfdi.hmi.context import Station, station
 from dpfdi.hmi.views import journal, sources
+from dpfdi.supervisor.events import KINDS
 
 router = APIRouter()
 
@@ -47,9 +48,7 @@ def journal_page(
                       events=events, sources=names, query=query,
                       search={"since": since, "until": until, "source": source or "",
                               "sensor": sensor or "", "kind": kind or "", "text": text or ""},
-                      kinds=["state", "evidence", "verdict", "alarm", "warning",
-                             "identification", "reconfiguration", "process-change",
-                             "fault-estimate", "access"])
+                      kinds=list(KINDS))
 
 
 @router.get("/journal.csv")

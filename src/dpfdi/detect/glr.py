@@ -59,6 +59,8 @@ class DriftGlr(SequentialTest):
         self._history: deque[float] = deque(maxlen=self.window)
         self._lengths = drift_lengths(self.window)
         self._denominators = self._lengths * (self._lengths + 1) * (2 * self._lengths + 1) / 6.0
+        self._positions = self._lengths - 1
+        self._twice = 2.0 * self._denominators
         #: ``N_l = Σ_(p<l) (l - p)·e_(T-p)`` for every length l = 1..window: a new value
         #: ``x`` gives ``N'_l = l·x + N_(l-1)``, so an update costs no sum over the window.
         self._numerators = np.zeros(self.window)
@@ -93,15 +95,17 @@ class DriftGlr(SequentialTest):
             self._statistic = 0.0
             return False
         # For a start m samples back, the weights of e_T, e_(T-1), ... are m, m-1, ..., 1.
-        usable = int(np.searchsorted(self._lengths, count, side="right"))
-        lengths = self._lengths[:usable]
-        numerator = numerators[lengths - 1]
-        denominator = self._denominators[:usable]
-        ratio = numerator**2 / (2.0 * denominator)
+        if count >= self._lengths[-1]:
+            numerator = numerators[self._positions]
+            ratio = numerator * numerator / self._twice
+        else:
+            usable = int(np.searchsorted(self._lengths, count, side="right"))
+            numerator = numerators[self._positions[:usable]]
+            ratio = numerator * numerator / self._twice[:usable]
         best = int(np.argmax(ratio))
         self._statistic = float(ratio[best])
-        self.rate = float(numerator[best] / denominator[best])
-        self.length = int(lengths[best])
+        self.rate = float(numerator[best] / self._denominators[best])
+        self.length = int(self._lengths[best])
         return self._statistic >= self._threshold
 
     def _recount(self) -> None:

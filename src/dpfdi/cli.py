@@ -20,7 +20,7 @@ from dpfdi.cli_config import config_app
 from dpfdi.cli_hmi import register as register_hmi
 from dpfdi.cli_plot import register as register_plot
 from dpfdi.cli_supervisor import register as register_supervisor
-from dpfdi.errors import ConfigError, DpfdiError
+from dpfdi.errors import ConfigError, DpfdiError, write_error
 
 if TYPE_CHECKING:
     from dpfdi.plant.inflow import Inflow
@@ -39,14 +39,6 @@ console = Console()
 errors = Console(stderr=True)
 
 F = TypeVar("F", bound=Callable[..., Any])
-
-
-def write_error(path: Path, error: OSError) -> ConfigError:
-    """One line saying why ``path`` cannot be written (a missing folder is named)."""
-    folder = path.parent
-    if not folder.is_dir():
-        return ConfigError(f"{path}: cannot write: the folder {folder} does not exist")
-    return ConfigError(f"{path}: cannot write: {error.strerror or error}")
 
 
 def _show_version(value: bool) -> None:

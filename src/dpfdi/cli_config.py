@@ -143,12 +143,11 @@ def _vessel_lines(config: PlantConfig) -> list[str]:
 
 def isolability_lines(config: PlantConfig) -> list[str]:
     """One line per instrument: detectable / isolable, and why."""
-    from dpfdi.cli_supervisor import supervised_system
     from dpfdi.rules.isolability import isolability
 
     names = [i.name for i in config.instruments]
     lines = []
-    for entry in isolability(supervised_system(config), names):
+    for entry in isolability(config.system(), names):
         verdict = ("isolable" if entry.isolable else "group only" if entry.group_isolable
                    else "detectable, not isolable" if entry.detectable else "not detectable")
         lines.append(f"{entry.sensor}: {verdict} — {entry.reason}")

@@ -262,7 +262,7 @@ class _SignalWriter:
         try:
             self._handle = open(path, "w", encoding="utf-8", newline="")
         except OSError as error:
-            from dpfdi.cli import write_error
+            from dpfdi.errors import write_error
 
             raise write_error(path, error) from None
         self._writer: Any = None

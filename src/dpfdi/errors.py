@@ -7,6 +7,9 @@ with status 2 instead of a traceback.
 
 from __future__ import annotations
 
+from os import PathLike
+from pathlib import Path
+
 __all__ = [
     "AlarmError",
     "ConfigError",
@@ -16,6 +19,7 @@ __all__ = [
     "ParameterError",
     "Problems",
     "StoreError",
+    "write_error",
 ]
 
 
@@ -95,3 +99,15 @@ class Problems(ValueError):
     def __init__(self, *items: tuple[tuple[str | int, ...], str]) -> None:
         super().__init__("; ".join(message for _, message in items))
         self.items = items
+
+
+def write_error(path: str | PathLike[str], error: OSError) -> ConfigError:
+    """One line saying why ``path`` cannot be written (a missing folder is named).
+
+    >>> print(write_error("/no/such/out.csv", FileNotFoundError(2, "No such file")))
+    /no/such/out.csv: cannot write: the folder /no/such does not exist
+    """
+    folder = Path(path).parent
+    if not folder.is_dir():
+        return ConfigError(f"{path}: cannot write: the folder {folder} does not exist")
+    return ConfigError(f"{path}: cannot write: {error.strerror or error}")

@@ -220,3 +220,30 @@ def test_a_configuration_error_spells_out_the_other_problems(tmp_path: Path) -> 
     assert "name: 'va' is also used by" in shown[0]
     assert "column: 'va' is also used by" in shown[1]
     assert "twin: unknown instrument 'va_r'" in shown[2]
+
+
+def test_identify_one_thruster_of_a_vessels_recording(
+    step_run: PlantRun, model: IdentifiedModel, tmp_path: Path
+) -> None:
+    table = measure(step_run, seed=1)
+    vessel = table[["time"]].copy()
+    for name in ("T3", "T4"):
+        for column in table.columns[1:]:
+            vessel[f"{name}.{column}"] = table[column]
+    csv = tmp_path / "vessel.csv"
+    write_recording(vessel, csv)
+    line = refused("identify", csv, "--out", tmp_path / "x.json")
+    assert "a recording of the thrusters T3, T4" in line and "--thruster" in line
+    assert "--thruster 'T9': " in refused("identify", csv, "--out", tmp_path / "x.json",
+                                          "--thruster", "T9")
+    out = tmp_path / "t3.json"
+    code, printed, _ = dpfdi("identify", csv, "--out", out, "--thruster", "T3")
+    assert code == 0 and printed.endswith(f"model written to {out}\n")
+    assert IdentifiedModel.load(out).theta == pytest.approx(model.theta)
+
+
+def test_a_recording_too_short_to_calibrate_is_one_line(tmp_path: Path) -> None:
+    csv = tmp_path / "short.csv"
+    assert dpfdi("simulate", "--out", csv, "--duration", "30")[0] == 0
+    line = refused("identify", csv, "--out", tmp_path / "m.json")
+    assert str(csv) in line

@@ -186,12 +186,19 @@ def identify(
     out: Annotated[Path, typer.Option(help="Model file to write (JSON).")],
     config: Annotated[Path | None, typer.Option(
         help="Configuration file (TOML) of the plant (default: the DP thruster).")] = None,
+    thruster: Annotated[str | None, typer.Option(
+        help="In a vessel's recording, the thruster whose columns (T3.ia …) to use.")] = None,
 ) -> None:
     """Identify every model function by least squares from a fault-free step test."""
     from dpfdi.api import identify as identify_model
     from dpfdi.api import load_config
 
-    model = identify_model(data, load_config(config))
+    plant = load_config(config)
+    recording: Any = data if thruster is None else _thruster_table(data, plant, thruster)
+    if thruster is None:
+        _refuse_a_vessel_recording(data, plant)
+    model = identify_model(recording, plant, source=f"{data}" + (
+        f" ({thruster})" if thruster else ""))
     try:
         model.save(out)
     except OSError as error:
@@ -199,7 +206,41 @@ def identify(
     from dpfdi.report import print_model
 
     print_model(console, model)
-    console.print(f"model written to {out}")
+    console.print(f"model written to {out}", soft_wrap=True, highlight=False)
+
+
+def _header(path: Path) -> list[str]:
+    try:
+        with open(path, encoding="utf-8", newline="") as handle:
+            return [cell.strip() for cell in handle.readline().split(",")]
+    except (OSError, UnicodeDecodeError):
+        return []  # read_recording says what is wrong with the file
+
+
+def _prefixes(header: list[str]) -> list[str]:
+    return sorted({c.split(".", 1)[0] for c in header if "." in c})
+
+
+def _refuse_a_vessel_recording(path: Path, plant: Any) -> None:
+    """A recording of several thrusters needs ``--thruster``; say so instead of a column."""
+    header = _header(path)
+    names = _prefixes(header)
+    if names and not set(plant.columns()[1:]) & set(header):
+        raise ConfigError(f"{path}: a recording of the thrusters {', '.join(names)} (columns "
+                          f"{names[0]}.{plant.columns()[1]} …); name one with --thruster")
+
+
+def _thruster_table(path: Path, plant: Any, thruster: str) -> Any:
+    """One thruster's columns of a vessel's recording, named as the configuration's."""
+    from dpfdi.sources import read_recording
+
+    names = _prefixes(_header(path))
+    if names and thruster not in names:
+        raise ConfigError(f"--thruster {thruster!r}: {path} holds {', '.join(names)}")
+    columns = plant.columns()
+    prefixed = [columns[0], *(f"{thruster}.{c}" for c in columns[1:])]
+    table = read_recording(path, prefixed)[prefixed]
+    return table.rename(columns=dict(zip(prefixed, columns, strict=True)))
 
 
 @app.command()

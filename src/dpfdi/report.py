@@ -35,21 +35,20 @@ _UNITS = {
 
 def print_model(console: Console, model: IdentifiedModel) -> None:
     """Identified parameters with standard errors and 95 % intervals."""
+    from dpfdi.tables import print_rows
+
     low, high = model.interval(0.95)
-    table = Table(title="Identified model (least squares, eqs. 8–10)")
-    for column in ("parameter", "estimate", "std. error", "95 % interval", "unit"):
-        table.add_column(column, justify="right" if column != "parameter" else "left")
     errors = np.sqrt(np.diag(model.covariance))
-    for k, name in enumerate(model.parameter_names):
-        table.add_row(
-            name, f"{model.theta[k]:.5g}", f"{errors[k]:.2g}",
-            f"{low[k]:.4g} … {high[k]:.4g}", _UNITS.get(name, ""),
-        )
-    console.print(table)
+    rows = [[name, f"{model.theta[k]:.5g}", f"{errors[k]:.2g}",
+             f"{low[k]:.4g} … {high[k]:.4g}", _UNITS.get(name, "")]
+            for k, name in enumerate(model.parameter_names)]
+    # Plain columns: no name or interval is cut or wrapped at 80 columns.
+    print_rows(console, "Identified model (least squares, eqs. 8–10)",
+               ["parameter", "estimate", "std. error", "95 % interval", "unit"], rows)
     console.print(
         f"s² = {model.residual_variance:.4g} W², {model.samples} equations at "
         f"{model.sample_rate:g} Hz; instrument noise σ: "
-        + ", ".join(f"{k} {v:.3g}" for k, v in model.noise.items())
+        + ", ".join(f"{k} {v:.3g}" for k, v in model.noise.items()), soft_wrap=True,
     )
 
 

@@ -294,7 +294,7 @@ def identify(
         noise=instrument_noise(table, system, source),
         system=system.name,
     )
-    return _calibrated(model, table, system)
+    return _calibrated(model, table, system, source)
 
 
 def _first_group_of_each_function(system: System) -> list[Group]:
@@ -336,7 +336,9 @@ def _stacked_equations(
     return np.vstack(rows), np.concatenate(targets), instruments
 
 
-def _calibrated(model: IdentifiedModel, table: pd.DataFrame, system: System) -> IdentifiedModel:
+def _calibrated(
+    model: IdentifiedModel, table: pd.DataFrame, system: System, source: str = "<table>"
+) -> IdentifiedModel:
     from dpfdi.redundancy.groups import evaluate_groups
     from dpfdi.redundancy.residuals import normalised_pair
 
@@ -352,11 +354,17 @@ def _calibrated(model: IdentifiedModel, table: pd.DataFrame, system: System) -> 
             float(np.sqrt(np.mean(normalised[outputs.valid] ** 2))), 1.0
         )
         tau = integrated_correlation_time(normalised[outputs.valid] / scale)
-        whitener = Whitener.fit(
-            normalised / scale, tau, outputs.valid, weights=weights, exact=weights is not None,
-            noise=None if weights is None else "kernels", noise_error=noise_error,
-        )
         key = f"{outputs.names[i]}|{outputs.names[j]}"
+        try:
+            whitener = Whitener.fit(
+                normalised / scale, tau, outputs.valid, weights=weights,
+                exact=weights is not None, noise=None if weights is None else "kernels",
+                noise_error=noise_error,
+            )
+        except ValueError as error:  # too few blocks of the residual to learn its whitening
+            seconds = len(table) / model.sample_rate
+            raise InputDataError(source, f"{seconds:g} s are too short to calibrate the tests "
+                                 f"of {key} ({error}); record a longer step test") from None
         calibration[key] = PairCalibration(scale, tau, whitener)
     for device in system.instruments:
         twin = system.twins.get(device)

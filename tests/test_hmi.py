@@ -156,7 +156,8 @@ def test_an_alarm_is_seen_refused_without_login_and_acknowledged_with_a_comment(
     server, db = live
     anonymous = contexts().new_page()
     anonymous.goto(server.url + "/")
-    expect(anonymous.locator("#alarm-banner")).to_have_class(re.compile("abnormal"), timeout=SLOW)
+    expect(anonymous.locator("#alarm-summary")).to_have_class(re.compile("abnormal"),
+                                                              timeout=SLOW)
     expect(anonymous.locator(".fault")).to_contain_text("ia_r", timeout=STEP)
     refused = anonymous.request.post(f"{server.url}/api/alarms/1/acknowledge",
                                      data={"comment": "anonymous"})
@@ -169,6 +170,9 @@ def test_an_alarm_is_seen_refused_without_login_and_acknowledged_with_a_comment(
     watcher = contexts().new_page()
     watcher.goto(server.url + "/alarms")
     expect(watcher.locator("#alarm-1 .state")).to_have_text("active-unacknowledged")
+    reader = contexts().new_page()  # a page without live content: only its header's summary
+    reader.goto(server.url + "/configuration")
+    expect(reader.locator("#alarm-summary")).to_have_text("1 standing, 1 unacknowledged")
 
     operator = _login(contexts(), server.url, "jsmith")
     operator.check("#alarm-1 input.select")
@@ -182,6 +186,8 @@ def test_an_alarm_is_seen_refused_without_login_and_acknowledged_with_a_comment(
     print(f"second browser saw the acknowledgment after {time.monotonic() - acknowledged:.2f} s")
     expect(anonymous.locator("#alarm-1 .state")).to_have_text("active-acknowledged",
                                                               timeout=10_000)
+    expect(reader.locator("#alarm-summary")).to_have_text("1 standing, 0 unacknowledged",
+                                                          timeout=10_000)
 
     listed = {a["id"]: a for a in _dpfdi_alarms(db)}
     assert listed[1]["state"] == "active-acknowledged"

@@ -22,6 +22,7 @@ from dpfdi.errors import ConfigError
 from dpfdi.hmi.security import LoginLimiter, Session, Sessions, check_csrf
 from dpfdi.hmi.users import Users
 from dpfdi.store.sqlite import Store
+from dpfdi.supervisor.alarms import AlarmState
 
 __all__ = ["Station", "TEMPLATES", "station"]
 
@@ -101,10 +102,19 @@ class Station:
                **context: Any) -> HTMLResponse:
         """The page ``page`` (``templates/parts/PAGE.html`` inside the frame)."""
         session = self.session(request)
-        values = {"request": request, "session": session, "pages": PAGES,
+        with self.store() as store:
+            summary = alarm_summary(store)
+        values = {"request": request, "session": session, "pages": PAGES, "summary": summary,
                   "page": page, "part": f"parts/{page}.html", **context}
         name = values["part"] if request.headers.get("x-fragment") else "base.html"
         return TEMPLATES.TemplateResponse(request, name, values, status_code=status_code)
+
+
+def alarm_summary(store: Store) -> dict[str, int]:
+    """How many alarms stand and how many of them wait for an acknowledgment."""
+    standing = store.alarms(standing_only=True)
+    waiting = [a for a in standing if a.state is not AlarmState.ACKNOWLEDGED]
+    return {"standing": len(standing), "unacknowledged": len(waiting)}
 
 
 def station(request: Request) -> Station:

@@ -15,7 +15,7 @@ from fastapi import APIRouter, Depends, HTTPException, Request
 from fastapi.responses import HTMLResponse, JSONResponse, RedirectResponse, Response
 
 from dpfdi.application.commands import ACTIONS, record_action
-from dpfdi.hmi.context import Station, station
+from dpfdi.hmi.context import Station, alarm_summary, station
 from dpfdi.hmi.security import Session
 from dpfdi.hmi.views import ALARM_SORTS, alarm_rows, sources
 from dpfdi.supervisor.alarms import AlarmError, AlarmState, Priority
@@ -94,6 +94,13 @@ async def alarms_form(request: Request, hmi: Annotated[Station, Depends(station)
     transitions = _perform(hmi, session, action, ids, str(form.get("comment", "")), duration)
     done = f"{action}: {len(ids)} alarm(s), {len(transitions)} change(s) of state"
     return RedirectResponse(f"/alarms?done={done}", status_code=303)
+
+
+@router.get("/api/alarms/summary")
+def alarms_summary(hmi: Annotated[Station, Depends(station)]) -> JSONResponse:
+    """The counts of the header's alarm summary."""
+    with hmi.store() as store:
+        return JSONResponse(alarm_summary(store))
 
 
 @router.get("/api/alarms")

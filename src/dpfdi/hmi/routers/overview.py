@@ -18,5 +18,4 @@ def overview_page(request: Request, hmi: Annotated[Station, Depends(station)]) -
     """Scheduler state, rule matrix, instruments and isolated fault of each thruster."""
     with hmi.store() as store:
         tiles = overview(store, hmi.system, hmi.units)
-        alarms = store.alarms(standing_only=True)
-    return hmi.render(request, "overview", live=True, tiles=tiles, standing=alarms)
+    return hmi.render(request, "overview", live=True, tiles=tiles)

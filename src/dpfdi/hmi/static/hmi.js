@@ -1,9 +1,11 @@
-// dpfdi operator station: refresh the live part of the page when the store changes.
+// dpfdi operator station: refresh the live part of the page and the alarm summary when the
+// store changes (the server pushes a "change" event).
 (function () {
   "use strict";
+  if (!window.EventSource) { return; }
   var live = document.getElementById("live");
   var state = document.getElementById("link-state");
-  if (!live || !window.EventSource) { return; }
+  var summary = document.getElementById("alarm-summary");
   var busy = false, again = false;
   // The alarms the operator selected, kept across refreshes of the list.
   var selected = {};
@@ -14,10 +16,23 @@
     }
   });
 
-  function refresh() {
-    if (busy) { again = true; return; }
-    busy = true;
-    fetch(window.location.href, { headers: { "X-Fragment": "1" }, credentials: "same-origin" })
+  function refreshSummary() {
+    if (!summary) { return Promise.resolve(); }
+    return fetch("/api/alarms/summary", { credentials: "same-origin" })
+      .then(function (response) { return response.ok ? response.json() : null; })
+      .then(function (counts) {
+        if (counts) {
+          summary.textContent = counts.standing + " standing, " + counts.unacknowledged +
+            " unacknowledged";
+          summary.className = "summary" + (counts.unacknowledged ? " abnormal" : "");
+        }
+      });
+  }
+
+  function refreshLive() {
+    if (!live) { return Promise.resolve(); }
+    return fetch(window.location.href, { headers: { "X-Fragment": "1" },
+                                         credentials: "same-origin" })
       .then(function (response) { return response.ok ? response.text() : null; })
       .then(function (html) {
         if (html !== null) {
@@ -28,7 +43,13 @@
           });
           document.body.dataset.refreshed = String(Date.now());
         }
-      })
+      });
+  }
+
+  function refresh() {
+    if (busy) { again = true; return; }
+    busy = true;
+    Promise.all([refreshLive(), refreshSummary()])
       .catch(function () {})
       .then(function () {
         busy = false;

@@ -132,6 +132,7 @@ class PlantConfig(Section):
                 i.name: i.noise for i in self.instruments if i.twin is None and i.noise is not None
             },
             notes={i.name: i.note for i in self.instruments if i.note is not None},
+            quanta={i.name: i.quantum for i in self.instruments if i.quantum > 0},
             variables=variables,
             priors=priors,
             variation=variation,

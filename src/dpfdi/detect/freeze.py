@@ -17,7 +17,7 @@ from numpy.typing import NDArray
 from dpfdi.checks import count, non_negative
 from dpfdi.detect.base import SequentialTest
 
-__all__ = ["FreezeTest", "repeat_probability"]
+__all__ = ["MINIMUM_REPEATS", "FreezeTest", "freeze_repeats", "repeat_probability"]
 
 FloatArray = NDArray[np.float64]
 
@@ -40,6 +40,29 @@ def repeat_probability(noise: float, quantum: float) -> float:
     # Difference of two readings ~ N(0, 2·sigma²); equal when it rounds to zero.
     spread = math.sqrt(2.0) * noise
     return float(math.erf(quantum / 2.0 / (spread * math.sqrt(2.0))))
+
+
+#: A repeat probability this close to 1 means every reading repeats: no freeze test.
+_CERTAIN = 1.0 - 1e-12
+
+
+def freeze_repeats(run_length: float, probability: float) -> int:
+    """Consecutive repeats the freeze test waits for: the one rule of batch and stream.
+
+    ``probability`` is how often a live reading equals the previous one; a run of
+    ``r`` repeats then starts with probability ``p^r`` per sample, so ``r`` is the
+    least with ``p^-r`` above the target run length, plus one for margin, and at
+    least :data:`MINIMUM_REPEATS`. A reading that always repeats (a quantum far
+    above the noise) gives a count no stream reaches: such a sensor is never called
+    stuck.
+
+    >>> freeze_repeats(1e9, 0.0), freeze_repeats(1e9, 0.5), freeze_repeats(1e9, 1.0) > 1e12
+    (5, 31, True)
+    """
+    p = min(max(float(probability), 0.0), _CERTAIN)
+    if p <= 0.0:
+        return MINIMUM_REPEATS
+    return max(MINIMUM_REPEATS, math.ceil(math.log(run_length) / -math.log(p)) + 1)
 
 
 class FreezeTest(SequentialTest):
@@ -66,11 +89,7 @@ class FreezeTest(SequentialTest):
             raise ValueError(
                 "a sensor whose noise is below its quantisation step cannot be tested for freezing"
             )
-        if p <= 0.0:
-            repeats = MINIMUM_REPEATS
-        else:
-            repeats = max(MINIMUM_REPEATS, math.ceil(math.log(run_length) / -math.log(p)) + 1)
-        return cls(repeats, resolution=quantum / 2.0 if quantum > 0 else 0.0)
+        return cls(freeze_repeats(run_length, p), resolution=quantum / 2.0 if quantum > 0 else 0.0)
 
     @property
     def threshold(self) -> float:

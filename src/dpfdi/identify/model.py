@@ -19,6 +19,7 @@ import pandas as pd
 from numpy.typing import NDArray
 
 from dpfdi.detect.decorrelate import NOISE_KINDS, Whitener
+from dpfdi.detect.freeze import repeat_probability
 from dpfdi.errors import InputDataError, ModelFileError
 from dpfdi.filters import GaussianSmoother
 from dpfdi.identify.equations import (
@@ -27,6 +28,7 @@ from dpfdi.identify.equations import (
     integrated_correlation_time,
 )
 from dpfdi.identify.virtual import VirtualSensor, fit_virtual_sensors
+from dpfdi.redundancy.residuals import twin_spread
 from dpfdi.redundancy.system import Group, System
 
 __all__ = ["MODEL_FORMAT", "IdentifiedModel", "PairCalibration", "identify"]
@@ -370,7 +372,7 @@ def _calibrated(
         twin = system.twins.get(device)
         if twin is None or f"{twin}|{device}" in calibration:
             continue
-        spread = np.hypot(model.noise[device], model.noise[twin])
+        spread = twin_spread(model.noise, device, twin)
         difference = (table[device].to_numpy(float) - table[twin].to_numpy(float)) / spread
         tau = integrated_correlation_time(difference)
         whitener = Whitener.fit(difference, tau, noise="white", exact=True,
@@ -380,8 +382,11 @@ def _calibrated(
     for device in system.instruments:
         values = table[device].to_numpy(float)
         repeated = int(np.sum(np.diff(values) == 0.0))
-        # With no repeat seen in N steps, 3/N bounds the probability at 95 % (rule of three).
-        repeats[device] = max(repeated, 3) / max(len(values) - 1, 1)
+        # With no repeat seen in N steps, 3/N bounds the probability at 95 % (rule of three);
+        # a declared quantum repeats readings where the data had no chance to show it (a
+        # slow signal at a low operating point), so its own probability is a floor.
+        quantised = repeat_probability(model.noise.get(device, 0.0), system.quanta.get(device, 0.0))
+        repeats[device] = max(max(repeated, 3) / max(len(values) - 1, 1), quantised)
     virtual = fit_virtual_sensors(table, system.variables)
     return replace(
         model, calibration=calibration, repeat_probability=repeats, virtual=virtual

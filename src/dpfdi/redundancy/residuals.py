@@ -6,6 +6,8 @@ functions, and identification (which calibrates each pair) and the tests read it
 
 from __future__ import annotations
 
+import math
+from collections.abc import Mapping
 from dataclasses import replace
 
 import numpy as np
@@ -15,7 +17,7 @@ from dpfdi.detect.block_noise import NoiseWeights
 from dpfdi.redundancy.fitted import FittedModel
 from dpfdi.redundancy.groups import GroupOutputs
 
-__all__ = ["normalised_pair", "pair_residuals"]
+__all__ = ["normalised_pair", "pair_residuals", "twin_spread"]
 
 FloatArray = NDArray[np.float64]
 
@@ -45,3 +47,13 @@ def normalised_pair(
         gradient = outputs.gradients[first] - outputs.gradients[second]
         weights = replace(weights, gradient=gradient, covariance=model.covariance)
     return residual * normaliser, weights
+
+
+def twin_spread(noise: Mapping[str, float], device: str, twin: str) -> float:
+    """Standard deviation of ``device - twin`` from their noise: the one normaliser of a
+    twin comparison, batch and on line (never zero, so a noise-free pair stays finite).
+
+    >>> twin_spread({"n": 0.003, "n_r": 0.004}, "n", "n_r")
+    0.005
+    """
+    return max(math.hypot(noise[device], noise[twin]), 1e-12)

@@ -54,7 +54,8 @@ class System:
     (adaptation, drift)`` relative to its value: the standard deviation of its change
     from the identified value to the operating condition (the on-line adaptation's
     prior), and of its drift over one tracking memory (see
-    :class:`~dpfdi.supervisor.tracking.TrackingOptions`).
+    :class:`~dpfdi.supervisor.tracking.TrackingOptions`); ``quanta`` is each
+    quantised instrument's resolution (its readings repeat: the freeze test knows).
 
     >>> from dpfdi.configuration import THRUSTER
     >>> THRUSTER.parameter_names[0]
@@ -72,6 +73,7 @@ class System:
     variables: Mapping[str, tuple[str, ...]] = field(default_factory=dict)
     priors: Mapping[str, tuple[str, float]] = field(default_factory=dict)
     variation: Mapping[str, tuple[float, float]] = field(default_factory=dict)
+    quanta: Mapping[str, float] = field(default_factory=dict)
 
     def __post_init__(self) -> None:
         names = [g.name for g in self.groups]

@@ -9,7 +9,8 @@ import numpy as np
 import pandas as pd
 
 from dpfdi.detect.base import first_alarm
-from dpfdi.detect.freeze import MINIMUM_REPEATS, FreezeTest
+from dpfdi.detect.freeze import FreezeTest, freeze_repeats
+from dpfdi.redundancy.residuals import twin_spread
 from dpfdi.rules.sequential import ResidualVerdict, test_residual
 
 if TYPE_CHECKING:
@@ -22,7 +23,7 @@ def twin_difference(
     table: pd.DataFrame, model: IdentifiedModel, device: str, twin: str
 ) -> np.ndarray:
     """``(x_device - x_twin) / sqrt(sigma_device² + sigma_twin²)``: unit variance when live."""
-    spread = max(float(np.hypot(model.noise[device], model.noise[twin])), 1e-12)
+    spread = twin_spread(model.noise, device, twin)
     return (table[device].to_numpy(float) - table[twin].to_numpy(float)) / spread
 
 
@@ -53,10 +54,7 @@ def freeze_alarms(
     alarms = {}
     for device in devices:
         probability = model.repeat_probability.get(device, 0.0)
-        repeats = MINIMUM_REPEATS
-        if 0.0 < probability < 1.0:
-            repeats = max(MINIMUM_REPEATS, int(np.ceil(np.log(run_length) / -np.log(probability))))
-        test = FreezeTest(repeats)
+        test = FreezeTest(freeze_repeats(run_length, probability))
         index = first_alarm(test.run(table[device].to_numpy(float)), test.threshold)
         if index is not None:
             alarms[device] = index

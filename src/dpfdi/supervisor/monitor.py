@@ -19,12 +19,13 @@ from typing import Any
 
 import numpy as np
 
-from dpfdi.detect.freeze import MINIMUM_REPEATS, FreezeTest
+from dpfdi.detect.freeze import FreezeTest, freeze_repeats
 from dpfdi.detect.range import RangeCheck
 from dpfdi.detect.settings import DetectionSettings
 from dpfdi.enums import EvidenceKind, member
 from dpfdi.identify.model import IdentifiedModel
 from dpfdi.redundancy.groups import evaluate_groups
+from dpfdi.redundancy.residuals import twin_spread
 from dpfdi.redundancy.system import System
 from dpfdi.rules.attribution import (
     Attribution,
@@ -141,11 +142,7 @@ class Monitor:
             return self.model.pair(b, a).whitener
 
     def _repeats(self, device: str, run_length: float) -> int:
-        probability = self.model.repeat_probability.get(device, 0.0)
-        if 0.0 < probability < 1.0:
-            needed = math.ceil(math.log(run_length) / -math.log(probability))
-            return max(MINIMUM_REPEATS, int(needed))
-        return MINIMUM_REPEATS
+        return freeze_repeats(run_length, self.model.repeat_probability.get(device, 0.0))
 
     # -- evidence --------------------------------------------------------------------------
     def matrix(self) -> np.ndarray:
@@ -304,7 +301,7 @@ class Monitor:
             self._twins_for = noise
             self._twin_steps = [
                 (f"{a}|{b}", self.devices.index(a), self.devices.index(b),
-                 max(math.hypot(noise[a], noise[b]), 1e-12), self.twins[f"{a}|{b}"])
+                 twin_spread(noise, a, b), self.twins[f"{a}|{b}"])
                 for a, b in self.twin_keys
             ]
         return self._twin_steps

@@ -216,3 +216,50 @@ def test_bad_station_options_are_one_line_and_exit_2(
 def test_bind_addresses() -> None:
     assert parse_bind("0.0.0.0:8080") == ("0.0.0.0", 8080)
     assert parse_bind("[::1]:0") == ("::1", 0)
+
+
+def test_the_overview_of_a_vessel_reads_each_thruster_from_the_store(tmp_path: Path) -> None:
+    from dpfdi.configuration import default_config
+    from dpfdi.hmi.views import journal, overview
+
+    config = default_config()
+    system = config.system()
+    with Store(tmp_path / "vessel.db") as store:
+        for source in ("T1", "T2"):
+            store.append_event(0.0, "state", source, "identifying → safe-check",
+                               data={"state": "safe-check"})
+            store.append_event(60.0, "state", source, "safe-check → supervising",
+                               data={"state": "supervising"})
+        store.append_event(700.5, "evidence", "T2", "pair MVa|MVr: mean test alarmed",
+                           data={"evidence": {"kind": "pair", "key": "MVa|MVr"}})
+        store.append_event(700.5, "state", "T2", "supervising → fault-detected",
+                           data={"state": "fault-detected"})
+        matrix = [[1, 0, 1, 1], [0, 1, 0, 0], [1, 0, 1, 1], [1, 0, 1, 1]]
+        store.append_event(702.0, "verdict", "T2", "isolated n: bias +0.05 rev/s", sensor="n",
+                           data={"status": "isolated", "faulty_device": "n", "matrix": matrix,
+                                 "fault_type": "bias", "fault_parameters": {
+                                     "size": {"value": 0.05, "low": 0.049, "high": 0.051}}})
+        store.append_event(702.0, "state", "T2", "fault-detected → awaiting-repair",
+                           data={"state": "awaiting-repair"})
+        store.record_signals([
+            (702.0, "vessel", "T2.shaft_speed", 0.69, "good", "n_r"),
+            (702.0, "T2", "sensor:n", 0.74, "raw", "instrument"),
+            (702.0, "T2", "sensor:n_r", 0.69, "raw", "instrument"),
+            (702.0, "vessel", "T1.shaft_speed", 0.83, "good", "n+n_r"),
+        ])
+        store.save_state("supervisor", {}, time=702.0)
+        units = {i.name: i.unit for i in config.instruments}
+        tiles = {tile.source: tile for tile in overview(store, system, units)}
+        early = journal(store, since=50.0, until=701.0, source="T2")
+    assert set(tiles) == {"T1", "T2"}
+    assert tiles["T1"].phase == "supervising" and tiles["T1"].fault is None
+    assert all(all(row) for row in tiles["T1"].matrix)
+    faulted = tiles["T2"]
+    assert faulted.phase == "awaiting-repair" and faulted.matrix == matrix
+    assert faulted.fault is not None and faulted.fault["device"] == "n"
+    assert faulted.fault["size"] == 0.05 and faulted.fault["unit"] == "rev/s"
+    speed = {i.name: i for i in faulted.instruments if i.variable == "shaft_speed"}
+    assert speed["n"].faulty and not speed["n_r"].faulty
+    assert (speed["n"].value, speed["n"].twin, speed["n"].twin_value) == (0.74, "n_r", 0.69)
+    assert (speed["n"].validated, speed["n"].quality) == (0.69, "good")
+    assert [e.kind for e in early] == ["state", "evidence", "state"]

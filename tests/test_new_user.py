@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import re
 from pathlib import Path
 
 import pytest
@@ -30,7 +31,9 @@ def refused(*args: str | Path) -> str:
     """The one line a refused command prints (exit status 2)."""
     code, out, err = dpfdi(*args)
     assert code == 2, (code, out, err)
-    lines = err.strip().splitlines()
+    # Progress lines (every 5 s on a slow machine) may come before the error.
+    lines = [line for line in err.strip().splitlines()
+             if not re.match(r"\d+(/\d+)? samples", line)]
     assert len(lines) == 1 and lines[0].startswith("error: "), err
     return lines[0]
 

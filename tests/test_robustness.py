@@ -5,6 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pandas as pd
 import pytest
+from test_recursive import fouling_run
 from typer.testing import CliRunner
 
 import dpfdi
@@ -17,6 +18,7 @@ from dpfdi.plant import PlantRun, StationKeeping, simulate
 from dpfdi.plant.inflow import Inflow
 from dpfdi.rules.attribution import AttributionSettings, attribute
 from dpfdi.sensors import measure, parse_fault
+from dpfdi.supervisor.tracking import TrackingOptions
 
 #: The fault sizes of the acceptance: 6 % of the reading (bias, gain), 6 % per minute
 #: (drift), 12 noise standard deviations (precision), stuck.
@@ -162,3 +164,34 @@ def test_bad_attribution_settings_name_the_field() -> None:
         AttributionSettings(separation=4.0, fit=3.0)
     with pytest.raises(ValueError, match="order"):
         AttributionSettings(order=0)
+
+
+def test_a_model_mismatch_is_adapted_beside_supervision(
+    config: PlantConfig, model: IdentifiedModel
+) -> None:
+    """With every pair of groups tested (the quay's setting), a sudden load change at 400 s
+    is a model mismatch at the horizon; the model is adapted anew while the twins are still
+    tested, so a twin-visible fault during that adaptation is detected as soon as outside it."""
+    run = fouling_run(StationKeeping(seed=5), 1000.0, 400.0, 410.0, 0.06)
+    options = config.supervisor_options(tracking=TrackingOptions(adaptation_time=240.0))
+    strict = DetectionSettings(false_alarm_interval=config.detection().false_alarm_interval,
+                               unmeasured_load=False)
+
+    def detection(fault: str) -> tuple[float, list[dpfdi.Event]]:
+        table = measure(run, [parse_fault(fault)], seed=8)
+        supervisor = dpfdi.Supervisor(config.system(), model, strict, options)
+        columns = list(table.columns[1:])
+        events: list[dpfdi.Event] = []
+        for values in table[["time", *columns]].to_numpy().tolist():
+            events += supervisor.update(values[0], dict(zip(columns, values[1:], strict=True)))
+        twin = next(e for e in events if e.kind == "evidence" and "ia|ia_r" in e.message)
+        return twin.time, events
+
+    during, events = detection("ia_r:bias=150@720")
+    again = [e for e in events if e.data.get("reason") == "model mismatch"]
+    assert len(again) == 1 and 400.0 < again[0].time < 720.0
+    assert again[0].time + 240.0 > during  # the fault came while the model was adapted
+    before, _ = detection("ia_r:bias=150@330")  # the same fault, no adaptation under way
+    assert during - 720.0 == pytest.approx(before - 330.0, abs=0.3)
+    assert not [e for e in events if e.kind == "state" and e.data["state"] == "adapting"
+                and e.time > 400.0]

@@ -122,6 +122,8 @@ class Monitor:
         )
         self._twins_for: Mapping[str, float] | None = None
         self._twin_steps: list[tuple[str, int, int, float, ResidualStream]] = []
+        self._run_length = run_length
+        self._paused: set[tuple[int, int]] = set()
         self.block = attribution_block(model.sample_rate)
         self._theta = np.array(model.theta, dtype=float)
         self._references = references(system, self.sets) if self.sets else {}
@@ -181,6 +183,31 @@ class Monitor:
         return bool((matrix == 0).any()) and not (
             devices or self.frozen or self.out_of_range or groups_disagree(matrix, self.system)
         )
+
+    @property
+    def model_checks_paused(self) -> bool:
+        """Whether the pairs of groups of different functions wait for a new model."""
+        return bool(self._paused)
+
+    def pause_model_checks(self) -> None:
+        """Stop testing pairs of groups of different functions (the model is adapted
+        anew); every other test goes on. Their latched alarms are dropped."""
+        groups = self.system.groups
+        self._paused = {(i, j) for i, j in self.pairs if groups[i].function != groups[j].function}
+        for pair in self._paused:
+            self.pairs[pair] = self._fresh(pair)
+        self.first_pair_time = None
+
+    def resume_model_checks(self) -> None:
+        """Test the paused pairs again, from a fresh start, with the current model."""
+        for pair in self._paused:
+            self.pairs[pair] = self._fresh(pair)
+        self._paused = set()
+
+    def _fresh(self, pair: tuple[int, int]) -> ResidualStream:
+        names = [g.name for g in self.system.groups]
+        return ResidualStream(self.model.pair(names[pair[0]], names[pair[1]]).whitener,
+                              self._run_length)
 
     def frozen_devices(self) -> set[str]:
         """Devices whose freeze test alarmed."""
@@ -342,6 +369,8 @@ class Monitor:
         found = []
         names = outputs.names
         for (i, j), stream in self.pairs.items():
+            if (i, j) in self._paused:
+                continue
             scale = self.model.pair(names[i], names[j]).scale
             normalised, weights = normalised_pair(outputs, self.model, i, j, scale)
             z = normalised[inner]
@@ -381,6 +410,7 @@ class Monitor:
             "out_of_range": self.out_of_range,
             "first_pair_time": self.first_pair_time,
             "device_since": self.device_since,
+            "paused": [list(pair) for pair in sorted(self._paused)],
             "attribution": {
                 "base": self._block_base,
                 "blocks": {str(k): [[v if math.isfinite(v) else None for v in series]
@@ -408,6 +438,7 @@ class Monitor:
         self.out_of_range = {k: float(v) for k, v in state["out_of_range"].items()}
         self.first_pair_time = state.get("first_pair_time")
         self.device_since = {k: float(v) for k, v in state.get("device_since", {}).items()}
+        self._paused = {(int(i), int(j)) for i, j in state.get("paused", [])}
         attribution = state.get("attribution")
         if attribution is not None:
             self._block_base = int(attribution["base"])

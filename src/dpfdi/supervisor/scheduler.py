@@ -330,7 +330,10 @@ class Supervisor:
             self.emit(time, "identification", "model adapted to the operating condition over "
                       f"{time - since:.0f} s",
                       parameters=update.model.parameters)
-            self._restart(time, "model adapted to the operating condition")
+            if self.monitor is not None and self.monitor.model_checks_paused:
+                self.monitor.resume_model_checks()  # adapted beside supervision
+            else:
+                self._restart(time, "model adapted to the operating condition")
         self._report_change(time, update)
 
     def _report_change(self, time: float, update: TrackingUpdate) -> None:
@@ -419,8 +422,12 @@ class Supervisor:
         self.emit(time, "identification", f"{reason}; adapting the model to this operating "
                   "point", reason="model mismatch")
         self.tracker = Tracker(self.system, self.model, self.options.tracking)
-        self.monitor = self.detected_at = None
-        self._enter(Phase.ADAPTING, time, reason)
+        assert self.monitor is not None
+        # Beside supervision: the tests only a sensor fails go on; the model checks wait.
+        self.monitor.pause_model_checks()
+        self.detected_at = None
+        self._enter(Phase.SUPERVISING, time, f"{reason}; the model is adapted anew while the "
+                    "twins, the groups of one function, freeze and range tests go on")
 
     def _isolated(self, device: str, time: float, kind: str | None, reason: str) -> None:
         assert self.monitor is not None

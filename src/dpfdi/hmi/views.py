@@ -17,7 +17,7 @@ from typing import Any
 from dpfdi.application.commands import store_time
 from dpfdi.store.sqlite import EventRecord, SignalSample, Store
 from dpfdi.supervisor.alarms import STANDING_STATES, Alarm, AlarmState
-from dpfdi.supervisor.historian import SENSOR_PREFIX, TEST_PREFIX
+from dpfdi.supervisor.historian import SENSOR_PREFIX
 
 __all__ = ["Instrument", "Tile", "alarm_rows", "journal", "overview", "sources", "trend"]
 
@@ -75,15 +75,17 @@ def sources(store: Store) -> list[str]:
     return list(seen)
 
 
-def _latest(store: Store, source: str, now: float) -> dict[str, SignalSample]:
-    """The last historian sample of every variable of ``source`` (vessel prefixes removed)."""
+def _latest(store: Store, source: str, variables: Iterable[str],
+            now: float) -> dict[str, SignalSample]:
+    """The last historian sample of each of ``variables`` of ``source`` (the vessel's
+    prefixed signals included), each read through the historian's key."""
     latest: dict[str, SignalSample] = {}
-    for sample in store.signals(source=source, start=now - 2.0):
-        latest[sample.variable] = sample
-    for sample in store.signals(source=VESSEL, start=now - 2.0):
-        name, dot, variable = sample.variable.partition(".")
-        if dot and name == source:
-            latest[variable] = sample
+    for variable in variables:
+        for where, name in ((source, variable), (VESSEL, f"{source}.{variable}")):
+            samples = store.signals(source=where, variable=name, start=now - 2.0)
+            if samples:
+                latest[variable] = samples[-1]
+                break
     return latest
 
 
@@ -138,7 +140,8 @@ def overview(store: Store, system: Any, units: dict[str, str]) -> list[Tile]:
         events = store.events(source=source)
         states = [e for e in events if e.kind == "state"]
         phase = str(states[-1].data.get("state", "")) if states else "unknown"
-        latest = _latest(store, source, now)
+        wanted = [*variables, *(SENSOR_PREFIX + name for name in system.instruments)]
+        latest = _latest(store, source, wanted, now)
         fault = _fault(events, phase)
         if fault is not None:
             fault["unit"] = units.get(str(fault.get("device")), "")
@@ -212,12 +215,6 @@ def trend(
         series[variable] = ([s.time for s in samples],
                             [math.nan if s.value is None else float(s.value) for s in samples])
     return series, now
-
-
-def test_variables(store: Store, source: str, now: float) -> list[str]:
-    """The residual tests the historian holds for ``source``."""
-    return sorted(s.variable for s in store.signals(source=source, start=now - 2.0)
-                  if s.variable.startswith(TEST_PREFIX) and s.time >= now - 2.0)
 
 
 def journal(

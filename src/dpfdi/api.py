@@ -190,7 +190,9 @@ def diagnose(
 
     config = config or default_config()
     if not isinstance(model, IdentifiedModel):
+        path = str(model)
         model = IdentifiedModel.load(model)
+        model.check_against(config.system(), path)
     table = recording_table(recording, config)
     name = str(recording) if not isinstance(recording, pd.DataFrame) else "<table>"
     check_sampling(table, model, name)

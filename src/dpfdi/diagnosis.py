@@ -11,7 +11,7 @@ import pandas as pd
 
 from dpfdi.detect.settings import DetectionSettings
 from dpfdi.enums import Status, member
-from dpfdi.errors import InputDataError, ModelFileError
+from dpfdi.errors import InputDataError
 from dpfdi.identify.model import IdentifiedModel
 from dpfdi.redundancy.groups import evaluate_groups
 from dpfdi.redundancy.system import System
@@ -131,11 +131,7 @@ def diagnose(
     identified. Anything else is "ambiguous", with the candidates.
     """
     settings = settings or DetectionSettings()
-    if model.parameter_names != system.parameter_names:
-        raise ModelFileError(
-            f"the model (system {model.system!r}, parameters {', '.join(model.parameter_names)}) "
-            f"does not belong to the system {system.name!r}"
-        )
+    model.check_against(system)
     sets = twin_sets(system) if settings.unmeasured_load else None
     evidence = _gather(table, model, system, settings, sets)
     if sets is not None:

@@ -140,6 +140,37 @@ class IdentifiedModel:
         half = ndtri(0.5 + level / 2) * np.sqrt(np.diag(self.covariance))
         return self.theta - half, self.theta + half
 
+    def check_against(self, system: System, source: str = "the model") -> None:
+        """Refuse to run with a system the model was not identified for.
+
+        The parameters, every pair of groups and of twins must be calibrated and every
+        instrument's noise known; ``source`` names the model (its file) in the error.
+
+        Raises
+        ------
+        ModelFileError
+            One line naming the model, the system and the first thing missing.
+        """
+        where = f"{source} (identified for {self.system!r})" if self.system else source
+        hint = f"; identify the model with the configuration of {system.name!r}"
+        if self.parameter_names != system.parameter_names:
+            raise ModelFileError(
+                f"{where} does not fit {system.name!r}: its parameters are "
+                f"{', '.join(self.parameter_names)}, the system's "
+                f"{', '.join(system.parameter_names)}{hint}")
+        groups = [g.name for g in system.groups]
+        pairs = [(a, b) for k, a in enumerate(groups) for b in groups[k + 1:]]
+        pairs += [(a, b) for a, b in system.twins.items() if a < b]
+        for first, second in pairs:
+            if f"{first}|{second}" not in self.calibration and (
+                    f"{second}|{first}" not in self.calibration):
+                raise ModelFileError(f"{where} does not fit {system.name!r}: it has no "
+                                     f"calibration of {first}|{second}{hint}")
+        read = sorted({d for g in system.groups for d in g.devices} - set(self.noise))
+        if read:
+            raise ModelFileError(f"{where} does not fit {system.name!r}: it has no noise of "
+                                 f"{', '.join(read)}{hint}")
+
     def pair(self, first: str, second: str) -> PairCalibration:
         """Calibration of a pair of groups (order does not matter)."""
         key = f"{first}|{second}"

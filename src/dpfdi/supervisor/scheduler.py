@@ -152,6 +152,8 @@ class Supervisor:
         options: SupervisorOptions | None = None,
         alarms: AlarmManager | None = None,
     ) -> None:
+        if model is not None:
+            model.check_against(system)
         self.base_system = system
         self.system = system
         self.model = model

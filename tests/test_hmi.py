@@ -199,6 +199,10 @@ def test_an_alarm_is_seen_refused_without_login_and_acknowledged_with_a_comment(
     assert transitions[0].reason == "ia_r reads 400 A high; DP uses ia"
     assert events[0].data["role"] == "operator" and events[0].data["wall_time"]
 
+    operator.goto(f"{server.url}/alarms/1")
+    expect(operator.locator("#alarm-history")).to_contain_text("ia_r reads 400 A high")
+    expect(operator.locator("#alarm-history")).to_contain_text("jsmith")
+
     # an operator may not shelve: only an engineer
     token = operator.locator("input[name=csrf_token]").first.get_attribute("value")
     shelf = operator.request.post(f"{server.url}/api/alarms/1/shelve",
@@ -309,6 +313,9 @@ def test_bad_requests_are_refused_and_change_nothing(
     unknown = operator.request.post(f"{server.url}/api/alarms/99/acknowledge",
                                     headers={"X-CSRF-Token": token})
     assert unknown.status == 404 and "no alarm 99" in unknown.json()["detail"]
+    page = operator.goto(f"{server.url}/alarms/99")
+    assert page is not None and page.status == 404
+    expect(operator.locator("#error-detail")).to_have_text("no alarm 99")
     forged = operator.request.post(f"{server.url}/alarms/actions",
                                    form={"action": "acknowledge", "alarm_id": "1"})
     assert forged.status == 403 and "CSRF" in forged.text()

@@ -79,6 +79,19 @@ def alarms_page(
         controls="parts/alarm_actions.html", header="parts/alarm_filters.html", live=True)
 
 
+@router.get("/alarms/{alarm_id}", response_class=HTMLResponse)
+def alarm_page(
+    alarm_id: int, request: Request, hmi: Annotated[Station, Depends(station)],
+) -> HTMLResponse:
+    """One alarm and its history: every change of state, why, by whom and when."""
+    with hmi.store() as store:
+        alarm = store.alarm(alarm_id)
+        if alarm is None:
+            raise HTTPException(404, f"no alarm {alarm_id}")
+        history = store.transitions(alarm_id)
+    return hmi.render(request, "alarm", live=True, alarm=alarm, history=history)
+
+
 @router.post("/alarms/actions")
 async def alarms_form(request: Request, hmi: Annotated[Station, Depends(station)]) -> Response:
     """The alarm page's form: one action on the checked alarms."""

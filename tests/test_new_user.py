@@ -159,6 +159,8 @@ def test_simulate_refuses_no_sample_and_a_fault_after_the_end(tmp_path: Path) ->
     assert "no sample at 10 Hz" in refused("simulate", "--out", out, "--duration", "0.01")
     assert "after the run's end" in refused("simulate", "--out", out, "--duration", "10",
                                             "--fault", "n:bias=0.1@20")
+    assert "--weather: only with --vessel" in refused("simulate", "--out", out, "--duration",
+                                                      "10", "--weather", "calm")
 
 
 def test_short_rows_are_counted_and_recorded(files: dict[str, Path], tmp_path: Path) -> None:
@@ -246,7 +248,9 @@ def test_identify_one_thruster_of_a_vessels_recording(
 
 
 def test_a_recording_too_short_to_calibrate_is_one_line(tmp_path: Path) -> None:
+    # A shift in the recording keeps a residual correlated: too few blocks to whiten it.
     csv = tmp_path / "short.csv"
-    assert dpfdi("simulate", "--out", csv, "--duration", "30")[0] == 0
+    assert dpfdi("simulate", "--out", csv, "--duration", "300", "--seed", "2",
+                 "--fault", "ia_r:bias=200@120")[0] == 0
     line = refused("identify", csv, "--out", tmp_path / "m.json")
-    assert str(csv) in line
+    assert str(csv) in line and "identify on a longer, fault-free step test" in line

@@ -87,9 +87,8 @@ def simulate(
     vessel: Annotated[
         bool, typer.Option(help="The DP vessel with four thrusters in station keeping.")
     ] = False,
-    weather: Annotated[str, typer.Option(help="With --vessel: calm, moderate or rough.")] = (
-        "moderate"
-    ),
+    weather: Annotated[str | None, typer.Option(
+        help="With --vessel: calm, moderate (default) or rough.")] = None,
     inflow: Annotated[
         str,
         typer.Option(
@@ -131,8 +130,10 @@ def simulate(
     from dpfdi.cli_supervisor import check_fault_times
 
     check_fault_times(fault or [], duration, vessel)
+    if weather is not None and not vessel:
+        raise ConfigError("--weather: only with --vessel (the simulated DP vessel)")
     if vessel:
-        _simulate_vessel(out, duration, seed, fault or [], rate, weather)
+        _simulate_vessel(out, duration, seed, fault or [], rate, weather or "moderate")
         return
     inflow_draw = seed if inflow_seed is None else inflow_seed
     disturbance = _inflow(inflow, current, inflow_peak, inflow_draw)

@@ -396,8 +396,10 @@ def _calibrated(
             )
         except ValueError as error:  # too few blocks of the residual to learn its whitening
             seconds = len(table) / model.sample_rate
-            raise InputDataError(source, f"{seconds:g} s are too short to calibrate the tests "
-                                 f"of {key} ({error}); record a longer step test") from None
+            raise InputDataError(source, f"cannot calibrate the tests of {key} on {seconds:g} s "
+                                 f"({error}; its residual stays correlated over {tau:.0f} "
+                                 "samples): identify on a longer, fault-free step test"
+                                 ) from None
         calibration[key] = PairCalibration(scale, tau, whitener)
     for device in system.instruments:
         twin = system.twins.get(device)

@@ -39,6 +39,7 @@ def supervision_run() -> PlantRun:
 SLOW = (
     "test_run.py",  # dpfdi run as real processes, kill -9 and resume
     "test_cli.py",  # every command as a real process
+    "test_readme.py",  # the README's console examples, in order, as real processes
     "test_hmi.py",  # a browser against a live supervisor
     "test_opcua_live.py",  # an OPC UA server and client
     "test_station_keeping.py",  # hours of the vessel in station keeping

@@ -90,3 +90,12 @@ def test_a_vessels_only_alarm_still_names_its_thruster(tmp_path: Path) -> None:
             opened.append_event(0.0, "state", source, "a valid model is loaded")
     first = lines_of("alarms", "--db", db)[2]
     assert first.split()[:4] == ["1", "high", "unack", "T2.n"]
+
+
+def test_the_isolability_reasons_are_one_line_each() -> None:
+    lines = lines_of("isolability")
+    assert lines[1].split() == ["sensor", "groups", "detectable", "isolable"]
+    reasons = lines[3::2]
+    assert len(reasons) == 7 and all(line.startswith("    ") for line in reasons)
+    assert reasons[-1].strip().startswith("the torque set-point is the command")
+    assert all(len(line) <= 80 for line in [lines[1], *lines[2::2]])

@@ -78,19 +78,15 @@ def fault_line(diagnosis: Diagnosis) -> str | None:
 
 
 def print_isolability(console: Console, report: Sequence[SensorIsolability]) -> None:
-    """Which single sensor faults are detectable and isolable, and why."""
-    table = Table(title="Isolability of single sensor faults")
-    for column in ("sensor", "groups", "detectable", "isolable", "why"):
-        table.add_column(column)
-    for entry in report:
-        table.add_row(
-            entry.sensor, ", ".join(entry.groups) or "—",
-            "yes" if entry.detectable else "[yellow]no[/]",
-            "yes" if entry.isolable else (
-                "[yellow]group only[/]" if entry.group_isolable else "[yellow]no[/]"),
-            entry.reason,
-        )
-    console.print(table)
+    """Which single sensor faults are detectable and isolable, and why (its own line)."""
+    from dpfdi.tables import print_rows
+
+    rows = [[entry.sensor, ", ".join(entry.groups) or "—",
+             "yes" if entry.detectable else "no",
+             "yes" if entry.isolable else ("group only" if entry.group_isolable else "no"),
+             entry.reason] for entry in report]
+    print_rows(console, "Isolability of single sensor faults",
+               ["sensor", "groups", "detectable", "isolable", "why"], rows, below=True)
 
 
 def print_diagnosis(console: Console, diagnosis: Diagnosis) -> None:

@@ -4,9 +4,10 @@ A store with one standing alarm (the paper's ia_r bias) is served on 127.0.0.1, 
 ``dpfdi hmi`` beside the finished run, then by ``dpfdi run --hmi`` from the process that
 supervises the thruster (at 6x real time, committing twice a second); an engineer shelves
 and unshelves the alarm through the station's API, ``CYCLES`` times each, while a second
-browser (Debian's chromium, Playwright) keeps the alarm list open. For every action the time from the request to the second page showing
-the new state is measured. Goal: every one within ``GOAL`` seconds (the page is pushed a
-change by server-sent events within a quarter second and fetches its new part).
+browser (Debian's chromium, Playwright) keeps the alarm list open. For every action the
+time from the request to the second page showing the new state is measured. Goal: every
+one within ``GOAL`` seconds (the page is pushed a change by server-sent events within a
+quarter second and fetches its new part).
 """
 
 from __future__ import annotations

@@ -136,17 +136,43 @@ def recording_table(recording: Recording, config: PlantConfig) -> pd.DataFrame:
         Naming the file (or ``<table>``), the row and the column.
     """
     from dpfdi.sources import read_recording
+    from dpfdi.sources.resample import resample
 
     required = config.columns()
+    form = config.recording
+    name = "<table>" if isinstance(recording, pd.DataFrame) else str(recording)
     if isinstance(recording, pd.DataFrame):
+        if form.time not in recording.columns:  # a table may keep dpfdi's own time column
+            required = ("time", *required[1:])
         missing = [c for c in required if c not in recording.columns]
         if missing:
-            raise InputDataError("<table>", f"missing column {missing[0]!r}; expected the "
+            raise InputDataError(name, f"missing column {missing[0]!r}; expected the "
                                  f"columns {','.join(required)}")
-        table = recording
+        table = recording.rename(columns={form.time: "time"})
     else:
-        table = read_recording(recording, required)
+        table = read_recording(recording, required, delimiter=form.separator,
+                               time_column=form.time, time_format=form.time_format)
+    if form.resample:
+        table = resample(table, config.plant.sample_rate, form.largest_gap, name, form.time)
+    else:
+        _check_uniform(table, name, form.time)
     return config.rename_columns(table)
+
+
+def _check_uniform(table: pd.DataFrame, source: str, time_column: str) -> None:
+    """Refuse irregular sampling, which only ``[recording] resample`` puts on a grid."""
+    import numpy as np
+
+    steps = np.diff(table["time"].to_numpy(float))
+    if len(steps) == 0:
+        return
+    typical = float(np.median(steps))
+    off = np.flatnonzero(np.abs(steps - typical) > 0.1 * typical)
+    if off.size:
+        k = int(off[0])
+        raise InputDataError(source, f"time step {steps[k]:g} s where the recording's is "
+                             f"{typical:g} s; for irregular sampling set [recording] resample "
+                             "= true (and largest_gap)", row=k + 3, column=time_column)
 
 
 def identify(

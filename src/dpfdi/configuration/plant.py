@@ -27,6 +27,7 @@ from dpfdi.configuration.sections import (
     InstrumentSection,
     Location,
     Problems,
+    RecordingSection,
     Section,
     SystemSection,
     TrackingSection,
@@ -72,6 +73,7 @@ class PlantConfig(Section):
     vessel: VesselSection | None = None
     tracking: TrackingSection | None = None
     variables: dict[Identifier, list[str]] = {}
+    recording: RecordingSection = RecordingSection()
 
     @model_validator(mode="after")
     def _references(self) -> PlantConfig:
@@ -209,8 +211,8 @@ class PlantConfig(Section):
         return self.alarms.communication_timeout
 
     def columns(self) -> tuple[str, ...]:
-        """The columns a recording must have, ``time`` first."""
-        return ("time", *(instrument.column for instrument in self.instruments))
+        """The columns a recording must have, the time column first."""
+        return (self.recording.time, *(instrument.column for instrument in self.instruments))
 
     def rename_columns(self, table: pd.DataFrame) -> pd.DataFrame:
         """The recording with its columns renamed to instrument names."""

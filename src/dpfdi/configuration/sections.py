@@ -33,6 +33,7 @@ __all__ = [
     "InstrumentSection",
     "Location",
     "PriorSection",
+    "RecordingSection",
     "PrioritySection",
     "Problems",
     "Section",
@@ -267,6 +268,22 @@ class VesselSection(Section):
         if repeated:
             raise Problems((("thrusters",), f"thruster {repeated[0]!r} is listed twice"))
         return self
+
+
+class RecordingSection(Section):
+    """``[recording]``: how a recording file is written.
+
+    ``separator`` between fields; the ``time`` column in ``seconds`` or as ISO 8601
+    dates and times (``time_format = "iso"``); with ``resample``, samples at irregular
+    times are put on the ``[system] sample_rate`` grid by linear interpolation, and a
+    gap longer than ``largest_gap`` seconds is refused rather than bridged.
+    """
+
+    separator: str = Field(default=",", min_length=1, max_length=1)
+    time: str = Field(default="time", min_length=1)
+    time_format: Literal["seconds", "iso"] = "seconds"
+    resample: bool = False
+    largest_gap: float = Field(default=5.0, gt=0)
 
 
 class TrackingSection(Section):

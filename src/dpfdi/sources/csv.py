@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import csv
 from collections.abc import Sequence
+from datetime import datetime
 from pathlib import Path
 
 import numpy as np
@@ -22,16 +23,26 @@ from dpfdi.sensors.instruments import COLUMNS
 __all__ = ["read_recording", "write_recording"]
 
 
-def read_recording(path: str | Path, required: Sequence[str] = COLUMNS) -> pd.DataFrame:
+def read_recording(
+    path: str | Path,
+    required: Sequence[str] = COLUMNS,
+    *,
+    delimiter: str = ",",
+    time_column: str = "time",
+    time_format: str = "seconds",
+) -> pd.DataFrame:
     """Read a recording and check it: columns present, every cell a finite number,
     time strictly increasing.
 
-    Line numbers in errors count the header as line 1.
+    ``time_column`` holds seconds, or ISO 8601 dates and times with ``time_format``
+    ``"iso"`` (``2024-05-01T12:00:00.5``, one time zone throughout); the table's
+    ``time`` column is then seconds since the first sample. Line numbers in errors
+    count the header as line 1.
     """
     name = str(path)
     try:
         with open(path, encoding="utf-8", newline="") as handle:
-            rows = list(csv.reader(handle))
+            rows = list(csv.reader(handle, delimiter=delimiter))
     except FileNotFoundError:
         raise InputDataError(name, "file not found") from None
     except IsADirectoryError:
@@ -69,6 +80,9 @@ def read_recording(path: str | Path, required: Sequence[str] = COLUMNS) -> pd.Da
     columns: dict[str, object] = {}
     for position, column in enumerate(header):
         cells = [row[position].strip() for row in body]
+        if column == time_column and time_format == "iso":
+            columns["time"] = _iso_seconds(cells, name, column)
+            continue
         values = pd.to_numeric(pd.Series(cells), errors="coerce").to_numpy(float)
         if column in required:
             bad = ~np.isfinite(values)
@@ -84,7 +98,7 @@ def read_recording(path: str | Path, required: Sequence[str] = COLUMNS) -> pd.Da
                 else:
                     reason = f"{cell!r} is not finite, expected a finite number"
                 raise InputDataError(name, reason, row=index + 2, column=column)
-            columns[column] = values
+            columns["time" if column == time_column else column] = values
         else:
             columns[column] = values if np.isfinite(values).all() else pd.Series(cells)
     table = pd.DataFrame(columns)
@@ -96,9 +110,25 @@ def read_recording(path: str | Path, required: Sequence[str] = COLUMNS) -> pd.Da
             name,
             f"time {time[index]:g} does not increase (previous row has {time[index - 1]:g})",
             row=index + 2,
-            column="time",
+            column=time_column,
         )
     return table
+
+
+def _iso_seconds(cells: Sequence[str], name: str, column: str) -> np.ndarray:
+    """ISO 8601 dates and times as seconds since the first."""
+    stamps = []
+    for index, cell in enumerate(cells):
+        try:
+            stamps.append(datetime.fromisoformat(cell))
+        except ValueError:
+            raise InputDataError(name, f"{cell!r} is not an ISO 8601 date and time, e.g. "
+                                 "2024-05-01T12:00:00.5", row=index + 2, column=column) from None
+        if (stamps[-1].tzinfo is None) != (stamps[0].tzinfo is None):
+            raise InputDataError(name, f"{cell!r} mixes times with and without a time zone",
+                                 row=index + 2, column=column)
+    first = stamps[0]
+    return np.array([(stamp - first).total_seconds() for stamp in stamps], dtype=float)
 
 
 def write_recording(table: pd.DataFrame, path: str | Path) -> None:

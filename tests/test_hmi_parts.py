@@ -118,6 +118,7 @@ def test_a_shelf_made_with_no_supervisor_running_ends_by_the_wall_clock(
     with _store_with_alarms(tmp_path / "v.db") as store:
         record_action(store, "shelve", [1], "chief", comment="trial", duration=30.0, live=False)
         assert store.alarm(1).state is AlarmState.SHELVED  # type: ignore[union-attr]
+        assert store.transitions(1)[-1].reason == "shelved until 40 s: trial"
         end = float(store.load_state(IDLE_SHELVES_KEY)["1"])
         assert expire_idle_shelves(store, wall_now=end - 1.0) == []
         [returned] = expire_idle_shelves(store, wall_now=end)

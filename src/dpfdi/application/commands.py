@@ -109,7 +109,12 @@ def record_action(
         for alarm_id in dict.fromkeys(alarm_ids):
             alarm = alarms[alarm_id]
             changed = _apply(manager, action, alarm_id, operator, now, comment, duration, wall)
-            changed = [dataclasses.replace(t, wall_time=wall) for t in changed]
+            # the operator's reason goes into the alarm's history (an acknowledgment's
+            # comment is its reason already)
+            noted = action != "acknowledge" and comment.strip()
+            changed = [dataclasses.replace(t, wall_time=wall,
+                                           reason=f"{t.reason}: {comment.strip()}" if noted
+                                           else t.reason) for t in changed]
             transitions += changed
             queue.append({"action": action, "alarm_id": alarm_id, "operator": operator,
                           "comment": comment, "duration": duration, "at": clock.time(),

@@ -9,6 +9,7 @@ residual spread.
 from __future__ import annotations
 
 import json
+from collections.abc import Mapping
 from dataclasses import dataclass, field, replace
 from itertools import combinations
 from pathlib import Path
@@ -338,12 +339,13 @@ def _first_group_of_each_function(system: System) -> list[Group]:
 
 
 def _stacked_equations(
-    table: pd.DataFrame, system: System, groups: list[Group], smoother: GaussianSmoother
+    table: pd.DataFrame | Mapping[str, Any], system: System, groups: list[Group],
+    smoother: GaussianSmoother,
 ) -> tuple[FloatArray, FloatArray, FloatArray | None]:
     """``X·theta = y`` with one block of rows per function compared with the first."""
     from dpfdi.redundancy.groups import group_inputs
 
-    samples = len(table)
+    samples = len(table["time"])  # a table, or its columns by name
     inside = slice(smoother.margin, samples - smoother.margin)
     count = len(system.parameter_names)
 

@@ -8,10 +8,11 @@ learns them frame by frame.
 from __future__ import annotations
 
 import math
-from typing import Any
+from collections.abc import Mapping
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
-import pandas as pd
+from numpy.typing import NDArray
 
 from dpfdi.errors import ConfigError, InputDataError
 from dpfdi.identify.model import (
@@ -21,6 +22,11 @@ from dpfdi.identify.model import (
 )
 from dpfdi.identify.recursive import RecursiveLeastSquares
 from dpfdi.redundancy.system import System
+
+if TYPE_CHECKING:
+    import pandas as pd
+
+FloatArray = NDArray[np.float64]
 
 __all__ = ["OnlineIdentifier"]
 
@@ -65,7 +71,8 @@ class OnlineIdentifier:
         self.estimator = RecursiveLeastSquares.from_model(
             model, twins=bool(self._twins), correlation_time=self._correlation_time(), **options
         )
-        self._tail = pd.DataFrame({column: np.zeros(0) for column in self._columns})
+        #: The samples kept for the next chunk, by column (arrays: no table per chunk).
+        self._tail: dict[str, FloatArray] = {column: np.zeros(0) for column in self._columns}
         self._time = math.nan
 
     @property
@@ -82,20 +89,22 @@ class OnlineIdentifier:
         """The initial model with the current parameters and covariance."""
         return self.estimator.as_model(self.model)
 
-    def update(self, chunk: pd.DataFrame, source: str = "<chunk>") -> None:
-        """Learn from the next chunk of samples."""
-        missing = [c for c in self._columns if c not in chunk.columns]
+    def update(
+        self, chunk: pd.DataFrame | Mapping[str, Any], source: str = "<chunk>"
+    ) -> None:
+        """Learn from the next chunk of samples (a table, or its columns by name)."""
+        missing = [c for c in self._columns if c not in chunk]
         if missing:
             raise InputDataError(source, f"missing columns {', '.join(missing)}")
-        new = chunk[self._columns].astype(float)
-        buffer = pd.concat([self._tail, new], ignore_index=True) if len(self._tail) else new
-        buffer = buffer.reset_index(drop=True)
+        buffer = {c: np.concatenate([self._tail[c], np.asarray(chunk[c], dtype=float)])
+                  for c in self._columns}
         margin = self._smoother.margin
-        used = (len(buffer) - 2 * margin) // self.frame_samples * self.frame_samples
+        size = len(buffer["time"])
+        used = (size - 2 * margin) // self.frame_samples * self.frame_samples
         if used < 1:
             self._tail = buffer
             return
-        window = buffer.iloc[: used + 2 * margin].reset_index(drop=True)
+        window = {c: values[: used + 2 * margin] for c, values in buffer.items()}
         blocks, count = len(self._groups) - 1, len(self.system.parameter_names)
         sets = []
         for groups in [self._groups, self._twins] if self._twins else [self._groups]:
@@ -107,8 +116,8 @@ class OnlineIdentifier:
                 part[:, rows].reshape(-1, *part.shape[2:]) for pair in sets for part in pair
             ]
             self.estimator.update(*equations, series=blocks)
-        self._time = float(window["time"].iloc[margin + used - 1])
-        self._tail = buffer.iloc[used:].reset_index(drop=True)
+        self._time = float(window["time"][margin + used - 1])
+        self._tail = {c: values[used:] for c, values in buffer.items()}
 
     def state(self) -> dict[str, Any]:
         """The estimator's memory and the samples kept for the next chunk, JSON-ready."""
@@ -119,10 +128,10 @@ class OnlineIdentifier:
     def restore(self, state: dict[str, Any]) -> None:
         """Resume from :meth:`state`."""
         self.estimator.restore(state["estimator"])
-        self._tail = pd.DataFrame({
+        self._tail = {
             c: np.array([math.nan if v is None else v for v in state["tail"][c]], dtype=float)
             for c in self._columns
-        })
+        }
         self._time = math.nan if state["time"] is None else float(state["time"])
 
     def _correlation_time(self) -> float:

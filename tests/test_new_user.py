@@ -95,6 +95,8 @@ def test_a_new_run_keeps_the_first_runs_records_and_reads_every_row(
         events = [e.message for e in store.events()]
         assert store.load_state("run")["number"] == 2
     assert len(events) > len(first) and all(message in events for message in first)
+    assert any(m.startswith("run 2 begins: the historian keeps one sample per signal and time")
+               for m in events)
 
 
 def test_resume_continues_with_a_different_source(files: dict[str, Path], tmp_path: Path) -> None:

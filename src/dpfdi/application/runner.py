@@ -79,6 +79,7 @@ def run(
     """
     saved = store.load_state(CHECKPOINT_KEY)
     recorded = store.load_state(RUN_KEY)
+    notice: str | None = None
     number = int(recorded["number"]) if recorded else 1
     if identity is not None:
         continues = check_continuation(store.path, recorded["identity"] if recorded else None,
@@ -87,6 +88,10 @@ def run(
             number = number + 1 if recorded else 2
             saved = None
             _carry_alarms(store, supervisor)
+            if store.has_signals():
+                notice = (f"run {number} begins: the historian keeps one sample per signal and "
+                          "time, so the earlier run's samples at the times this run records are "
+                          "replaced; its events, alarms and verdicts are kept")
         store.save_state(RUN_KEY, {"number": number, "identity": dict(identity)})
     prefix = f"run{number}/" if number > 1 else ""
     position = 0
@@ -114,6 +119,9 @@ def run(
     for count, sample in enumerate(samples(), start=1):
         if count <= position:
             continue
+        if notice is not None:
+            supervisor.emit(sample.time, "warning", notice)
+            notice = None
         if speed is not None:
             first_time = sample.time if first_time is None else first_time
             due = started + (sample.time - first_time) / speed

@@ -321,6 +321,10 @@ class Store:
                 "VALUES (?, ?, ?, ?, ?, ?)", samples)
         return len(samples)
 
+    def has_signals(self) -> bool:
+        """Whether the historian holds any sample."""
+        return self._connection.execute("SELECT 1 FROM signals LIMIT 1").fetchone() is not None
+
     def signals(
         self, source: str | None = None, variable: str | None = None,
         start: float | None = None, end: float | None = None,

@@ -20,6 +20,7 @@ so that a drifting sensor is neither learnt nor reported as a plant change.
 from __future__ import annotations
 
 import math
+from collections.abc import Mapping
 from dataclasses import dataclass, replace
 from typing import Any
 
@@ -215,7 +216,7 @@ class ProcessChangeDetector:
         return self._change
 
     def update(
-        self, chunk: pd.DataFrame, *, sensor_fault_suspected: bool = False
+        self, chunk: pd.DataFrame | Mapping[str, Any], *, sensor_fault_suspected: bool = False
     ) -> ProcessChange | None:
         """Learn the next chunk (unless a sensor fault is suspected) and test for a change."""
         if sensor_fault_suspected:

@@ -25,7 +25,6 @@ from dataclasses import dataclass, replace
 from typing import Any
 
 import numpy as np
-import pandas as pd
 
 from dpfdi.errors import ConfigError
 from dpfdi.identify.model import IdentifiedModel
@@ -132,8 +131,10 @@ class Tracker:
         self._suspected |= suspected
         if len(self._rows) < self.chunk_samples:
             return None
-        chunk = pd.DataFrame([v for _, v in self._rows], columns=list(self.columns[1:]))
-        chunk.insert(0, "time", [t for t, _ in self._rows])
+        # The chunk's columns by name (no table: the identification reads arrays).
+        table = np.array([v for _, v in self._rows], dtype=float).reshape(len(self._rows), -1)
+        chunk = {"time": np.array([t for t, _ in self._rows], dtype=float),
+                 **{c: table[:, k] for k, c in enumerate(self.columns[1:])}}
         frozen = self._suspected and not self.adapting
         self._rows, self._suspected = [], False
         change = self.detector.update(chunk, sensor_fault_suspected=frozen)

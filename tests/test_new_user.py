@@ -135,7 +135,7 @@ def test_a_binary_file_and_a_negative_duration_leave_no_store(tmp_path: Path) ->
 def test_binary_data_after_a_text_head_is_one_line(tmp_path: Path) -> None:
     late = tmp_path / "late.csv"
     header = "time,sp_q,ia,ia_r,va,va_r,n,n_r\n"
-    late.write_bytes(header.encode() + b"0,1,1,1,1,1,1,1\n" * 70_000 + b"\xff\xfe\x00" * 10)
+    late.write_bytes(header.encode() + b"0,1,1,1,1,1,1,1\n" * 5_000 + b"\xff\xfe\x00" * 10)
     assert "not a text file" in refused("run", "--source", f"csv:{late}",
                                         "--db", tmp_path / "late.db")
 

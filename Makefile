@@ -44,7 +44,8 @@ $(BENCH_STAMP): $(BIN)/python pyproject.toml
 	touch $@ $(TEST_STAMP) $(STAMP)
 
 bench: $(BENCH_STAMP) $(CHROMIUM)
-	@for f in benchmarks/*.py; do echo "== $$f"; $(BIN)/python $$f || exit 1; done
+	@status=0; for f in benchmarks/*.py; do echo "== $$f"; $(BIN)/python $$f || status=1; done; \
+	exit $$status
 
 clean:
 	rm -rf $(VENV) build *.egg-info src/*.egg-info

@@ -99,3 +99,16 @@ def test_the_isolability_reasons_are_one_line_each() -> None:
     assert len(reasons) == 7 and all(line.startswith("    ") for line in reasons)
     assert reasons[-1].strip().startswith("the torque set-point is the command")
     assert all(len(line) <= 80 for line in [lines[1], *lines[2::2]])
+
+
+def test_the_verdicts_times_are_not_broken_across_lines(tmp_path: Path) -> None:
+    step, model, run = tmp_path / "step.csv", tmp_path / "model.json", tmp_path / "run.csv"
+    assert runner.invoke(app, ["simulate", "--out", str(step), "--seed", "1"]).exit_code == 0
+    assert runner.invoke(app, ["identify", str(step), "--out", str(model)]).exit_code == 0
+    assert runner.invoke(app, ["simulate", "--out", str(run), "--duration", "200", "--seed", "2",
+                               "--fault", "ia_r:bias=200@120"]).exit_code == 0
+    lines = lines_of("diagnose", run, "--model", model)
+    times = next(line for line in lines if line.startswith("detected at"))
+    assert times.startswith("detected at t = 120.") and times.endswith(" s")
+    assert ", isolated at t = " in times
+    assert "status: isolated — faulty group MVa', faulty device ia_r" in lines

@@ -95,12 +95,13 @@ def print_diagnosis(console: Console, diagnosis: Diagnosis) -> None:
     if diagnosis.status == "healthy":
         console.print("[green]status: healthy[/] — " + diagnosis.explanation)
         return
-    console.print(f"detected at t = {diagnosis.detected_at:.1f} s")
+    isolated = "" if diagnosis.isolated_at is None else (
+        f", isolated at t = {diagnosis.isolated_at:.1f} s")
+    console.print(f"detected at t = {diagnosis.detected_at:.1f} s{isolated}")
     if diagnosis.status == "isolated":
         console.print(
             f"[bold red]status: isolated[/] — faulty group {diagnosis.faulty_group}, "
-            f"faulty device [bold]{diagnosis.faulty_device}[/] (isolated at t = "
-            f"{diagnosis.isolated_at:.1f} s)"
+            f"faulty device [bold]{diagnosis.faulty_device}[/]"
         )
         line = fault_line(diagnosis)
         if line:

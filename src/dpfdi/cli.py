@@ -21,6 +21,7 @@ from dpfdi.cli_hmi import register as register_hmi
 from dpfdi.cli_plot import register as register_plot
 from dpfdi.cli_supervisor import register as register_supervisor
 from dpfdi.errors import ConfigError, DpfdiError, write_error
+from dpfdi.opcua.cli import register as register_opcua
 
 if TYPE_CHECKING:
     from dpfdi.plant.inflow import Inflow
@@ -325,6 +326,7 @@ def isolability(
 
 register_supervisor(app, _user_errors)
 register_plot(app, _user_errors)
+register_opcua(app, _user_errors)
 register_hmi(app, _user_errors)
 app.add_typer(config_app, name="config")
 

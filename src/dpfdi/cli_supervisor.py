@@ -133,6 +133,14 @@ def register(app: typer.Typer, user_errors: Callable[[Any], Any]) -> None:
             Supervisor.from_config(plant, models.get(""), confirmation_time=confirmation,
                                    tracking=tracking)
         )
+        if source.startswith("opcua:"):
+            from dpfdi.opcua.cli import run_opcua
+
+            line = run_opcua(source, supervisor, plant, names, db, config, publish,
+                             live_duration, json_events)
+            if not json_events:
+                console.print(line, soft_wrap=True, highlight=False)
+            return
         simulated = (vessel_samples(duration, seed, fault or [], weather) if vessel
                      else _simulated("", duration, seed, fault or []))
         raw = open_source(source, list(columns), simulated)
@@ -147,14 +155,6 @@ def register(app: typer.Typer, user_errors: Callable[[Any], Any]) -> None:
                 sys.stdout.write(json.dumps(event.to_dict()) + "\n")
                 sys.stdout.flush()
 
-        if source.startswith("opcua:"):
-            from dpfdi.opcua.cli import run_opcua
-
-            line = run_opcua(source, supervisor, plant, names, db, config, publish,
-                             live_duration, show)
-            if not json_events:
-                console.print(line, soft_wrap=True, highlight=False)
-            return
         from dpfdi.application.provenance import run_identity, source_identity
 
         identity = run_identity(source_identity(source, chosen["simulation"]), names, config,

@@ -16,6 +16,7 @@ import pandas as pd
 from pydantic import Field, ValidationError, model_validator
 
 from dpfdi.configuration.messages import toml_message, validation_message
+from dpfdi.configuration.opcua import OpcUaSection
 from dpfdi.configuration.sections import (
     IDENTIFIER,
     SIMULATORS,
@@ -74,6 +75,7 @@ class PlantConfig(Section):
     tracking: TrackingSection | None = None
     variables: dict[Identifier, list[str]] = {}
     recording: RecordingSection = RecordingSection()
+    opcua: OpcUaSection | None = None
 
     @model_validator(mode="after")
     def _references(self) -> PlantConfig:

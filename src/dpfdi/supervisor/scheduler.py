@@ -308,13 +308,13 @@ class Supervisor:
         if self.monitor is None:  # re-adapting the model: no tests, no validated signals
             self.latest = []
             return
-        unhealthy = {d for d, _ in self.substitutions}
+        isolated = {d for d, _ in self.substitutions}
         if self.fault_device is not None:
-            unhealthy.add(self.fault_device)
-        unhealthy |= set(self.monitor.out_of_range)
+            isolated.add(self.fault_device)
+        unhealthy = isolated | set(self.monitor.out_of_range)
         self.latest = validate(time, self.system.variables, reading, unhealthy,
                                self.phase is Phase.FAULT_DETECTED,
-                               self.model.virtual if self.model else {})
+                               self.model.virtual if self.model else {}, isolated=isolated)
 
     def _track(self, time: float, reading: Mapping[str, float]) -> None:
         assert self.tracker is not None

@@ -2,9 +2,10 @@
 
 From the healthy instruments of the variable (their mean), or — when none is
 healthy — from the other variables through the identified virtual sensor, with a
-quality flag: ``good`` (two or more healthy instruments and no fault pending),
-``uncertain`` (a single healthy instrument, a fault detected but not yet
-isolated, or the virtual sensor), ``bad`` (no value).
+quality flag: ``good`` (two or more healthy instruments and no fault pending, or
+one healthy instrument whose twins are all isolated as faulty: the model
+functions still check it), ``uncertain`` (a single healthy instrument otherwise,
+a fault detected but not yet isolated, or the virtual sensor), ``bad`` (no value).
 """
 
 from __future__ import annotations
@@ -37,14 +38,20 @@ def validate(
     unhealthy: Collection[str],
     pending: bool,
     virtual: Mapping[str, VirtualSensor],
+    isolated: Collection[str] = (),
 ) -> list[ValidatedSignal]:
     """Validated value of every variable from one sample.
+
+    ``isolated``: the instruments isolated as faulty (a subset of ``unhealthy``).
 
     >>> variables = {"speed": ("n", "n_r")}
     >>> [s.quality for s in validate(0.0, variables, {"n": 1.0, "n_r": 1.02}, (), False, {})]
     ['good']
     >>> validate(0.0, variables, {"n": 1.0, "n_r": 1.02}, ("n_r",), False, {})[0].origin
     'n'
+    >>> [(s.origin, s.quality) for s in validate(
+    ...     0.0, variables, {"n": 1.0, "n_r": 1.02}, ("n",), False, {}, isolated=("n",))]
+    [('n_r', 'good')]
     """
     signals: dict[str, ValidatedSignal] = {}
     missing = []
@@ -56,7 +63,9 @@ def validate(
             missing.append(name)
             continue
         value = sum(reading[s] for s in healthy) / len(healthy)
-        quality = Quality.GOOD if len(healthy) >= 2 and not pending else Quality.UNCERTAIN
+        checked = len(healthy) >= 2 or all(
+            s in isolated for s in sensors if s not in healthy)
+        quality = Quality.GOOD if checked and not pending else Quality.UNCERTAIN
         signals[name] = ValidatedSignal(time, name, value, quality, "+".join(healthy))
     for name in missing:
         sensor = virtual.get(name)

@@ -1,0 +1,117 @@
+"""Command-line edges of the OPC UA package: ``dpfdi sim-server`` and the live ``run``.
+
+Registered on the main application by :func:`register`; ``dpfdi run`` hands an
+``opcua:`` source to :func:`run_opcua`.
+"""
+
+from __future__ import annotations
+
+import sys
+from collections.abc import Callable
+from pathlib import Path
+from typing import Annotated, Any
+
+import typer
+
+from dpfdi.errors import ConfigError
+
+__all__ = ["register", "run_opcua"]
+
+
+def _quiet() -> None:
+    """asyncua's own warnings stay out of the command's output (errors still show)."""
+    import logging
+
+    logging.getLogger("asyncua").setLevel(logging.ERROR)
+
+
+def register(app: typer.Typer, user_errors: Callable[[Any], Any]) -> None:
+    """Add ``sim-server`` to ``app``."""
+
+    @app.command("sim-server")
+    @user_errors
+    def sim_server(
+        vessel: Annotated[bool, typer.Option(
+            help="Serve the DP vessel's four thrusters (the only simulation served).")] = False,
+        endpoint: Annotated[str, typer.Option(
+            help="opc.tcp://HOST:PORT to listen on (port 0: any free port).")] = (
+            "opc.tcp://127.0.0.1:4840"),
+        weather: Annotated[str, typer.Option(help="calm, moderate or rough.")] = "moderate",
+        speed: Annotated[float, typer.Option(help="Times real time (1: real time).")] = 1.0,
+        duration: Annotated[float, typer.Option(help="Simulated time served [s].")] = 3600.0,
+        seed: Annotated[int, typer.Option(help="Seed of the weather and the noise.")] = 0,
+        fault: Annotated[list[str] | None, typer.Option(
+            help="Fault from the start, T2.n:bias=0.05@600, repeatable.")] = None,
+        certificate: Annotated[Path | None, typer.Option(
+            help="Server certificate (DER or PEM): offers Basic256Sha256.")] = None,
+        private_key: Annotated[Path | None, typer.Option(help="Its private key (PEM).")] = None,
+        unencrypted: Annotated[bool, typer.Option(
+            help="Also accept connections without security.")] = False,
+        users: Annotated[Path | None, typer.Option(
+            help="File of name:password lines; without it, anonymous sessions.")] = None,
+        thrusters: Annotated[str | None, typer.Option(
+            help="Serve only these thrusters, e.g. T1,T2 (default: all four).")] = None,
+        wait_for_client: Annotated[bool, typer.Option(
+            help="Start the simulated time when a client first subscribes.")] = False,
+    ) -> None:
+        """Serve the simulated vessel's instruments over OPC UA.
+
+        Every instrument of every thruster is a variable ``ns=2;s=T1.ia`` with its
+        SourceTimestamp, StatusCode and engineering units; the ``Vessel`` object's
+        methods ``InjectFault("T2.n:bias=0.05")`` and ``ClearFault("T2.n")`` change
+        the readings while it runs.
+        """
+        import asyncio
+
+        from dpfdi.opcua.security import read_users
+        from dpfdi.opcua.simserver import SimulatedVessel, serve_vessel
+
+        _quiet()
+        if not vessel:
+            raise ConfigError("sim-server: give --vessel (the DP vessel's four thrusters)")
+        if not endpoint.startswith("opc.tcp://"):
+            raise ConfigError(f"--endpoint {endpoint!r}: expected opc.tcp://HOST:PORT")
+        names = tuple(n.strip() for n in thrusters.split(",") if n.strip()) if thrusters else None
+        simulated = SimulatedVessel(duration, weather, seed, fault or [], names)
+        accounts = read_users(users) if users is not None else None
+
+        def ready(url: str) -> None:
+            sys.stdout.write(f"serving the simulated vessel on {url} at {speed:g}x real time\n")
+            sys.stdout.flush()
+
+        asyncio.run(serve_vessel(simulated, endpoint, speed=speed, certificate=certificate,
+                                 private_key=private_key, unencrypted=unencrypted,
+                                 users=accounts, on_ready=ready,
+                                 wait_for_client=wait_for_client))
+
+
+def run_opcua(
+    source: str, supervisor: Any, plant: Any, names: tuple[str, ...], db: Path,
+    config: Path | None, publish: str | None, duration: float | None, json_events: bool,
+) -> str:
+    """``dpfdi run --source opcua:URL``: supervise live; the summary line.
+
+    ``json_events``: print each event as JSON when it is recorded.
+    """
+    import json
+
+    from dpfdi.opcua.live import run_live
+
+    def on_event(event: Any) -> None:
+        if json_events:
+            sys.stdout.write(json.dumps(event.to_dict()) + "\n")
+            sys.stdout.flush()
+
+    _quiet()
+    url = source.removeprefix("opcua:")
+    where = str(config) if config is not None else "the default configuration"
+
+    def ready(published: str | None) -> None:
+        line = f"supervising {url}" + (f", publishing on {published}" if published else "")
+        sys.stdout.write(line + "\n")
+        sys.stdout.flush()
+
+    summary = run_live(url, supervisor, plant, names, db, where=where, publish=publish,
+                       duration=duration, on_event=on_event, on_ready=ready)
+    return (f"{summary.samples} live samples, {summary.events} events, "
+            f"{summary.connections} connections; store {db}")

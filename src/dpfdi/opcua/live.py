@@ -1,0 +1,325 @@
+"""The live loop: OPC UA readings → aligned samples → supervisor → store and publisher.
+
+Time: the supervisor's clock is the readings' SourceTimestamp less a base kept in
+the store (the first sample's second), so events read ``t = 812.3 s`` from the
+start of the live record and a restart continues the same clock. A source whose
+clock steps back (a restarted PLC or simulator) is re-based so that the
+supervisor's time goes on increasing, by the wall-clock time that passed, and a
+warning says so.
+
+Record: every sample that produced events is committed at once, with a
+checkpoint of the whole supervisor in the same transaction
+(:func:`dpfdi.application.runner` semantics), and at least every
+``checkpoint_period`` seconds otherwise; so ``kill -9`` loses no event or alarm
+change that was published, and a restart resumes from the last checkpoint with
+the live readings of now. No reading for the communication timeout (wall clock)
+raises the communication-loss alarm — never a sensor verdict — and the first
+sample after it clears the alarm and sends the scheduler back to the safe check.
+"""
+
+from __future__ import annotations
+
+import asyncio
+import math
+import signal
+import time as clock
+from collections.abc import Callable, Mapping
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+from dpfdi.errors import ConfigError
+from dpfdi.opcua.align import Aligner, Reading
+from dpfdi.store.sqlite import Store, StoreError
+from dpfdi.supervisor.events import Event
+
+__all__ = ["LIVE_KEY", "LiveLoop", "LiveSummary", "instrument_nodes", "run_live"]
+
+#: Store state of the live loop: the clock's base and the source.
+LIVE_KEY = "opcua-live"
+
+
+@dataclass(frozen=True)
+class LiveSummary:
+    """What a live run did."""
+
+    samples: int
+    events: int
+    connections: int
+    rebased: int
+
+
+def instrument_nodes(plant: Any, names: tuple[str, ...], where: str) -> dict[str, str]:
+    """Instrument (``T1.ia``, or ``ia`` for one system) → NodeId or browse path."""
+    section = plant.opcua
+    if section is None:
+        raise ConfigError(f"{where}: an opcua: source needs an [opcua] table (node_template "
+                          "or nodes, security, credentials)")
+    nodes: dict[str, str] = {}
+    for thruster in names or (None,):
+        for instrument in plant.instruments:
+            key = f"{thruster}.{instrument.name}" if thruster else instrument.name
+            node = section.node(thruster, instrument.name, instrument.column)
+            if node is None:
+                raise ConfigError(f"{where}: opcua: instrument {key} has no node; add "
+                                  f'nodes."{key}" = "ns=2;s=..." or a node_template')
+            nodes[key] = node
+    return nodes
+
+
+def _members(supervisor: Any) -> dict[str, Any]:
+    members = getattr(supervisor, "supervisors", None)
+    return dict(members) if members is not None else {supervisor.options.source: supervisor}
+
+
+class LiveLoop:
+    """Feeds aligned samples to the supervisor and keeps the store and publisher current."""
+
+    def __init__(
+        self,
+        supervisor: Any,
+        store: Store,
+        *,
+        period: float,
+        staleness: float,
+        instruments: list[str],
+        publisher: Any = None,
+        on_event: Callable[[Event], None] | None = None,
+        checkpoint_period: float = 10.0,
+        historian_period: float = 1.0,
+    ) -> None:
+        self.supervisor = supervisor
+        self.store = store
+        self.period = period
+        self.aligner = Aligner(instruments, period, staleness)
+        self.publisher = publisher
+        self.on_event = on_event
+        self.checkpoint_period = checkpoint_period
+        self.historian_period = historian_period
+        self.members = _members(supervisor)
+        self.samples = 0
+        self.events = 0
+        self.connections = 0
+        self.rebased = 0
+        self.base: float | None = None
+        self.last_arrival = clock.monotonic()
+        self.last_commit = -math.inf
+        self.last_record = -math.inf
+        self.commit_soon = False
+        self.latencies: list[float] = []
+        self._signals: list[tuple[Any, ...]] = []
+        self._written: list[Event] = []
+        self._queue: asyncio.Queue[list[tuple[float, dict[str, float]]]] = asyncio.Queue()
+        self._restore()
+
+    def _restore(self) -> None:
+        from dpfdi.application.runner import CHECKPOINT_KEY
+        from dpfdi.supervisor.checkpoint import restore_supervisor
+
+        saved = self.store.load_state(CHECKPOINT_KEY)
+        live = self.store.load_state(LIVE_KEY)
+        if saved is None:
+            return
+        if live is None:
+            raise StoreError(f"{self.store.path} holds the record of a replay, not of a live "
+                             "source: give another --db")
+        fleet = hasattr(self.supervisor, "supervisors")
+        if fleet != ("thrusters" in saved["supervisor"]):
+            raise StoreError(f"{self.store.path} holds the run of another kind of plant than "
+                             "this one (a vessel's thrusters or one system): give another --db")
+        if fleet:
+            self.supervisor.restore(saved["supervisor"])
+        else:
+            restore_supervisor(self.supervisor, saved["supervisor"])
+        self.members = _members(self.supervisor)
+        self.base = float(live["base"])
+        self.samples = int(saved.get("position", 0))
+        last = saved.get("last_record")
+        self.last_record = -math.inf if last is None else float(last)
+
+    # -- input -------------------------------------------------------------------------
+    def readings(self, batch: list[Reading]) -> None:
+        """Readings of one publish response (the source's callback)."""
+        samples = self.aligner.push(batch)
+        if samples:
+            self._queue.put_nowait(samples)
+
+    def link(self, up: bool) -> None:
+        """The source's link came up or went down."""
+        self.aligner.reset()
+        if up:
+            self.connections += 1
+
+    async def consume(self, stop: asyncio.Event) -> None:
+        """Process the aligned samples until ``stop``."""
+        while not stop.is_set():
+            try:
+                samples = await asyncio.wait_for(self._queue.get(), timeout=0.25)
+            except TimeoutError:
+                await self._silence()
+                continue
+            for stamp, values in samples:
+                await self.sample(stamp, values)
+                await asyncio.sleep(0)  # a backlog must not starve the OPC UA sessions
+
+    async def sample(self, stamp: float, values: Mapping[str, float]) -> None:
+        """One aligned sample at source time ``stamp`` [s since the epoch]."""
+        from dpfdi.supervisor.historian import historian_rows
+
+        supervisor = self.supervisor
+        now = clock.monotonic()
+        if supervisor.last_time is None and all(math.isnan(v) for v in values.values()):
+            return  # the record starts with the first reading (not a server still waiting)
+        if self.base is None:
+            self.base = math.floor(stamp)
+        time = round(stamp - self.base, 6)
+        last = supervisor.last_time
+        if last is not None and time <= last:
+            steps = max(1, round((now - self.last_arrival) / self.period))
+            time = round(last + steps * self.period, 6)
+            self.base = stamp - time
+            self.rebased += 1
+            supervisor.emit(time, "warning", "the source's clock stepped back (restarted?): "
+                            "the supervisor's time goes on from its last sample")
+        self.last_arrival = now
+        # In a worker thread: an isolation's computation must not stall the OPC UA sessions.
+        await asyncio.to_thread(supervisor.step, time, dict(values))
+        self.samples += 1
+        if time - self.last_record >= self.historian_period - 1e-9:
+            self.last_record = time
+            self._signals.extend(
+                (s.time, supervisor.options.source, s.variable, s.value, s.quality, s.origin)
+                for s in supervisor.latest)
+            self._signals.extend(historian_rows(supervisor))
+        events = supervisor.drain()
+        if self.publisher is not None:
+            await self.publisher.sample(stamp, self.members)
+            self.latencies.append(clock.time() - stamp)
+        if events or self.commit_soon or time - self.last_commit >= self.checkpoint_period:
+            await self.commit(events)
+
+    async def _silence(self) -> None:
+        """No sample: check the communication timeout on the wall clock."""
+        last = self.supervisor.last_time
+        if last is None:
+            return
+        self.supervisor.tick(last + (clock.monotonic() - self.last_arrival))
+        events = self.supervisor.drain()
+        if events or self.commit_soon:
+            await self.commit(events)
+
+    async def commit(self, events: list[Event]) -> None:
+        """Write the events, alarms, signals and a checkpoint; then publish them."""
+        from dpfdi.application import runner
+
+        self._written = []
+        with self.store.transaction():
+            self.store.save_state(LIVE_KEY, {"base": self.base})
+            self.events += runner._commit(self.store, self.supervisor, events, self._signals,
+                                          self.samples, self.last_record, self._wrote)
+        self._signals = []
+        self.commit_soon = False
+        last = self.supervisor.last_time
+        self.last_commit = last if last is not None else self.last_commit
+        if self.publisher is not None:
+            await self.publisher.events(self._written, self.supervisor.alarms.alarms(),
+                                        self.base or 0.0)
+
+    def _wrote(self, event: Event) -> None:
+        self._written.append(event)
+        if self.on_event is not None:
+            self.on_event(event)
+
+    def acknowledge(self, alarm_id: int, operator: str, comment: str) -> Any:
+        """An acknowledgment from an OPC UA client: recorded as ``dpfdi ack`` records it."""
+        from dpfdi.application.acknowledge import acknowledge
+
+        acknowledge(Path(self.store.path), alarm_id, operator, comment)
+        self.commit_soon = True
+        return self.store.alarm(alarm_id)
+
+
+def run_live(
+    url: str,
+    supervisor: Any,
+    plant: Any,
+    names: tuple[str, ...],
+    db: Path,
+    *,
+    where: str,
+    publish: str | None = None,
+    duration: float | None = None,
+    on_event: Callable[[Event], None] | None = None,
+    on_ready: Callable[[str | None], None] | None = None,
+    checkpoint_period: float = 10.0,
+) -> LiveSummary:
+    """Supervise the OPC UA server at ``url`` until stopped (SIGTERM, SIGINT) or for
+    ``duration`` seconds; publish at ``publish`` if given."""
+    nodes = instrument_nodes(plant, names, where)
+    section = plant.opcua
+    if publish is not None and not publish.startswith("opc.tcp://"):
+        raise ConfigError(f"--publish {publish!r}: expected opc.tcp://HOST:PORT")
+    if not url.startswith("opc.tcp://"):
+        raise ConfigError(f"--source opcua:{url}: expected opcua:opc.tcp://HOST:PORT")
+    users = None
+    if section.publish_users is not None:
+        from dpfdi.opcua.security import read_users
+
+        users = read_users(section.publish_users)
+    return asyncio.run(_live(url, supervisor, plant, nodes, db, where, publish, duration,
+                             on_event, on_ready, checkpoint_period, users))
+
+
+async def _live(
+    url: str, supervisor: Any, plant: Any, nodes: dict[str, str], db: Path, where: str,
+    publish: str | None, duration: float | None, on_event: Callable[[Event], None] | None,
+    on_ready: Callable[[str | None], None] | None, checkpoint_period: float,
+    users: dict[str, str] | None,
+) -> LiveSummary:
+    from dpfdi.opcua.publisher import Publisher
+    from dpfdi.opcua.source import OpcUaSource
+
+    section = plant.opcua
+    period = 1.0 / plant.plant.sample_rate
+    stop = asyncio.Event()
+    loop = asyncio.get_running_loop()
+    for number in (signal.SIGTERM, signal.SIGINT):
+        loop.add_signal_handler(number, stop.set)
+    with Store(db) as store:
+        live = LiveLoop(supervisor, store, period=period, staleness=section.staleness,
+                        instruments=list(nodes), on_event=on_event,
+                        checkpoint_period=checkpoint_period)
+        publisher = None
+        if publish is not None:
+            members = live.members
+            publisher = Publisher(
+                publish,
+                {name: tuple(member.system.variables) for name, member in members.items()},
+                [group.name for group in next(iter(members.values())).system.groups],
+                live.acknowledge,
+                certificate=section.certificate, private_key=section.private_key,
+                unencrypted=section.security_policy == "None", users=users)
+            live.publisher = publisher
+            await publisher.start()
+            await publisher.events([], supervisor.alarms.alarms(), live.base or 0.0)
+        if on_ready is not None:
+            on_ready(publisher.url if publisher is not None else None)
+        source = OpcUaSource(url, section, nodes, period, where, live.readings, live.link)
+        tasks = [asyncio.create_task(source.run(stop)), asyncio.create_task(live.consume(stop))]
+        if duration is not None:
+            loop.call_later(duration, stop.set)
+        try:
+            done, _ = await asyncio.wait(
+                [*tasks, asyncio.create_task(stop.wait())], return_when=asyncio.FIRST_COMPLETED)
+            for task in done:
+                if task in tasks and task.exception() is not None:
+                    raise task.exception()  # type: ignore[misc]
+        finally:
+            stop.set()
+            for task in tasks:
+                task.cancel()
+            await asyncio.gather(*tasks, return_exceptions=True)
+            await live.commit(supervisor.drain())
+            if publisher is not None:
+                await publisher.stop()
+    return LiveSummary(live.samples, live.events, live.connections, live.rebased)

@@ -139,21 +139,25 @@ def _dpfdi_alarms(db: Path) -> list[dict[str, Any]]:
 
 
 @pytest.fixture(scope="module")
-def live(files: dict[str, Path]) -> Iterator[tuple[Server, Path]]:
-    """A simulated thruster supervised at six times real time, serving the station."""
+def live(files: dict[str, Path]) -> Iterator[tuple[Server, Server, Path]]:
+    """A simulated thruster supervised at six times real time, with two stations on its
+    store: one served by the supervising process, one by ``dpfdi hmi`` beside it."""
     db = files["folder"] / "live.db"
     server = Server(["run", "--source", "sim:step", "--duration", 600, "--seed", 3,
                      "--fault", "ia_r:bias=400@90", "--model", files["model"], "--db", db,
                      "--confirmation", 10, "--speed", 6, "--hmi", "127.0.0.1:0",
                      "--users", files["users"]], files["folder"], "stderr")
-    yield server, db
+    beside = Server(["hmi", "--db", db, "--users", files["users"], "--bind", "127.0.0.1:0"],
+                    files["folder"], "stdout")
+    yield server, beside, db
+    beside.stop()
     server.stop()
 
 
 def test_an_alarm_is_seen_refused_without_login_and_acknowledged_with_a_comment(
-    live: tuple[Server, Path], contexts: Any,
+    live: tuple[Server, Server, Path], contexts: Any,
 ) -> None:
-    server, db = live
+    server, beside, db = live
     anonymous = contexts().new_page()
     anonymous.goto(server.url + "/")
     expect(anonymous.locator("#alarm-summary")).to_have_class(re.compile("abnormal"),
@@ -167,8 +171,8 @@ def test_an_alarm_is_seen_refused_without_login_and_acknowledged_with_a_comment(
     assert anonymous.locator("#acknowledge").count() == 0
     expect(anonymous.locator("#readonly-note")).to_be_visible()
 
-    watcher = contexts().new_page()
-    watcher.goto(server.url + "/alarms")
+    watcher = contexts().new_page()  # on the station of another process, beside the run
+    watcher.goto(beside.url + "/alarms")
     expect(watcher.locator("#alarm-1 .state")).to_have_text("active-unacknowledged")
     reader = contexts().new_page()  # a page without live content: only its header's summary
     reader.goto(server.url + "/configuration")
@@ -212,10 +216,10 @@ def test_an_alarm_is_seen_refused_without_login_and_acknowledged_with_a_comment(
 
 
 def test_a_shelved_alarm_leaves_the_list_and_returns_while_still_active(
-    live: tuple[Server, Path], contexts: Any,
+    live: tuple[Server, Server, Path], contexts: Any,
 ) -> None:
-    server, db = live
-    engineer = _login(contexts(), server.url, "chief")
+    _, beside, db = live  # an action through a station beside the supervising process
+    engineer = _login(contexts(), beside.url, "chief")
     expect(engineer.locator("#alarm-1")).to_be_visible(timeout=SLOW)
     engineer.check("#alarm-1 input.select")
     engineer.fill("#comment", "ia_r under repair")
@@ -228,15 +232,18 @@ def test_a_shelved_alarm_leaves_the_list_and_returns_while_still_active(
         "active-unacknowledged", timeout=SLOW)
     with Store(db) as store:
         reasons = [t.reason for t in store.transitions(1)]
+        idle = store.load_state("idle-shelves")
+    assert "shelved until" in " ".join(reasons) and "ia_r under repair" in " ".join(reasons)
     assert any(reason.startswith("shelf expired") for reason in reasons)
+    assert not idle  # the station saw the supervisor running: the shelf was its to end
 
 
 def test_the_trend_follows_the_running_supervisor(
-    live: tuple[Server, Path], contexts: Any,
+    live: tuple[Server, Server, Path], contexts: Any,
 ) -> None:
-    server, _ = live
+    _, beside, _ = live
     page = contexts().new_page()
-    page.goto(f"{server.url}/trends?sensor=ia_r&window=60")
+    page.goto(f"{beside.url}/trends?sensor=ia_r&window=60")
     expect(page.locator("#instrument-trend polyline[data-label='ia_r']")).to_have_count(1)
     first = page.locator("#trend-now").text_content()
     expect(page.locator("#trend-now")).not_to_have_text(first or "", timeout=STEP)

@@ -302,7 +302,9 @@ def test_the_journal_is_searched_and_exported(
     expect(page.locator("#journal")).to_contain_text("isolated ia_r")
     exported = page.request.get(f"{server.url}/journal.csv?sensor=ia_r")
     rows = list(csv.DictReader(io.StringIO(exported.text())))
-    assert {"id", "time", "kind", "source", "sensor", "message", "data"} <= set(rows[0])
+    assert {"id", "time", "wall_time", "kind", "source", "sensor", "message", "data"} <= set(
+        rows[0])
+    assert all(row["wall_time"].endswith("Z") for row in rows)
     assert {row["kind"] for row in rows} >= {"evidence", "verdict", "alarm"}
     assert all("ia_r" in row["sensor"].split("|") for row in rows)
     page.goto(f"{server.url}/configuration")

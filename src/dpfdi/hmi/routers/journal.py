@@ -61,9 +61,9 @@ def journal_csv(
     events, _ = _search(hmi, since, until, source, sensor, kind, text, None)
     buffer = io.StringIO()
     writer = csv.writer(buffer)
-    writer.writerow(["id", "time", "kind", "source", "sensor", "message", "data"])
+    writer.writerow(["id", "time", "wall_time", "kind", "source", "sensor", "message", "data"])
     for e in events:
-        writer.writerow([e.id, f"{e.time:.10g}", e.kind, e.source, e.sensor or "", e.message,
-                         json.dumps(e.data, sort_keys=True)])
+        writer.writerow([e.id, f"{e.time:.10g}", e.wall_time or "", e.kind, e.source,
+                         e.sensor or "", e.message, json.dumps(e.data, sort_keys=True)])
     return Response(buffer.getvalue(), media_type="text/csv",
                     headers={"Content-Disposition": 'attachment; filename="journal.csv"'})

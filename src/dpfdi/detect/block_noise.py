@@ -117,14 +117,12 @@ def covariance_rows(
     if count == 0:
         return np.zeros((0, lags + 1))
     inside = count * block
-    normaliser = _finite(weights.normaliser[:inside]) / block
     if last:
         # The last row needs the samples from 2·margin before the last block on.
-        start = (count - 1 - math.ceil(2 * margin / block)) * block
-        if start >= 0:
-            piece = weights.piece(start, inside)
-            return _last_row(piece, normaliser[start:], block, lags)[None, :]
+        if inside - block - 2 * margin >= 0:
+            return _last_row(weights, inside, block, lags)[None, :]
         return covariance_rows(weights, block, lags)[-1:]
+    normaliser = _finite(weights.normaliser[:inside]) / block
     u = np.arange(-margin, inside + margin)
     u_block = u // block
     p, q = _spread(normaliser, u, block, smoother)
@@ -158,14 +156,14 @@ def covariance_rows(
     return rows
 
 
-def _last_row(weights: NoiseWeights, normaliser: FloatArray, block: int, lags: int) -> FloatArray:
-    """Row of the last block of :func:`covariance_rows`, on the samples near it alone."""
+def _last_row(weights: NoiseWeights, inside: int, block: int, lags: int) -> FloatArray:
+    """Row of the block ending at sample ``inside`` of :func:`covariance_rows`, on the
+    samples near it alone."""
     smoother = weights.smoother
     margin = smoother.margin
-    inside = len(normaliser)
     first = inside - block - margin  # the first u, 2·margin or more samples in
     plan = _last_row_plan(smoother, block, lags)
-    near = _finite(normaliser[inside - block - 2 * margin :])
+    near = _finite(weights.normaliser[inside - block - 2 * margin : inside]) / block
     # Every P and Q the row needs, as one product with the samples near the last block.
     spread = plan @ near
     size = block + 2 * margin

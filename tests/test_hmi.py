@@ -309,6 +309,11 @@ def test_the_journal_is_searched_and_exported(
     assert all("ia_r" in row["sensor"].split("|") for row in rows)
     page.goto(f"{server.url}/configuration")
     expect(page.locator("#isolability")).to_contain_text("ia_r")
+    page.goto(f"{server.url}/alarms?sensor=ia_r&sort=time&descending=true")
+    expect(page.locator("#active-alarms #alarm-1")).to_have_count(1)
+    page.goto(f"{server.url}/alarms?sensor=n")
+    expect(page.locator("#active-alarms #alarm-1")).to_have_count(0)
+    assert page.goto(f"{server.url}/alarms?sort=colour").status == 400  # type: ignore
 
 
 def test_bad_requests_are_refused_and_change_nothing(

@@ -42,14 +42,16 @@ alarms = st.lists(
 @settings(max_examples=60, deadline=None)
 @given(alarms, st.sampled_from(ALARM_SORTS), st.booleans(),
        st.sampled_from([None, *[s.value for s in AlarmState]]),
-       st.sampled_from([None, "T0", "T1"]))
+       st.sampled_from([None, "T0", "T1"]), st.sampled_from([None, "s1", "s2"]))
 def test_the_alarm_list_shows_each_matching_alarm_once_in_its_section_and_order(
     every: list[Alarm], sort: str, descending: bool, state: str | None, source: str | None,
+    sensor: str | None,
 ) -> None:
     active, hidden, normal = alarm_rows(every, sort=sort, descending=descending, state=state,
-                                        source=source, show_normal=True)
+                                        source=source, sensor=sensor, show_normal=True)
     matching = [a for a in every if (state is None or a.state.value == state)
-                and (source is None or a.source == source)]
+                and (source is None or a.source == source)
+                and (sensor is None or a.sensor == sensor)]
     assert sorted(a.id for a in active + hidden + normal) == sorted(a.id for a in matching)
     assert all(a.state in STANDING_STATES for a in active)
     assert all(a.state in HIDDEN_STATES for a in hidden)

@@ -177,14 +177,15 @@ def pair_names(groups: Sequence[str]) -> list[str]:
 def alarm_rows(
     alarms: Iterable[Alarm], *, sort: str = "priority", descending: bool = False,
     state: str | None = None, source: str | None = None, priority: str | None = None,
-    show_normal: bool = False,
+    sensor: str | None = None, show_normal: bool = False,
 ) -> tuple[list[Alarm], list[Alarm], list[Alarm]]:
     """The annunciated alarms, the hidden ones (shelved, suppressed, out of service), and
     (``show_normal``) those back to normal, each filtered and sorted."""
     def keep(alarm: Alarm) -> bool:
         return ((state is None or alarm.state.value == state)
                 and (source is None or alarm.source == source)
-                and (priority is None or alarm.priority.value == priority))
+                and (priority is None or alarm.priority.value == priority)
+                and (sensor is None or alarm.sensor == sensor))
 
     def order(alarm: Alarm) -> tuple[Any, ...]:
         when = alarm.raised_at if alarm.raised_at is not None else alarm.updated_at

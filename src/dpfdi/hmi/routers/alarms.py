@@ -58,8 +58,8 @@ def _perform(hmi: Station, session: Session, action: str, ids: list[int], commen
 def alarms_page(
     request: Request, hmi: Annotated[Station, Depends(station)],
     sort: str = "priority", descending: bool = False, state: str | None = None,
-    source: str | None = None, priority: str | None = None, normal: bool = False,
-    done: str | None = None,
+    source: str | None = None, priority: str | None = None, sensor: str | None = None,
+    normal: bool = False, done: str | None = None,
 ) -> HTMLResponse:
     """Annunciated alarms, the hidden ones, and (``normal``) those back to normal."""
     if sort not in ALARM_SORTS:
@@ -69,11 +69,12 @@ def alarms_page(
         names = sources(store)
     active, hidden, back = alarm_rows(
         every, sort=sort, descending=descending, state=state or None, source=source or None,
-        priority=priority or None, show_normal=normal)
+        priority=priority or None, sensor=(sensor or "").strip() or None, show_normal=normal)
     return hmi.render(
         request, "alarms", active=active, hidden=hidden, back=back, sort=sort,
         descending=descending, filters={"state": state or "", "source": source or "",
-                                        "priority": priority or "", "normal": normal},
+                                        "priority": priority or "", "sensor": sensor or "",
+                                        "normal": normal},
         states=[s.value for s in AlarmState], priorities=[p.value for p in Priority],
         sources=names, sorts=ALARM_SORTS, shelf_choices=SHELF_CHOICES, done=done,
         controls="parts/alarm_actions.html", header="parts/alarm_filters.html", live=True)

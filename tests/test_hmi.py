@@ -206,6 +206,8 @@ def test_an_alarm_is_seen_refused_without_login_and_acknowledged_with_a_comment(
     operator.goto(f"{server.url}/alarms/1")
     expect(operator.locator("#alarm-history")).to_contain_text("ia_r reads 400 A high")
     expect(operator.locator("#alarm-history")).to_contain_text("jsmith")
+    operator.click("#acknowledge")  # from the alarm's own page: it is acknowledged already
+    expect(operator.locator("#error-detail")).to_contain_text("already acknowledged")
 
     # an operator may not shelve: only an engineer
     token = operator.locator("input[name=csrf_token]").first.get_attribute("value")

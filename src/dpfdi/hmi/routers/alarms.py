@@ -90,7 +90,8 @@ def alarm_page(
         if alarm is None:
             raise HTTPException(404, f"no alarm {alarm_id}")
         history = store.transitions(alarm_id)
-    return hmi.render(request, "alarm", live=True, alarm=alarm, history=history)
+    return hmi.render(request, "alarm", live=True, alarm=alarm, history=history,
+                      shelf_choices=SHELF_CHOICES, controls="parts/alarm_actions.html")
 
 
 @router.post("/alarms/actions")

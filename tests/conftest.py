@@ -46,6 +46,7 @@ SLOW = (
     "test_fleet.py::test_the_fleet_resumes_from_its_checkpoint",
     "test_robustness.py::test_the_stream_gives_the_batch_verdict_at_sea",
     "test_robustness.py::test_diagnose_from_the_command_line_at_sea",
+    "test_pump_cli.py::test_run_isolates_the_t1_bias_and_raises_its_alarm",
 )
 
 

@@ -195,7 +195,8 @@ def identify(
     config = config or default_config()
     table = recording_table(recording, config)
     name = source or (str(recording) if not isinstance(recording, pd.DataFrame) else "<table>")
-    return identify_model(table, config.system(), source=name)
+    return identify_model(table, config.system(), source=name,
+                          smoother_width=config.identification.smoother_width)
 
 
 def diagnose(

@@ -24,6 +24,7 @@ from dpfdi.configuration.sections import (
     DetectionSection,
     FunctionSection,
     GroupSection,
+    IdentificationSection,
     Identifier,
     InstrumentSection,
     Location,
@@ -75,6 +76,7 @@ class PlantConfig(Section):
     tracking: TrackingSection | None = None
     variables: dict[Identifier, list[str]] = {}
     recording: RecordingSection = RecordingSection()
+    identification: IdentificationSection = IdentificationSection()
     opcua: OpcUaSection | None = None
 
     @model_validator(mode="after")
@@ -168,6 +170,8 @@ class PlantConfig(Section):
         return SupervisorOptions(
             source=source if source is not None else self.plant.name,
             confirmation_time=confirmation_time,
+            identification_time=self.identification.duration,
+            smoother_width=self.identification.smoother_width,
             communication_timeout=self.communication_timeout,
             priorities={k.replace("_", "-"): v for k, v in self.priorities.items()},
             ranges={i.name: i.range for i in self.instruments},

@@ -30,6 +30,7 @@ __all__ = [
     "DetectionSection",
     "FunctionSection",
     "GroupSection",
+    "IdentificationSection",
     "InstrumentSection",
     "Location",
     "PriorSection",
@@ -284,6 +285,19 @@ class RecordingSection(Section):
     time_format: Literal["seconds", "iso"] = "seconds"
     resample: bool = False
     largest_gap: float = Field(default=5.0, gt=0)
+
+
+class IdentificationSection(Section):
+    """``[identification]``: the model's identification, from a file or on line.
+
+    ``duration`` is how much of the stream's opening step test the supervisor
+    identifies from when it starts without a model [s]; ``smoother_width`` the
+    Gaussian filter's standard deviation [s], which should span a few samples and stay
+    short against the plant's fastest dynamics.
+    """
+
+    duration: float = Field(default=600.0, gt=0)
+    smoother_width: float = Field(default=0.3, gt=0)
 
 
 class TrackingSection(Section):

@@ -70,6 +70,7 @@ class SupervisorOptions:
     source: str = "T1"
     confirmation_time: float = 60.0
     identification_time: float = 600.0
+    smoother_width: float = 0.3
     communication_timeout: float = 2.0
     history: float = 240.0
     priorities: Mapping[str, Priority] = field(default_factory=lambda: dict(DEFAULT_PRIORITIES))
@@ -79,7 +80,8 @@ class SupervisorOptions:
 
     def __post_init__(self) -> None:
         non_negative("SupervisorOptions", "confirmation_time", self.confirmation_time)
-        for name in ("identification_time", "communication_timeout", "history"):
+        for name in ("identification_time", "smoother_width", "communication_timeout",
+                     "history"):
             positive("SupervisorOptions", name, getattr(self, name))
 
 
@@ -475,7 +477,8 @@ class Supervisor:
         table = pd.DataFrame([v for _, v in self.history], columns=list(self.columns))
         table.insert(0, "time", [t for t, _ in self.history])
         try:
-            self.model = identify(table.dropna(), self.base_system, source="stream")
+            self.model = identify(table.dropna(), self.base_system, source="stream",
+                                  smoother_width=self.options.smoother_width)
         except DpfdiError as error:
             self.emit(time, "identification", f"identification failed ({error}); waiting for a "
                       "step test", reason=str(error))

@@ -160,6 +160,8 @@ def draw(outcomes: dict[str, dict[str, dict[float, list[str]]]], path: Path) -> 
             axis.plot(SIZES, [100 * rate(cells[s], "right", "wrong", "ambiguous")
                               for s in SIZES], ":", color=colour)
         axis.set_xscale("log")
+        axis.minorticks_off()
+        axis.set_xticks(SIZES, [f"{s:g}" for s in SIZES])
         axis.axhline(100 * GOAL_RATE, color="0.7", lw=0.8)
         axis.set_title(sensor)
         axis.grid(alpha=0.3)

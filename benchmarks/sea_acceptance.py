@@ -74,7 +74,7 @@ def run(config: dpfdi.PlantConfig, model: IdentifiedModel, table: pd.DataFrame,
 
 def main() -> int:
     parser = argparse.ArgumentParser()
-    parser.add_argument("--hours", type=int, default=10)
+    parser.add_argument("--hours", type=int, default=10, help="fault-free hours (0: none)")
     parser.add_argument("--cases", type=int, default=30)
     arguments = parser.parse_args()
     started = time.perf_counter()
@@ -102,7 +102,8 @@ def main() -> int:
                 blind_share.append(blind)
                 readaptations += sum(e.data.get("reason") == "model mismatch" for e in events)
         print(f"   seed {seed}: done ({time.perf_counter() - started:.0f} s)", flush=True)
-    share = 100.0 * healthy / segments
+    share = 100.0 * healthy / max(segments, 1)
+    blind_share = blind_share or [0.0]
     print(f"   run without tracking: {alarms[False]} sensor alarms; with tracking: "
           f"{alarms[True]}")
     print(f"   diagnose: {healthy}/{segments} ten-minute segments healthy ({share:.1f} %), "
@@ -111,7 +112,7 @@ def main() -> int:
           f"{100 * max(blind_share):.2f} % at most; re-adaptations: {readaptations}")
     if alarms[False] or alarms[True]:
         failures.append(f"fault-free sensor alarms: {alarms[False]} / {alarms[True]}")
-    if share < 99.0 or isolated_clean:
+    if segments and (share < 99.0 or isolated_clean):
         failures.append(f"fault-free segments: {share:.1f} % healthy, {isolated_clean} isolated")
     if max(blind_share) >= 0.05:
         failures.append(f"{100 * max(blind_share):.1f} % of the time without twin tests")
@@ -138,6 +139,10 @@ def main() -> int:
         found = next((e for e in events if e.kind == "verdict"), None)
         online = (found.data.get("faulty_device"), found.data.get("fault_type")) if found else (
             None, None)
+        # The alarm carries the best estimate: the refinement on a minute more of data.
+        refined = [e for e in events if e.kind == "fault-estimate" and e.sensor == online[0]]
+        if refined:
+            online = (online[0], refined[-1].data.get("fault_type"))
         right["run"] += online == (sensor, kind)
         wrong["run"] += found is not None and online[0] not in (None, sensor)
         delay = f"{found.time - 1500.0:6.1f} s" if found else "   -"

@@ -27,8 +27,11 @@ follows Newman's approximation: the force is proportional to the squared
 envelope of the wave groups, whose two quadrature components are taken as
 independent unit Ornstein–Uhlenbeck processes with the correlation time of the
 groups. The squared envelope, normalised to mean 1, is exponentially
-distributed, so the drift force never reverses. First-order wave motion is not
-modelled (a DP system filters it out).
+distributed, so the drift force never reverses. First-order wave motion of the hull
+is not modelled (a DP system filters it out), but the water it and the waves' orbital
+velocity move past each propeller is: an inflow at the propeller that does not push the
+hull, the band-limited variation of :class:`~dpfdi.plant.inflow.Inflow` (periods 10 s
+to 2 min) with the peak ``wave_inflow``, drawn independently for each thruster.
 
 Current load: the drag of the water past the hull at the velocity relative to
 the water ``(u_r, v_r) = (u, v) - (u_c, v_c)`` — linear damping, quadratic drag
@@ -91,6 +94,9 @@ class Weather:
         Direction the waves come from [deg, NED].
     wave_group_time : float
         Correlation time of the wave-group envelope components [s].
+    wave_inflow : float
+        Peak of the inflow variation the waves and the vessel's wave-frequency motion
+        give each propeller [m/s] (about 3 standard deviations).
 
     Examples
     --------
@@ -108,13 +114,15 @@ class Weather:
     wave_height: float = 2.5
     wave_from: float = 15.0
     wave_group_time: float = 40.0
+    wave_inflow: float = 0.05
 
     def __post_init__(self) -> None:
         for field in fields(self):
             value = getattr(self, field.name)
             if not math.isfinite(value):
                 raise ConfigError(f"weather {field.name} must be finite, got {value!r}")
-        for name in ("wind_speed", "turbulence_intensity", "current_speed", "wave_height"):
+        for name in ("wind_speed", "turbulence_intensity", "current_speed", "wave_height",
+                     "wave_inflow"):
             if getattr(self, name) < 0:
                 raise ConfigError(f"weather {name} must not be negative, got {getattr(self, name)}")
         if self.wave_group_time <= 0:
@@ -141,11 +149,11 @@ class Weather:
 WEATHER_PRESETS: dict[str, Weather] = {
     "calm": Weather(wind_speed=4.0, wind_from=40.0, turbulence_intensity=0.10,
                     current_speed=0.2, current_towards=250.0, wave_height=0.8,
-                    wave_from=30.0, wave_group_time=30.0),
+                    wave_from=30.0, wave_group_time=30.0, wave_inflow=0.02),
     "moderate": Weather(),
     "rough": Weather(wind_speed=20.0, wind_from=20.0, turbulence_intensity=0.15,
                      current_speed=1.0, current_towards=220.0, wave_height=4.5,
-                     wave_from=10.0, wave_group_time=50.0),
+                     wave_from=10.0, wave_group_time=50.0, wave_inflow=0.3),
 }
 
 

@@ -52,6 +52,7 @@ from dpfdi.plant.environment import (
     wind_load,
 )
 from dpfdi.plant.hull import VesselParameters
+from dpfdi.plant.inflow import Inflow
 from dpfdi.plant.layout import ThrusterLayout
 from dpfdi.plant.quadrants import PropellerBank
 from dpfdi.plant.simulate import PlantRun
@@ -242,6 +243,11 @@ def simulate_vessel(
     time = np.arange(count) / sample_rate
     interval = 1.0 / sample_rate
     series = weather_series(weather, time, seed)
+    # The waves' inflow at each propeller, its own draw per thruster.
+    orbital = np.column_stack([
+        Inflow(peak=weather.wave_inflow, seed=10_000 * (seed + 1) + k).advance_speed(time)
+        for k in range(layout.count)
+    ])
     gains = controller.gains(vessel)
     allocation = ThrustAllocation(layout)
     bank = PropellerBank(layout.parameters)
@@ -275,12 +281,13 @@ def simulate_vessel(
                                    integral[1] + error[1] * interval,
                                    integral[2] + error[2] * interval), gains)
         dynamics.hold(setpoint, (wind[0] + waves[0], wind[1] + waves[1], wind[2] + waves[2]))
+        dynamics.inflow = orbital[i]
         if foulings:
             dynamics.foul(thrust_factor[i], torque_factor[i])
         for _ in range(steps_per_sample):
             state = dynamics.rk4_step(state, h)
     return _record(time, states, setpoints, demands, series.wind_speed, series.drift_envelope,
-                   thrust_factor, torque_factor, weather, vessel, layout, bank)
+                   thrust_factor, torque_factor, weather, vessel, layout, bank, orbital)
 
 
 def _initial_state(
@@ -335,6 +342,7 @@ def _record(
     vessel: VesselParameters,
     layout: ThrusterLayout,
     bank: PropellerBank,
+    orbital: FloatArray,
 ) -> VesselRun:
     m = layout.count
     psi = states[:, 2]
@@ -349,7 +357,7 @@ def _record(
     axial = ((relative_u[:, None] - r[:, None] * y) * cosine
              + (relative_v[:, None] + r[:, None] * x) * sine)
     wake = np.array([1.0 - p.wake_fraction for p in layout.parameters])
-    advance = axial * wake
+    advance = axial * wake + orbital
     thrust, load = bank.loads(speed, advance, thrust_factor, torque_factor)
     per_ampere = np.array([p.torque_per_ampere for p in layout.parameters])
     emf = np.array([p.emf_per_speed for p in layout.parameters])

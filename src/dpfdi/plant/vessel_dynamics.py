@@ -74,6 +74,8 @@ class VesselDynamics:
         self.current_speed = weather.current_speed
         self.hold(np.zeros(self.count), (0.0, 0.0, 0.0))
         self.foul(np.ones(self.count), np.ones(self.count))
+        #: Inflow at each propeller that does not move the hull (waves), held per sample.
+        self.inflow = np.zeros(self.count)
 
     def hold(self, setpoint: FloatArray, environment: tuple[float, float, float]) -> None:
         """Set the inputs held over the next sample interval.
@@ -99,7 +101,7 @@ class VesselDynamics:
         relative = self.current_towards - psi
         relative_u = u - self.current_speed * math.cos(relative)
         relative_v = v - self.current_speed * math.sin(relative)
-        advance = self.advance_matrix @ (relative_u, relative_v, r)
+        advance = self.advance_matrix @ (relative_u, relative_v, r) + self.inflow
         thrust, load = self.bank.fast_loads(speed, advance, self.load_matrix)
         torque_rate = (self.target_torque - torque) * self.inverse_time_constant
         speed_rate = (torque - self.friction * speed - load) * self.inverse_inertia

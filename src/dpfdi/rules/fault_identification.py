@@ -25,6 +25,7 @@ its spread falling far below the instrument's noise.
 from __future__ import annotations
 
 import math
+from collections.abc import Collection, Iterable
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -148,14 +149,26 @@ def identify_fault(
     step = max(1, (high - low) // 600)
     candidates = np.arange(low, max(high, low) + 1, step)
     best: dict[str, tuple[float, int, dict[str, tuple[float, float, float]]]] = {}
-    for start in candidates:
-        before = y[low:start]
-        quiet = _gaussian(before, variance) if before.size else 0.0
-        for kind, (log_likelihood, parameters) in _fits(t[start:], y[start:], reference[start:],
-                                                         noise_faulty, noise_twin).items():
-            total = quiet + log_likelihood
-            if kind not in best or total > best[kind][0]:
-                best[kind] = (total, int(start), parameters)
+
+    def search(starts: Iterable[int], kinds: Collection[str] | None = None) -> None:
+        for start in starts:
+            before = y[low:start]
+            quiet = _gaussian(before, variance) if before.size else 0.0
+            fits = _fits(t[start:], y[start:], reference[start:], noise_faulty, noise_twin)
+            for kind, (log_likelihood, parameters) in fits.items():
+                if kinds is not None and kind not in kinds:
+                    continue
+                total = quiet + log_likelihood
+                if kind not in best or total > best[kind][0]:
+                    best[kind] = (total, int(start), parameters)
+
+    search(candidates)
+    if step > 1:
+        # The coarse grid can miss the onset by a sample, and a step's one misplaced
+        # reading then costs a bias more than a little extra noise costs a precision fault.
+        for kind, (_, onset, _) in list(best.items()):
+            near = range(max(onset - step + 1, low), min(onset + step, max(high, low) + 1))
+            search((k for k in near if k != onset), (kind,))
     n = len(y) - low
     count = {"bias": 2, "drift": 3, "gain": 2, "precision": 3}
     criteria = {k: -2.0 * v[0] + count[k] * math.log(n) for k, v in best.items()}

@@ -7,6 +7,7 @@ import subprocess
 import sys
 from pathlib import Path
 
+import numpy as np
 import pandas as pd
 import pytest
 
@@ -153,3 +154,26 @@ def test_dpfdi_run_tracks_with_the_variation_of_the_station_keeping_tests(
         assert supervisor.options.tracking is not None
         assert dict(supervisor.system.variation) == dict(tested.variation)
         assert dict(supervisor.system.priors) == dict(tested.priors)
+
+
+def test_poor_excitation_is_reported_per_parameter_in_the_plants_own_words() -> None:
+    from dpfdi.configuration import example_config
+
+    pump = example_config("pump")
+    steady = dpfdi.simulate(pump, duration=200.0, seed=1)
+    for column in ("t1", "t2"):  # a fluid at one temperature: b cannot be told from a
+        steady[column] = steady[column].iloc[0] + 0.3 * np.sign(np.sin(steady["time"] * 7.0))
+    with pytest.raises(dpfdi.InputDataError) as caught:
+        dpfdi.identify(steady, pump)
+    message = str(caught.value)
+    assert "hydraulic." in message and "undetermined" in message
+    assert "let the fluid temperature change" in message and "astern" not in message
+
+
+def test_the_identification_window_and_smoother_come_from_the_configuration() -> None:
+    data = dpfdi.load_config().model_dump(by_alias=True)
+    data["identification"] = {"duration": 120.0, "smoother_width": 0.5}
+    config = dpfdi.PlantConfig.model_validate(data)
+    assert dpfdi.Supervisor.from_config(config).options.identification_time == 120.0
+    model = dpfdi.identify(dpfdi.simulate(config, duration=300.0, seed=1), config)
+    assert model.smoother_width == 0.5

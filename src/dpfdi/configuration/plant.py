@@ -139,6 +139,8 @@ class PlantConfig(Section):
             },
             notes={i.name: i.note for i in self.instruments if i.note is not None},
             quanta={i.name: i.quantum for i in self.instruments if i.quantum > 0},
+            excitation={name: function.excitation for name, function in self.functions.items()
+                        if function.excitation is not None},
             variables=variables,
             priors=priors,
             variation=variation,

@@ -145,7 +145,8 @@ class FunctionSection(Section):
     it may vary in operation relative to its value, ``[adaptation, drift]``: the
     standard deviation of its change from the identified value to the operating
     condition, and of its drift over one tracking memory; ``priors`` ties a
-    parameter to another (:class:`PriorSection`).
+    parameter to another (:class:`PriorSection`); ``excitation`` says, in the plant's
+    words, what data identify the function (the advice when they do not).
     """
 
     builtin: Literal["thruster.active", "thruster.reactive"] | None = None
@@ -155,6 +156,7 @@ class FunctionSection(Section):
     variation: dict[str, Annotated[list[Annotated[float, Field(ge=0)]],
                                    Field(min_length=2, max_length=2)]] = {}
     priors: dict[str, PriorSection] = {}
+    excitation: str | None = None
 
     @model_validator(mode="after")
     def _one_kind(self) -> FunctionSection:

@@ -51,13 +51,17 @@ def fit_with_priors(
             return LeastSquaresFit(theta, covariance, fit.residual_variance, fit.samples)
         untied = [n for n in loose if n not in system.priors]
         if untied or attempt:
-            name = (untied or loose)[0]
-            k = free.index(name)
+            undetermined = untied or loose
+            listed = ", ".join(
+                f"{n} = {fit.theta[free.index(n)]:.4g} ± {errors[free.index(n)]:.2g}"
+                for n in undetermined)
+            functions = dict.fromkeys(n.partition(".")[0] for n in undetermined)
+            hints = [system.excitation.get(f) or f"record fault-free data that move the "
+                     f"inputs of {f} over their range" for f in functions]
+            verb = "is" if len(undetermined) == 1 else "are"
             raise InputDataError(
-                source,
-                f"the data do not excite the model: {name} = {fit.theta[k]:.4g} ± "
-                f"{errors[k]:.2g} is undetermined; record a step test with several levels "
-                "ahead and astern",
+                source, f"the data do not excite the model: {listed} {verb} undetermined; "
+                f"{'; '.join(hints)}",
             )
         tied.update({n: system.priors[n] for n in loose})
     raise AssertionError("unreachable")  # pragma: no cover

@@ -55,7 +55,8 @@ class System:
     from the identified value to the operating condition (the on-line adaptation's
     prior), and of its drift over one tracking memory (see
     :class:`~dpfdi.supervisor.tracking.TrackingOptions`); ``quanta`` is each
-    quantised instrument's resolution (its readings repeat: the freeze test knows).
+    quantised instrument's resolution (its readings repeat: the freeze test knows);
+    ``excitation`` says, per function, in the plant's words, what data identify it.
 
     >>> from dpfdi.configuration import THRUSTER
     >>> THRUSTER.parameter_names[0]
@@ -74,6 +75,7 @@ class System:
     priors: Mapping[str, tuple[str, float]] = field(default_factory=dict)
     variation: Mapping[str, tuple[float, float]] = field(default_factory=dict)
     quanta: Mapping[str, float] = field(default_factory=dict)
+    excitation: Mapping[str, str] = field(default_factory=dict)
 
     def __post_init__(self) -> None:
         names = [g.name for g in self.groups]

@@ -335,6 +335,8 @@ def test_bad_requests_are_refused_and_change_nothing(
     forged = operator.request.post(f"{server.url}/alarms/actions",
                                    form={"action": "acknowledge", "alarm_id": "1"})
     assert forged.status == 403 and "CSRF" in forged.text()
+    assert forged.headers["x-frame-options"] == "DENY"
+    assert "default-src 'self'" in forged.headers["content-security-policy"]
     wrong = operator.request.post(f"{server.url}/api/alarms/1/acknowledge",
                                   headers={"X-CSRF-Token": "forged"})
     assert wrong.status == 403

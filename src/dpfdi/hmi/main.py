@@ -6,6 +6,7 @@ import asyncio
 import contextlib
 from collections.abc import AsyncIterator
 from importlib.resources import files
+from typing import Any
 
 from fastapi import FastAPI, Request
 from fastapi.exceptions import RequestValidationError
@@ -16,6 +17,7 @@ from starlette.exceptions import HTTPException
 from dpfdi.application.commands import expire_idle_shelves
 from dpfdi.hmi.context import Station
 from dpfdi.hmi.routers import alarms, auth, configuration, journal, live, overview, trends
+from dpfdi.hmi.security import HEADERS
 
 __all__ = ["create_app"]
 
@@ -39,9 +41,18 @@ def create_app(hmi: Station) -> FastAPI:
               name="static")
     for module in (overview, alarms, trends, journal, configuration, auth, live):
         app.include_router(module.router)
+    app.middleware("http")(_secure_headers)
     app.add_exception_handler(HTTPException, _error)  # type: ignore[arg-type]
     app.add_exception_handler(RequestValidationError, _invalid)  # type: ignore[arg-type]
     return app
+
+
+async def _secure_headers(request: Request, call_next: Any) -> Response:
+    response: Response = await call_next(request)
+    for name, value in HEADERS.items():
+        if name != "Cache-Control" or not request.url.path.startswith("/static/"):
+            response.headers.setdefault(name, value)
+    return response
 
 
 async def _expire_idle_shelves(hmi: Station) -> None:

@@ -20,7 +20,17 @@ from fastapi import HTTPException, Request
 
 from dpfdi.hmi.users import User
 
-__all__ = ["LoginLimiter", "Session", "Sessions", "check_csrf"]
+__all__ = ["HEADERS", "LoginLimiter", "Session", "Sessions", "check_csrf"]
+
+#: Sent with every answer: only the station's own scripts, styles and images, never framed
+#: by another site, and no page kept in a shared cache.
+HEADERS = {
+    "Content-Security-Policy": "default-src 'self'; frame-ancestors 'none'; form-action 'self'",
+    "X-Frame-Options": "DENY",
+    "X-Content-Type-Options": "nosniff",
+    "Referrer-Policy": "same-origin",
+    "Cache-Control": "no-store",
+}
 
 #: Cookie holding the session token.
 SESSION_COOKIE = "dpfdi_session"

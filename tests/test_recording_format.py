@@ -10,7 +10,7 @@ import pandas as pd
 import pytest
 
 import dpfdi
-from dpfdi.configuration import example_config
+from dpfdi.configuration import example_config, example_text
 
 START = datetime(2024, 5, 1, 12, 0, 0)
 
@@ -70,3 +70,28 @@ def test_a_stamp_that_is_not_iso_names_its_row(tmp_path: Path) -> None:
         encoding="utf-8")
     with pytest.raises(dpfdi.InputDataError, match=r"row 3, column 'timestamp': 'yesterday'"):
         dpfdi.identify(tmp_path / "bad.csv", _pump())
+
+
+def test_dpfdi_run_reads_the_configured_format(step: pd.DataFrame, tmp_path: Path) -> None:
+    from typer.testing import CliRunner
+
+    from dpfdi.cli import app
+    from dpfdi.store.sqlite import Store
+
+    config = tmp_path / "bed.toml"
+    config.write_text(example_text("pump") + '\n[recording]\nseparator = ";"\n'
+                      'time = "timestamp"\ntime_format = "iso"\nresample = true\n',
+                      encoding="utf-8")
+    dpfdi.identify(step, dpfdi.load_config(config)).save(tmp_path / "model.json")
+    run = dpfdi.simulate(example_config("pump"), duration=150.0, seed=6)
+    keep = np.random.default_rng(5).random(len(run)) > 0.06
+    keep[0] = True
+    _logger_file(run, tmp_path / "bed.csv", keep)
+    result = CliRunner().invoke(app, [
+        "run", "--config", str(config), "--source", f"csv:{tmp_path / 'bed.csv'}",
+        "--model", str(tmp_path / "model.json"), "--db", str(tmp_path / "bed.db")])
+    assert result.exit_code == 0, result.output
+    assert f"{int(keep.sum())} samples" in result.output and "0 data warnings" in result.output
+    with Store(tmp_path / "bed.db") as store:
+        states = [e.data.get("state") for e in store.events(kind="state")]
+    assert "supervising" in states

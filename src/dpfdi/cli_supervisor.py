@@ -143,7 +143,7 @@ def register(app: typer.Typer, user_errors: Callable[[Any], Any]) -> None:
             return
         simulated = (vessel_samples(duration, seed, fault or [], weather) if vessel
                      else _simulated("", duration, seed, fault or []))
-        raw = open_source(source, list(columns), simulated)
+        raw = open_source(source, list(columns), simulated, plant.recording)
 
         def renamed() -> Iterator[Any]:
             for sample in raw():

@@ -12,8 +12,9 @@ import csv
 import math
 from collections.abc import Callable, Iterator, Sequence
 from dataclasses import dataclass, field
+from datetime import datetime
 from pathlib import Path
-from typing import Any
+from typing import Any, Protocol
 
 from dpfdi.errors import ConfigError, InputDataError
 
@@ -30,6 +31,25 @@ class Sample:
     problems: tuple[str, ...] = field(default_factory=tuple)
 
 
+class RecordingFormat(Protocol):
+    """How a CSV recording is written (the configuration's ``[recording]``)."""
+
+    @property
+    def separator(self) -> str:
+        """The field separator."""
+        ...
+
+    @property
+    def time(self) -> str:
+        """The time column."""
+        ...
+
+    @property
+    def time_format(self) -> str:
+        """``seconds`` or ``iso``."""
+        ...
+
+
 def _number(text: str) -> float | None:
     cell = text.strip()
     if cell == "" or cell.lower() == "nan":
@@ -40,8 +60,15 @@ def _number(text: str) -> float | None:
         return None
 
 
-def csv_samples(path: str | Path, columns: Sequence[str]) -> Iterator[Sample]:
-    """Stream a CSV recording (the header is line 1)."""
+def csv_samples(
+    path: str | Path, columns: Sequence[str], recording: RecordingFormat | None = None
+) -> Iterator[Sample]:
+    """Stream a CSV recording (the header is line 1), written as ``recording`` says
+    (the configuration's ``[recording]``: separator, time column, seconds or ISO 8601).
+
+    Irregular times need no resampling here: the supervisor fills a short gap at its
+    period and calls a long one a communication loss.
+    """
     name = str(path)
     try:
         handle = open(path, encoding="utf-8", newline="")
@@ -49,21 +76,27 @@ def csv_samples(path: str | Path, columns: Sequence[str]) -> Iterator[Sample]:
         raise InputDataError(name, f"cannot read: {error.strerror}") from None
     with handle:
         try:
-            yield from _csv_rows(name, handle, columns)
+            yield from _csv_rows(name, handle, columns, recording)
         except UnicodeDecodeError:
             raise InputDataError(name, "not a text file (expected UTF-8 CSV)") from None
         except csv.Error as error:
             raise InputDataError(name, f"malformed CSV: {error}") from None
 
 
-def _csv_rows(name: str, handle: Any, columns: Sequence[str]) -> Iterator[Sample]:
+def _csv_rows(
+    name: str, handle: Any, columns: Sequence[str], recording: RecordingFormat | None = None
+) -> Iterator[Sample]:
     """The samples of an open CSV file; a short row's missing cells are no reading."""
-    reader = csv.reader(handle)
+    separator = recording.separator if recording is not None else ","
+    time_column = recording.time if recording is not None else "time"
+    iso = recording is not None and recording.time_format == "iso"
+    origin: datetime | None = None
+    reader = csv.reader(handle, delimiter=separator)
     try:
         header = [cell.strip() for cell in next(reader)]
     except StopIteration:
         raise InputDataError(name, "file is empty; expected a header") from None
-    needed = ["time", *columns]
+    needed = [time_column, *columns]
     missing = [c for c in needed if c not in header]
     if missing:
         raise InputDataError(
@@ -80,13 +113,23 @@ def _csv_rows(name: str, handle: Any, columns: Sequence[str]) -> Iterator[Sample
         values: dict[str, float] = {}
         for column, position in positions.items():
             text = cells[position] if position < len(cells) else ""
+            if iso and column == time_column:
+                try:
+                    stamp = datetime.fromisoformat(text.strip())
+                    origin = origin or stamp
+                    values[column] = (stamp - origin).total_seconds()
+                except (ValueError, TypeError):
+                    problems.append(f"{name}: row {line}, column {column!r}: {text.strip()!r} "
+                                    "is not an ISO 8601 date and time")
+                    values[column] = math.nan
+                continue
             value = _number(text)
             if value is None:
                 problems.append(f"{name}: row {line}, column {column!r}: {text.strip()!r} is "
                                 "not a number; taken as no reading")
                 value = math.nan
             values[column] = value
-        time = values.pop("time")
+        time = values.pop(time_column)
         yield Sample(line, time, values, tuple(problems))
 
 
@@ -130,13 +173,15 @@ def open_source(
     spec: str,
     columns: Sequence[str],
     simulate: Callable[[str], Iterator[Sample]] | None = None,
+    recording: RecordingFormat | None = None,
 ) -> Callable[[], Iterator[Sample]]:
-    """A factory of fresh iterators for ``csv:PATH``, ``parquet:PATH`` or ``sim:PROFILE``."""
+    """A factory of fresh iterators for ``csv:PATH``, ``parquet:PATH`` or ``sim:PROFILE``;
+    ``recording`` is how a CSV file is written."""
     kind, colon, target = spec.partition(":")
     if not colon or not target:
         raise ConfigError(f"--source {spec!r}: expected csv:PATH, parquet:PATH or sim:PROFILE")
     if kind == "csv":
-        return lambda: csv_samples(target, columns)
+        return lambda: csv_samples(target, columns, recording)
     if kind == "parquet":
         return lambda: parquet_samples(target, columns)
     if kind == "sim" and simulate is not None:

@@ -266,3 +266,23 @@ def test_the_overview_of_a_vessel_reads_each_thruster_from_the_store(tmp_path: P
     assert (speed["n"].value, speed["n"].twin, speed["n"].twin_value) == (0.74, "n_r", 0.69)
     assert (speed["n"].validated, speed["n"].quality) == (0.69, "good")
     assert [e.kind for e in early] == ["state", "evidence", "state"]
+
+
+def test_an_instrument_without_a_twin_is_on_its_tile_without_a_validated_value(
+    tmp_path: Path,
+) -> None:
+    from dpfdi.configuration import example_config
+    from dpfdi.hmi.views import overview
+
+    config = example_config("pump")
+    system = config.system()
+    with Store(tmp_path / "pump.db") as store:
+        store.append_event(0.0, "state", "pump", "identifying → safe-check",
+                           data={"state": "safe-check"})
+        store.record_signals([(5.0, "pump", "sensor:i", 12.5, "raw", "instrument")])
+        store.save_state("supervisor", {}, time=5.0)
+        [tile] = overview(store, system, {i.name: i.unit for i in config.instruments})
+    shown = {i.name: i for i in tile.instruments}
+    assert set(shown) == set(system.instruments)
+    assert shown["i"].value == 12.5 and shown["i"].quality == "not validated"
+    assert shown["i"].twin is None

@@ -132,8 +132,9 @@ def overview(store: Store, system: Any, units: dict[str, str]) -> list[Tile]:
     """One tile per thruster of the store (the configured system's groups and instruments)."""
     now = store_time(store)
     groups = [g.name for g in system.groups]
-    variables: dict[str, tuple[str, ...]] = dict(system.variables) or {
-        name: (name,) for name in system.instruments}
+    variables: dict[str, tuple[str, ...]] = dict(system.variables)
+    covered = {name for members in variables.values() for name in members}
+    alone = [name for name in system.instruments if name not in covered]  # no validated value
     alarms = store.alarms()
     tiles = []
     for source in sources(store):
@@ -159,6 +160,11 @@ def overview(store: Store, system: Any, units: dict[str, str]) -> list[Tile]:
                     _value(twin_reading), _value(validated),
                     validated.quality if validated else "no data",
                     validated.origin if validated else "", name in faulty))
+        for name in alone:
+            reading = latest.get(SENSOR_PREFIX + name)
+            instruments.append(Instrument(
+                "", name, units.get(name, ""), _value(reading), None, math.nan, math.nan,
+                "not validated", "", name in faulty))
         count = sum(1 for a in alarms if a.source == source and a.state is not AlarmState.NORMAL)
         tiles.append(Tile(source, phase, states[-1].time if states else None, groups,
                           _matrix(events, groups), instruments, fault, count))

@@ -13,6 +13,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from dpfdi.plant.inflow import Inflow
+from dpfdi.plant.integrate import rk4_step
 from dpfdi.plant.parameters import ThrusterParameters
 from dpfdi.plant.profiles import Profile
 from dpfdi.plant.propeller import propeller_loads
@@ -112,19 +113,12 @@ def _rk4_step(
     state: tuple[float, float, float], setpoint: float, h: float, p: ThrusterParameters,
     inflow: FloatArray,
 ) -> tuple[float, float, float]:
-    """One RK4 step; ``inflow`` holds V_A at the step's start, middle and end."""
-    q, n, v = state
+    """One step of :func:`~dpfdi.plant.integrate.rk4_step`; ``inflow`` holds V_A at the
+    step's start, middle and end."""
     start, middle, end = (float(a) for a in inflow)
-    k1 = state_derivative(state, setpoint, p, start)
-    k2 = state_derivative(
-        (q + h / 2 * k1[0], n + h / 2 * k1[1], v + h / 2 * k1[2]), setpoint, p, middle
-    )
-    k3 = state_derivative(
-        (q + h / 2 * k2[0], n + h / 2 * k2[1], v + h / 2 * k2[2]), setpoint, p, middle
-    )
-    k4 = state_derivative((q + h * k3[0], n + h * k3[1], v + h * k3[2]), setpoint, p, end)
-    return (
-        q + h / 6 * (k1[0] + 2 * k2[0] + 2 * k3[0] + k4[0]),
-        n + h / 6 * (k1[1] + 2 * k2[1] + 2 * k3[1] + k4[1]),
-        v + h / 6 * (k1[2] + 2 * k2[2] + 2 * k3[2] + k4[2]),
-    )
+
+    def derivative(t: float, x: tuple[float, ...]) -> tuple[float, ...]:
+        advance = start if t == 0.0 else end if t == h else middle
+        return state_derivative(x, setpoint, p, advance)  # type: ignore[arg-type]
+
+    return rk4_step(derivative, 0.0, state, h)  # type: ignore[return-value]

@@ -15,6 +15,7 @@ from numpy.typing import NDArray
 
 from dpfdi.plant.environment import Weather, current_load
 from dpfdi.plant.hull import VesselParameters
+from dpfdi.plant.integrate import rk4_step
 from dpfdi.plant.layout import ThrusterLayout
 from dpfdi.plant.quadrants import PropellerBank
 
@@ -123,12 +124,8 @@ class VesselDynamics:
         return np.concatenate((hull, torque_rate, speed_rate))
 
     def rk4_step(self, state: FloatArray, h: float) -> FloatArray:
-        """One classical Runge–Kutta step of length ``h`` [s]."""
-        k1 = self.derivative(state)
-        k2 = self.derivative(state + (0.5 * h) * k1)
-        k3 = self.derivative(state + (0.5 * h) * k2)
-        k4 = self.derivative(state + h * k3)
-        return np.asarray(state + (h / 6.0) * (k1 + 2.0 * (k2 + k3) + k4))
+        """One step of :func:`~dpfdi.plant.integrate.rk4_step` of length ``h`` [s]."""
+        return rk4_step(lambda _, x: self.derivative(x), 0.0, state, h)
 
 
 def steady_speed(

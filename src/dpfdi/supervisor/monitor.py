@@ -125,7 +125,6 @@ class Monitor:
         self._run_length = run_length
         self._paused: set[tuple[int, int]] = set()
         self.block = attribution_block(model.sample_rate)
-        self._theta = np.array(model.theta, dtype=float)
         self._references = references(system, self.sets) if self.sets else {}
         #: Per twin set: block means of each twin group minus the other function, from
         #: global block ``_block_base`` on; the running block; the first alarm and onset.
@@ -386,13 +385,7 @@ class Monitor:
                 found.append(Evidence("pair", f"{names[i]}|{names[j]}", time, alarm.test, change))
                 self._parted(set(), {i, j}, alarm.index, alarm.change_index)
         if self.sets is not None:
-            # The attribution sees the functions with the parameters the monitor started
-            # with: a tracked parameter that moves at the onset would look like the load.
-            values = outputs.values[:, inner]
-            delta = self._theta - self.model.theta
-            if np.any(delta):
-                values = values + outputs.gradients[:, inner, :] @ delta
-            self._accumulate(values, group_ok, first)
+            self._accumulate(outputs.values[:, inner], group_ok, first)
         return found
 
     # -- checkpoints -----------------------------------------------------------------------

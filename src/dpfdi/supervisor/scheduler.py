@@ -28,6 +28,7 @@ from dpfdi.detect.settings import DetectionSettings
 from dpfdi.errors import DpfdiError
 from dpfdi.identify.model import IdentifiedModel, identify
 from dpfdi.redundancy.system import System
+from dpfdi.rules.attribution import twin_sets
 from dpfdi.rules.decision import decide
 from dpfdi.supervisor.alarms import AlarmManager, Priority
 from dpfdi.supervisor.estimate import estimate_fault
@@ -327,17 +328,19 @@ class Supervisor:
         if update is None:
             return
         self.model = update.model
-        if self.monitor is not None:
+        if self.monitor is not None and self.monitor.sets is None:
+            # Under an unmeasured load only twins are tested: they need no tracked model,
+            # and a model that moves under their whitening is one more thing to move.
             self.monitor.model = update.model
         if update.adapted:
             since = time if self.tracker.started is None else self.tracker.started
             self.emit(time, "identification", "model adapted to the operating condition over "
                       f"{time - since:.0f} s",
                       parameters=update.model.parameters)
-            if self.monitor is not None and self.monitor.model_checks_paused:
-                self.monitor.resume_model_checks()  # adapted beside supervision
-            else:
+            if self.monitor is None:
                 self._restart(time, "model adapted to the operating condition")
+            elif self.monitor.model_checks_paused:
+                self.monitor.resume_model_checks()  # adapted beside supervision
         self._report_change(time, update)
 
     def _report_change(self, time: float, update: TrackingUpdate) -> None:
@@ -492,9 +495,15 @@ class Supervisor:
         assert self.model is not None
         if self.options.tracking is not None and self.tracker is None:
             self.tracker = Tracker(self.system, self.model, self.options.tracking)
-            self.monitor = None
-            self._enter(Phase.ADAPTING, time, f"{reason}; adapting it to the operating condition")
-            return
+            if self.settings.unmeasured_load and twin_sets(self.system) is not None:
+                # Only twins are tested, with the model they started with: the model is
+                # adapted beside supervision, which never stops for it.
+                reason = f"{reason}; adapting it to the operating condition beside supervision"
+            else:
+                self.monitor = None
+                self._enter(Phase.ADAPTING, time,
+                            f"{reason}; adapting it to the operating condition")
+                return
         self.monitor = Monitor(self.model, self.system, self.settings, self.options.ranges)
         self.detected_at = None
         self._enter(Phase.SAFE_CHECK, time, reason)

@@ -1,4 +1,4 @@
-"""``[opcua]``: where each instrument lives on the OPC UA server, and how to connect.
+"""``[opcua]``: each instrument's node, and how to connect.
 
 Each instrument (of each thruster, for a vessel) is mapped to a NodeId
 (``ns=2;s=T1.ia``, ``i=1234``) or to a browse path from the Objects folder
@@ -22,7 +22,7 @@ __all__ = ["OpcUaSection"]
 
 
 class OpcUaSection(Section):
-    """``[opcua]``: NodeIds of the instruments, security, credentials, timing.
+    """``[opcua]``: NodeIds, security, credentials, timing.
 
     Times in seconds. ``staleness`` is how long a reading is held for the model's
     sample times after it was taken; ``reconnect_initial`` and ``reconnect_max``
@@ -76,7 +76,7 @@ class OpcUaSection(Section):
         return self
 
     def node(self, thruster: str | None, instrument: str, column: str) -> str | None:
-        """The NodeId or browse path of one instrument, ``None`` if not mapped.
+        """One instrument's NodeId or browse path (``None``: none).
 
         >>> section = OpcUaSection(node_template="ns=2;s={thruster}.{instrument}",
         ...                        nodes={"T2.n": "ns=2;i=7"}, security_policy="None",

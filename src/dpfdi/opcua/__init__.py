@@ -1,4 +1,6 @@
-"""Live supervision over OPC UA (asyncua): the simulated vessel, the source, the publisher.
+"""Live supervision over OPC UA (asyncua).
+
+The simulated vessel, the source, the publisher.
 
 ``dpfdi sim-server`` serves the simulated vessel's instruments
 (:mod:`~dpfdi.opcua.simserver`); ``dpfdi run --source opcua:URL`` reads them

@@ -1,4 +1,4 @@
-"""Readings that arrive one by one, aligned to the model's sample times.
+"""Readings arriving one by one, aligned to the sample times.
 
 The rule, for a sample period ``T`` and a staleness limit ``S`` (seconds of the
 source's clock, the readings' SourceTimestamp):
@@ -30,7 +30,7 @@ __all__ = ["Aligner", "Reading"]
 
 @dataclass(frozen=True)
 class Reading:
-    """One value of one instrument with its source timestamp [s] and quality."""
+    """One value of one instrument: source timestamp [s], quality."""
 
     instrument: str
     value: float
@@ -39,7 +39,7 @@ class Reading:
 
 
 class Aligner:
-    """Builds samples on the model's time grid from timestamped readings.
+    """Build samples on the model's time grid from readings.
 
     Examples
     --------
@@ -69,7 +69,7 @@ class Aligner:
         return int(math.floor(timestamp / self.period + 0.5))
 
     def push(self, readings: Iterable[Reading]) -> list[tuple[float, dict[str, float]]]:
-        """Take a batch of readings; return the samples completed, in time order."""
+        """Take a batch of readings; return the samples completed."""
         out: list[tuple[float, dict[str, float]]] = []
         for reading in sorted(readings, key=lambda r: r.timestamp):
             if reading.instrument not in self._pending or not math.isfinite(reading.timestamp):

@@ -1,4 +1,6 @@
-"""Command-line edges of the OPC UA package: ``dpfdi sim-server`` and the live ``run``.
+"""Command-line edges of the OPC UA package.
+
+``dpfdi sim-server`` and the live ``dpfdi run``.
 
 Registered on the main application by :func:`register`; ``dpfdi run`` hands an
 ``opcua:`` source to :func:`run_opcua`.
@@ -19,7 +21,7 @@ __all__ = ["register", "run_opcua"]
 
 
 def _quiet() -> None:
-    """asyncua's own warnings stay out of the command's output (errors still show)."""
+    """Keep asyncua's warnings out of the output (errors show)."""
     import logging
 
     logging.getLogger("asyncua").setLevel(logging.ERROR)
@@ -89,7 +91,7 @@ def run_opcua(
     source: str, supervisor: Any, plant: Any, names: tuple[str, ...], db: Path,
     config: Path | None, publish: str | None, duration: float | None, json_events: bool,
 ) -> str:
-    """``dpfdi run --source opcua:URL``: supervise live; the summary line.
+    """Supervise ``opcua:URL`` live; return the summary line.
 
     ``json_events``: print each event as JSON when it is recorded.
     """

@@ -1,4 +1,6 @@
-"""The live loop: OPC UA readings → aligned samples → supervisor → store and publisher.
+"""The live loop: OPC UA readings to the supervisor and store.
+
+Readings → aligned samples → supervisor → store and publisher.
 
 Time: the supervisor's clock is the readings' SourceTimestamp less a base kept in
 the store (the first sample's second), so events read ``t = 812.3 s`` from the
@@ -20,6 +22,7 @@ sample after it clears the alarm and sends the scheduler back to the safe check.
 from __future__ import annotations
 
 import asyncio
+import logging
 import math
 import signal
 import time as clock
@@ -34,6 +37,8 @@ from dpfdi.store.sqlite import Store, StoreError
 from dpfdi.supervisor.events import Event
 
 __all__ = ["LIVE_KEY", "LiveLoop", "LiveSummary", "instrument_nodes", "run_live"]
+
+_log = logging.getLogger(__name__)
 
 #: Store state of the live loop: the clock's base and the source.
 LIVE_KEY = "opcua-live"
@@ -50,7 +55,10 @@ class LiveSummary:
 
 
 def instrument_nodes(plant: Any, names: tuple[str, ...], where: str) -> dict[str, str]:
-    """Instrument (``T1.ia``, or ``ia`` for one system) → NodeId or browse path."""
+    """Each instrument's NodeId or browse path.
+
+    Keys are ``T1.ia`` for a vessel, ``ia`` for one system.
+    """
     section = plant.opcua
     if section is None:
         raise ConfigError(f"{where}: an opcua: source needs an [opcua] table (node_template "
@@ -73,7 +81,7 @@ def _members(supervisor: Any) -> dict[str, Any]:
 
 
 class LiveLoop:
-    """Feeds aligned samples to the supervisor and keeps the store and publisher current."""
+    """Feed aligned samples to the supervisor, store and publisher."""
 
     def __init__(
         self,
@@ -163,7 +171,7 @@ class LiveLoop:
                 await asyncio.sleep(0)  # a backlog must not starve the OPC UA sessions
 
     async def sample(self, stamp: float, values: Mapping[str, float]) -> None:
-        """One aligned sample at source time ``stamp`` [s since the epoch]."""
+        """One aligned sample at source time ``stamp`` [s, epoch]."""
         from dpfdi.supervisor.historian import historian_rows
 
         supervisor = self.supervisor
@@ -193,7 +201,7 @@ class LiveLoop:
             self._signals.extend(historian_rows(supervisor))
         events = supervisor.drain()
         if self.publisher is not None:
-            await self.publisher.sample(stamp, self.members)
+            await self._publish(self.publisher.sample(stamp, self.members))
             self.latencies.append(clock.time() - stamp)
         if events or self.commit_soon or time - self.last_commit >= self.checkpoint_period:
             await self.commit(events)
@@ -209,7 +217,7 @@ class LiveLoop:
             await self.commit(events)
 
     async def commit(self, events: list[Event]) -> None:
-        """Write the events, alarms, signals and a checkpoint; then publish them."""
+        """Write events, alarms, signals and a checkpoint; publish."""
         from dpfdi.application import runner
 
         self._written = []
@@ -222,8 +230,15 @@ class LiveLoop:
         last = self.supervisor.last_time
         self.last_commit = last if last is not None else self.last_commit
         if self.publisher is not None:
-            await self.publisher.events(self._written, self.supervisor.alarms.alarms(),
-                                        self.base or 0.0)
+            await self._publish(self.publisher.events(
+                self._written, self.supervisor.alarms.alarms(), self.base or 0.0))
+
+    async def _publish(self, update: Any) -> None:
+        """Publish; a failure is logged and supervision goes on."""
+        try:
+            await update
+        except Exception:
+            _log.exception("publishing on OPC UA failed; supervision goes on")
 
     def _wrote(self, event: Event) -> None:
         self._written.append(event)
@@ -231,7 +246,7 @@ class LiveLoop:
             self.on_event(event)
 
     def acknowledge(self, alarm_id: int, operator: str, comment: str) -> Any:
-        """An acknowledgment from an OPC UA client: recorded as ``dpfdi ack`` records it."""
+        """Record an OPC UA client's acknowledgment as ``dpfdi ack`` does."""
         from dpfdi.application.acknowledge import acknowledge
 
         acknowledge(Path(self.store.path), alarm_id, operator, comment)
@@ -253,8 +268,11 @@ def run_live(
     on_ready: Callable[[str | None], None] | None = None,
     checkpoint_period: float = 10.0,
 ) -> LiveSummary:
-    """Supervise the OPC UA server at ``url`` until stopped (SIGTERM, SIGINT) or for
-    ``duration`` seconds; publish at ``publish`` if given."""
+    """Supervise the OPC UA server at ``url``.
+
+    Until stopped (SIGTERM, SIGINT) or for ``duration`` seconds; publish at
+    ``publish`` if given.
+    """
     nodes = instrument_nodes(plant, names, where)
     section = plant.opcua
     if publish is not None and not publish.startswith("opc.tcp://"):

@@ -1,4 +1,4 @@
-"""dpfdi's own OPC UA server: validated signals, scheduler state and alarms.
+"""dpfdi's OPC UA server: validated signals, state and alarms.
 
 Address space (namespace ``urn:dpfdi:supervisor:signals``, index 2), per source
 (thruster) ``T1``::
@@ -8,7 +8,8 @@ Address space (namespace ``urn:dpfdi:supervisor:signals``, index 2), per source
     Objects/dpfdi/T1/State                   ns=2;s=T1.State         "supervising", …
     Objects/dpfdi/T1/RuleMatrix              ns=2;s=T1.RuleMatrix    Int32[groups][groups]
     Objects/dpfdi/T1/Groups                  ns=2;s=T1.Groups        String[]
-    Objects/dpfdi/T1/IsolatedFault/{Sensor, Type, Size, Description}
+    Objects/dpfdi/T1/IsolatedFault/{Sensor, Type, Size, Description}   (Size: the bias,
+                                             drift rate, sigma or gain factor, in the sensor's unit)
     Objects/dpfdi/Alarms/Alarm1              ns=2;s=Alarm.1          the alarm's condition
 
 A validated value carries the reading's SourceTimestamp and the StatusCode of
@@ -94,7 +95,7 @@ class Publisher:
         self._last_text: dict[str, str] = {}
 
     async def start(self) -> str:
-        """Start serving; the endpoint's URL (with the port chosen, for port 0)."""
+        """Start serving; return the URL (with the port chosen)."""
         from asyncua import Server, ua
 
         from dpfdi.opcua.security import PUBLISHER_URI, secure_server
@@ -164,8 +165,10 @@ class Publisher:
 
     # -- values ------------------------------------------------------------------------
     async def sample(self, stamp: float, supervisors: Mapping[str, Any]) -> None:
-        """Publish each source's validated signals, state and rule matrix at ``stamp``
-        (the sample's source time, seconds since the epoch)."""
+        """Publish validated signals, state and rule matrices.
+
+        ``stamp`` is the sample's source time, seconds since the epoch.
+        """
         from asyncua import ua
 
         if self._server is None:
@@ -202,7 +205,7 @@ class Publisher:
             ua.Variant(text, ua.VariantType.String), SourceTimestamp=when))
 
     async def events(self, events: Sequence[Event], alarms: Sequence[Alarm], epoch: float) -> None:
-        """Publish what the events changed: isolated faults and alarm conditions."""
+        """Publish what events changed: faults and alarm conditions."""
         from asyncua import ua
 
         if self._server is None:
@@ -220,10 +223,9 @@ class Publisher:
             elif event.kind == "state":
                 continue
             else:
-                parameters = event.data.get("fault_parameters") or {}
                 values = {"Sensor": event.sensor or "",
-                          "Type": str(event.data.get("fault_type") or parameters.get("kind") or ""),
-                          "Size": float(parameters.get("size", math.nan)),
+                          "Type": str(event.data.get("fault_type") or ""),
+                          "Size": _size(event.data.get("fault_parameters")),
                           "Description": event.message}
             for leaf, value in values.items():
                 kind = ua.VariantType.Double if leaf == "Size" else ua.VariantType.String
@@ -301,8 +303,26 @@ class Publisher:
         return []
 
 
+def _size(parameters: Any) -> float:
+    """The fault's size: its first parameter's estimate.
+
+    The bias, the drift rate, sigma or the gain factor.
+
+    >>> _size({"size": {"value": 0.049, "low": 0.046, "high": 0.052}})
+    0.049
+    """
+    if not isinstance(parameters, Mapping) or not parameters:
+        return math.nan
+    first = next(iter(parameters.values()))
+    value: Any = first.get("value") if isinstance(first, Mapping) else first
+    try:
+        return float(value)
+    except (TypeError, ValueError):
+        return math.nan
+
+
 def _shown(alarm: Alarm) -> tuple[Any, ...]:
-    """What a condition's event shows of an alarm: a change of it is a new event."""
+    """What an event shows of an alarm; a change is a new event."""
     return (alarm.state, alarm.active, alarm.message, alarm.priority, alarm.acknowledged_by)
 
 
@@ -318,7 +338,7 @@ def _quality(quality: str, origin: str) -> int:
 
 
 def _trace_operators(server: Any) -> None:
-    """Make the calling session's user known to method callbacks (the operator)."""
+    """Tell method callbacks the calling session's user."""
     iserver = server.iserver
     create = iserver.create_session
 

@@ -1,4 +1,4 @@
-"""Certificates, passwords and users of dpfdi's OPC UA clients and servers.
+"""Certificates, passwords and users of dpfdi's OPC UA links.
 
 A password is read from a file (its first line) or an environment variable, never
 from the configuration itself. A server's users are listed in a text file, one
@@ -34,7 +34,7 @@ SIMULATOR_URI = "urn:dpfdi:simulated-vessel"
 
 
 def read_password(password_file: str | None, password_env: str | None, where: str) -> str:
-    """The password from its file (first line) or environment variable.
+    """The password from its file or environment variable.
 
     >>> import os; os.environ["DPFDI_TEST_SECRET"] = "s3cret"
     >>> read_password(None, "DPFDI_TEST_SECRET", "vessel.toml")
@@ -87,7 +87,7 @@ def read_users(path: str | Path) -> dict[str, str]:
 
 
 class PasswordUsers:
-    """asyncua user manager: user names and passwords from :func:`read_users`.
+    """asyncua user manager of the users of :func:`read_users`.
 
     A session with an unknown user or a wrong password is refused; anonymous sessions
     are refused too (the server does not offer the anonymous token).
@@ -109,7 +109,7 @@ class PasswordUsers:
 
 
 def make_certificate(certificate: Path, private_key: Path, uri: str) -> None:
-    """Write a self-signed certificate (DER) and its key (PEM) for ``uri``.
+    """Write a self-signed certificate (DER) and key (PEM).
 
     Files that exist and match are kept.
     """
@@ -129,8 +129,11 @@ async def secure_server(
     server: Any, *, certificate: str | Path | None, private_key: str | Path | None,
     unencrypted: bool, users: dict[str, str] | None,
 ) -> None:
-    """Offer Basic256Sha256 (Sign and Sign & Encrypt) when a certificate is given,
-    no security only if ``unencrypted``; user names from ``users``, else anonymous."""
+    """Set a server's security policies and identity tokens.
+
+    Basic256Sha256 (Sign, Sign & Encrypt) when a certificate is given, no security
+    only if ``unencrypted``; user names from ``users``, else anonymous.
+    """
     from asyncua import ua
 
     policies = []

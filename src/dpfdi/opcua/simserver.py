@@ -1,4 +1,6 @@
-"""The simulated DP vessel as an OPC UA server: every instrument of every thruster.
+"""The simulated DP vessel as an OPC UA server.
+
+Every instrument of every thruster is a variable.
 
 The vessel (:func:`dpfdi.plant.vessel.simulate_vessel`) is simulated for the
 whole run at start; its readings are then served one sample at a time, at the
@@ -39,7 +41,7 @@ NAMESPACE = "urn:dpfdi:simulated-vessel:instruments"
 
 
 class SimulatedVessel:
-    """Readings of the simulated vessel, with faults injected while it is served."""
+    """The simulated vessel's readings, with faults injected live."""
 
     def __init__(
         self, duration: float, weather: str = "moderate", seed: int = 0,
@@ -79,7 +81,10 @@ class SimulatedVessel:
         return float(1.0 / (self.time[1] - self.time[0]))
 
     def inject(self, spec: str, now: float) -> str:
-        """Add a fault ``T2.n:bias=0.05[@START[-END]]``; active from ``now`` without ``@``."""
+        """Add a fault ``T2.n:bias=0.05[@START[-END]]``.
+
+        Without ``@`` it is active from ``now``.
+        """
         text = spec.strip()
         if "@" not in text:
             text = f"{text}@{now:.6g}"
@@ -124,7 +129,7 @@ async def serve_vessel(
     on_ready: Callable[[str], None] | None = None,
     wait_for_client: bool = False,
 ) -> None:
-    """Serve the vessel's readings at ``speed`` times real time until the run ends.
+    """Serve the readings at ``speed`` times real time to the end.
 
     ``wait_for_client``: the simulated time starts when a client first subscribes to
     a variable, so that a run is repeatable from its first sample.
@@ -208,7 +213,7 @@ async def serve_vessel(
 
 
 def _method(action: Callable[[], str]) -> Any:
-    """A method's result: its message, or BadInvalidArgument with the reason."""
+    """A method's result: its message, or BadInvalidArgument."""
     from asyncua import ua
 
     try:

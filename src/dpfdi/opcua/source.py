@@ -1,4 +1,4 @@
-"""The OPC UA source: subscribe to every instrument, reconnect when the link drops.
+"""The OPC UA source: subscribe, and reconnect when the link drops.
 
 Each instrument's node is resolved (a NodeId, or a browse path from the Objects
 folder) and checked — it must exist and hold a numeric scalar — before the
@@ -42,7 +42,7 @@ _REFUSALS = {
 
 
 class Refused(ConfigError):
-    """The server refuses this configuration (credentials, security, nodes)."""
+    """The server refuses this configuration (user, security, nodes)."""
 
 
 @dataclass(frozen=True)
@@ -52,7 +52,7 @@ class _Item:
 
 
 class OpcUaSource:
-    """Readings of the configured nodes from one server, across reconnections.
+    """Readings of the configured nodes, across reconnections.
 
     ``on_readings`` receives each publish response's readings together;
     ``on_link`` is told when the link comes up (``True``) or goes down.

@@ -81,7 +81,7 @@ def simulate(
     time = np.arange(count) / sample_rate
     setpoint = profile.setpoint(time, p.rated_torque)
     h = 1.0 / (sample_rate * steps_per_sample)
-    fine = np.arange(count * steps_per_sample * 2 + 1) * (h / 2.0)
+    fine = np.arange(count * steps_per_sample * 2 + 1, dtype=float) * (h / 2.0)
     advance = (inflow or Inflow()).advance_speed(fine)
     states = np.empty((count, 3))
     state = (0.0, 0.0, 0.0)

@@ -150,7 +150,7 @@ def identify_fault(
     candidates = np.arange(low, max(high, low) + 1, step)
     best: dict[str, tuple[float, int, dict[str, tuple[float, float, float]]]] = {}
 
-    def search(starts: Iterable[int], kinds: Collection[str] | None = None) -> None:
+    def scan(starts: Iterable[int], kinds: Collection[str] | None = None) -> None:
         for start in starts:
             before = y[low:start]
             quiet = _gaussian(before, variance) if before.size else 0.0
@@ -162,13 +162,13 @@ def identify_fault(
                 if kind not in best or total > best[kind][0]:
                     best[kind] = (total, int(start), parameters)
 
-    search(candidates)
+    scan(candidates)
     if step > 1:
         # The coarse grid can miss the onset by a sample, and a step's one misplaced
         # reading then costs a bias more than a little extra noise costs a precision fault.
         for kind, (_, onset, _) in list(best.items()):
             near = range(max(onset - step + 1, low), min(onset + step, max(high, low) + 1))
-            search((k for k in near if k != onset), (kind,))
+            scan((k for k in near if k != onset), (kind,))
     n = len(y) - low
     count = {"bias": 2, "drift": 3, "gain": 2, "precision": 3}
     criteria = {k: -2.0 * v[0] + count[k] * math.log(n) for k, v in best.items()}

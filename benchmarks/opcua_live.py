@@ -112,14 +112,12 @@ def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--seconds", type=float, default=60.0, help="measured window [s]")
     options = parser.parse_args()
-    from dpfdi.identify import identify
+    from dpfdi.api import identify, simulate
     from dpfdi.opcua.security import make_certificate
-    from dpfdi.plant import StepTest, simulate
-    from dpfdi.sensors import measure as read_instruments
 
     with tempfile.TemporaryDirectory() as name:
         folder = Path(name)
-        identify(read_instruments(simulate(StepTest(), 600.0), seed=1)).save(folder / "model.json")
+        identify(simulate(duration=600.0, seed=1)).save(folder / "model.json")  # a step test
         for stem, uri in (("dpfdi", "urn:dpfdi:supervisor"), ("sim", "urn:dpfdi:simulated-vessel"),
                           ("client", "urn:dpfdi:benchmark")):
             make_certificate(folder / f"{stem}.der", folder / f"{stem}.pem", uri)

@@ -4,11 +4,12 @@ Each instrument's node is resolved (a NodeId, or a browse path from the Objects
 folder) and checked — it must exist and hold a numeric scalar — before the
 subscription starts; a wrong node is a configuration error naming the
 instrument and the node, as is a server that refuses the credentials or the
-security policy. The subscription samples at the model's sampling interval and
-reports every new SourceTimestamp (DataChangeTrigger StatusValueTimestamp), so
-a frozen sensor still reports. A lost link is retried with exponential backoff
-(``reconnect_initial`` doubling up to ``reconnect_max``); the supervisor, not
-this module, raises the communication-loss alarm from the silence.
+security policy. The subscription samples at the model's sampling interval (and
+publishes every quarter of it) and reports every new SourceTimestamp
+(DataChangeTrigger StatusValueTimestamp), so a frozen sensor still reports. A
+lost link is retried with exponential backoff (``reconnect_initial`` doubling up
+to ``reconnect_max``); the supervisor, not this module, raises the
+communication-loss alarm from the silence.
 """
 
 from __future__ import annotations
@@ -148,7 +149,9 @@ class OpcUaSource:
         await client.connect()
         try:
             nodes = [await self._resolve(client, item) for item in self.items]
-            subscription = await client.create_subscription(self.period * 1000.0, self)
+            # Sampled at the model's interval, published four times as often: a reading
+            # waits at most a quarter period in the server before it is sent.
+            subscription = await client.create_subscription(self.period * 250.0, self)
             requests = []
             self._handles = {}
             for handle, (item, node) in enumerate(zip(self.items, nodes, strict=True), start=1):

@@ -191,7 +191,7 @@ class LiveLoop:
                             "the supervisor's time goes on from its last sample")
         self.last_arrival = now
         # In a worker thread: an isolation's computation must not stall the OPC UA sessions.
-        await asyncio.to_thread(supervisor.step, time, dict(values))
+        events = await asyncio.to_thread(supervisor.update, time, dict(values))
         self.samples += 1
         if time - self.last_record >= self.historian_period - 1e-9:
             self.last_record = time
@@ -199,7 +199,6 @@ class LiveLoop:
                 (s.time, supervisor.options.source, s.variable, s.value, s.quality, s.origin)
                 for s in supervisor.latest)
             self._signals.extend(historian_rows(supervisor))
-        events = supervisor.drain()
         if self.publisher is not None:
             await self._publish(self.publisher.sample(stamp, self.members))
             self.latencies.append(clock.time() - stamp)

@@ -114,12 +114,15 @@ def site(tmp_path_factory: pytest.TempPathFactory, model: IdentifiedModel) -> di
 
 
 def configuration(site: dict[str, Path], path: Path, adaptation: float = 60.0,
-                  timeout: float = TIMEOUT, **opcua: str) -> Path:
+                  timeout: float = TIMEOUT, nodes: dict[str, str] | None = None,
+                  **opcua: str) -> Path:
     """The default thruster with two thrusters of the vessel, read over OPC UA.
 
     The communication timeout is longer than the shipped 2 s: on a busy machine a
-    simulator that gets no processor for seconds is not a lost link.
+    simulator that gets no processor for seconds is not a lost link. T1's armature
+    current is mapped by its browse path, the others by the NodeId template.
     """
+    nodes = {"T1.ia": "/2:Vessel/2:T1/2:ia", **(nodes or {})}
     table = {
         "node_template": "ns=2;s={thruster}.{instrument}",
         "certificate": str(site["dpfdi.der"]), "private_key": str(site["dpfdi.pem"]),
@@ -133,7 +136,9 @@ def configuration(site: dict[str, Path], path: Path, adaptation: float = 60.0,
     text = path.read_text().replace("communication_timeout = 2.0",
                                     f"communication_timeout = {timeout}")
     path.write_text(text + '\n[vessel]\nthrusters = ["T1", "T2"]\n\n'
-                    f"[tracking]\nadaptation_time = {adaptation}\n\n[opcua]\n" + lines + "\n")
+                    f"[tracking]\nadaptation_time = {adaptation}\n\n[opcua]\n" + lines
+                    + "\n\n[opcua.nodes]\n"
+                    + "".join(f"{json.dumps(k)} = {json.dumps(v)}\n" for k, v in nodes.items()))
     return path
 
 
@@ -382,10 +387,7 @@ def test_bad_configuration_is_one_line_naming_the_instrument_and_node_exit_2(
         wrong = tmp_path / "wrong.txt"
         wrong.write_text("not-the-password\n")
         opcua["password_file"] = str(wrong)
-    config = configuration(site, tmp_path / "vessel.toml", **opcua)
-    if "nodes" in change:
-        ((key, node),) = change["nodes"].items()
-        config.write_text(config.read_text() + f'\n[opcua.nodes]\n"{key}" = "{node}"\n')
+    config = configuration(site, tmp_path / "vessel.toml", nodes=change.get("nodes"), **opcua)
     result = subprocess.run(
         [sys.executable, "-m", "dpfdi", "run", "--source", f"opcua:{source}", "--config",
          str(config), "--model", str(site["model.json"]), "--db", str(tmp_path / "x.db")],

@@ -159,61 +159,61 @@ MALFORMED = {
     "unknown table": ("[alarms.priorities]", "[extra]\nx = 1\n[alarms.priorities]",
                       "extra", "unknown field 'extra'; the allowed fields are system, "),
     "unknown instrument field": ('name = "va",', 'name = "va", noize = 2.0,',
-                                 "instruments[2].noize", "allowed fields are name, column"),
+                                 "instruments[3].noize", "allowed fields are name, column"),
     "unknown priority": ('range = "low"', 'range = "low"\nsensorfault = "high"',
                          "alarms.priorities.sensorfault", "unknown field 'sensorfault'"),
-    "text for a number": ("noise = 10.0", 'noise = "ten"', "instruments[0].noise",
+    "text for a number": ("noise = 10.0", 'noise = "ten"', "instruments[1].noise",
                           "valid number, got 'ten'"),
     "number written as text": ('name = "test thruster"', 'name = "x"\nsample_rate = "10"',
                                "system.sample_rate", "valid number, got '10'"),
     "boolean for a number": ("noise = 0.005", "noise = 0.005, quantum = true",
-                             "instruments[4].quantum", "valid number, got True"),
+                             "instruments[5].quantum", "valid number, got True"),
     "text in a range": ("valid_range = [-3.5, 3.5]", 'valid_range = [-3.5, "x"]',
-                        "instruments[4].valid_range[1]", "valid number"),
+                        "instruments[5].valid_range[2]", "valid number"),
     "three bounds": ("valid_range = [-3.5, 3.5]", "valid_range = [-3.5, 0.0, 3.5]",
-                     "instruments[4].valid_range", "at most 2 items"),
+                     "instruments[5].valid_range", "at most 2 items"),
     "low above high": ("valid_range = [-3.5, 3.5]", "valid_range = [3.5, -3.5]",
-                       "instruments[4].valid_range", "low 3.5 must be below high -3.5"),
+                       "instruments[5].valid_range", "low 3.5 must be below high -3.5"),
     "empty range": ("valid_range = [-3.5, 3.5]", "valid_range = [1.0, 1.0]",
-                    "instruments[4].valid_range", "low 1 must be below high 1"),
-    "negative noise": ("noise = 0.005", "noise = -0.005", "instruments[4].noise",
+                    "instruments[5].valid_range", "low 1 must be below high 1"),
+    "negative noise": ("noise = 0.005", "noise = -0.005", "instruments[5].noise",
                        "greater than or equal to 0"),
-    "nan noise": ("noise = 0.005", "noise = nan", "instruments[4].noise", "finite number"),
-    "no noise and no twin": ("noise = 0.005, ", "", "instruments[4].noise",
+    "nan noise": ("noise = 0.005", "noise = nan", "instruments[5].noise", "finite number"),
+    "no noise and no twin": ("noise = 0.005, ", "", "instruments[5].noise",
                              "required for an instrument without a twin"),
-    "missing unit": ('unit = "V", ', "", "instruments[2].unit",
+    "missing unit": ('unit = "V", ', "", "instruments[3].unit",
                      "required field is missing"),
     "missing table": ('[system]\nname = "test thruster"\n', "", "system",
                       "missing the [system] table"),
     "bad priority": ('range = "low"', 'range = "urgent"', "alarms.priorities.range",
                      "'high', 'medium', 'low' or 'diagnostic', got 'urgent'"),
     "unknown instrument in a group": ('voltage = "va_r"', 'voltage = "vb"',
-                                      "groups[2].sensors.voltage", "unknown instrument 'vb'"),
+                                      "groups[3].sensors.voltage", "unknown instrument 'vb'"),
     "input the function lacks": ('sensors = { current = "ia", voltage = "va" }',
                                  'sensors = { current = "ia", voltage = "va", torque = "n" }',
-                                 "groups[0].sensors.torque",
+                                 "groups[1].sensors.torque",
                                  "function 'active' has no input 'torque'"),
     "input missing": ('sensors = { current = "ia", voltage = "va" }',
-                      'sensors = { current = "ia" }', "groups[0].sensors",
+                      'sensors = { current = "ia" }', "groups[1].sensors",
                       "function 'active' also needs the input voltage"),
     "instrument read twice": ('sensors = { current = "ia", voltage = "va" }',
                               'sensors = { current = "ia", voltage = "ia" }',
-                              "groups[0].sensors", "reads ia for more than one input"),
-    "unknown function": ('function = "reactive"', 'function = "reactiv"', "groups[1].function",
+                              "groups[1].sensors", "reads ia for more than one input"),
+    "unknown function": ('function = "reactive"', 'function = "reactiv"', "groups[2].function",
                          "unknown function 'reactiv'; the functions are active, reactive"),
     "unused function": ("[functions.reactive]",
                         '[functions.spare]\nbuiltin = "thruster.active"\n[functions.reactive]',
                         "functions.spare", "no group evaluates this function"),
-    "unknown twin": ('twin = "ia_r"', 'twin = "ib"', "instruments[0].twin",
+    "unknown twin": ('twin = "ia_r"', 'twin = "ib"', "instruments[1].twin",
                      "unknown instrument 'ib'"),
-    "twins not mutual": ('twin = "va_r"', 'twin = "ia_r"', "instruments[2].twin",
+    "twins not mutual": ('twin = "va_r"', 'twin = "ia_r"', "instruments[3].twin",
                          "twins must name each other, but 'ia_r' names 'ia'"),
-    "own twin": ('twin = "va_r"', 'twin = "va"', "instruments[2].twin",
+    "own twin": ('twin = "va_r"', 'twin = "va"', "instruments[3].twin",
                  "cannot be its own twin"),
-    "duplicate instrument": ('name = "va_r"', 'name = "va"', "instruments[3].name",
-                             "'va' is also used by instruments[2]"),
-    "duplicate group": ('name = "MVa\'"', 'name = "MVa"', "groups[2].name",
-                        "'MVa' is also used by groups[0]"),
+    "duplicate instrument": ('name = "va_r"', 'name = "va"', "instruments[4].name",
+                             "'va' is also used by instruments[3]"),
+    "duplicate group": ('name = "MVa\'"', 'name = "MVa"', "groups[3].name",
+                        "'MVa' is also used by groups[1]"),
     "forbidden construct": (EXPRESSION, 'expression = "current.real"',
                             "functions.active.expression", "uses attribute access"),
     "call of a builtin": (EXPRESSION, "expression = \"__import__('os')\"",
@@ -227,7 +227,7 @@ MALFORMED = {
     "parameter twice": ('parameters = ["r"]', 'parameters = ["r", "r"]',
                         "functions.active.parameters", "r declared twice"),
     "bad input name": ('inputs = ["current", "voltage"]', 'inputs = ["current", "2x"]',
-                       "functions.active.inputs[1]", "should match pattern"),
+                       "functions.active.inputs[2]", "should match pattern"),
     "no inputs": ('inputs = ["current", "voltage"]\n', "", "functions.active.inputs",
                   "an expression needs its input roles"),
     "builtin and expression": ('builtin = "thruster.reactive"',
@@ -283,7 +283,7 @@ def test_fewer_than_three_groups_are_refused(tmp_path: Path) -> None:
 
 def test_the_count_of_further_problems_is_given(tmp_path: Path) -> None:
     path = write(tmp_path, edited('name = "va_r"', 'name = "va"'))
-    with pytest.raises(ConfigError, match=r"instruments\[3\]\.name: .*\(and \d+ more problems\)$"):
+    with pytest.raises(ConfigError, match=r"instruments\[4\]\.name: .*\(and \d+ more problems\)$"):
         load_config(path)
 
 
@@ -414,7 +414,7 @@ def test_init_refuses_an_unknown_example(tmp_path: Path, cli: typer.Typer) -> No
 @pytest.mark.parametrize(
     ("old", "new", "expected"),
     [
-        ('voltage = "va_r"', 'voltage = "vb"', "groups[2].sensors.voltage: unknown instrument"),
+        ('voltage = "va_r"', 'voltage = "vb"', "groups[3].sensors.voltage: unknown instrument"),
         ("horizon = 60.0", "horizon = ", f"line {HORIZON_LINE}, column 11: invalid TOML"),
     ],
 )
@@ -433,3 +433,10 @@ def test_check_of_a_missing_file(tmp_path: Path, cli: typer.Typer) -> None:
     result = CliRunner().invoke(cli, ["config", "check", str(tmp_path / "none.toml")])
     assert result.exit_code == 2
     assert result.stderr == f"error: {tmp_path / 'none.toml'}: file not found\n"
+
+
+def test_entries_are_counted_from_one_as_in_the_file(tmp_path: Path) -> None:
+    """The first [[instruments]] of the file is instruments[1] in a message."""
+    path = write(tmp_path, example_text("thruster").replace('name = "sp_q"', 'name = "sp q"', 1))
+    with pytest.raises(ConfigError, match=r"instruments\[1\]\.name"):
+        load_config(path)

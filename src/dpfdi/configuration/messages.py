@@ -2,7 +2,8 @@
 
 pydantic reports every problem of a file with its location as a tuple; an engineer
 editing the file wants the first one, written as the field looks in the file
-(``groups[2].sensors.voltage``), what was wrong and what would be right — the first few
+(``groups[3].sensors.voltage``: entries of arrays counted from 1, as an engineer counts
+the ``[[groups]]`` in the file), what was wrong and what would be right — the first few
 problems spelled out, how many more counted. TOML syntax errors name the line and column instead.
 """
 
@@ -23,16 +24,16 @@ __all__ = ["field_path", "toml_message", "validation_message"]
 
 
 def field_path(location: Location) -> str:
-    """The field as it looks in the file.
+    """The field as it looks in the file, entries of arrays counted from 1.
 
-    >>> field_path(("groups", 2, "sensors", "voltage"))
-    'groups[2].sensors.voltage'
+    >>> field_path(("groups", 2, "sensors", "voltage"))  # the third [[groups]]
+    'groups[3].sensors.voltage'
     >>> field_path(())
     '(top level)'
     """
     text = ""
     for part in location:
-        text += f"[{part}]" if isinstance(part, int) else f".{part}" if text else str(part)
+        text += f"[{part + 1}]" if isinstance(part, int) else f".{part}" if text else str(part)
     return text or "(top level)"
 
 

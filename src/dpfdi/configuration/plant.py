@@ -319,7 +319,8 @@ def _duplicates(values: list[str], where: str, key: str) -> Found:
     found: Found = []
     for k, value in enumerate(values):
         if value in first:
-            found.append(((where, k, key), f"{value!r} is also used by {where}[{first[value]}]"))
+            found.append(((where, k, key),
+                          f"{value!r} is also used by {where}[{first[value] + 1}]"))
         first.setdefault(value, k)
     return found
 

@@ -5,7 +5,7 @@ number written as text is an error, not a guess), and checks what concerns its o
 fields; the references between tables are checked by
 :class:`~dpfdi.configuration.plant.PlantConfig`. A problem found across fields is
 raised as :class:`Problems` carrying the path of the field it concerns, so that the
-message names ``instruments[3].valid_range`` rather than the whole entry.
+message names ``instruments[4].valid_range`` rather than the whole entry.
 """
 
 from __future__ import annotations

@@ -43,7 +43,9 @@ def fit_with_priors(
             )
         except (ValueError, np.linalg.LinAlgError) as error:
             raise InputDataError(source, f"cannot identify: {error}") from None
-        errors = np.sqrt(np.diag(fit.covariance))
+        variances = np.diag(fit.covariance)
+        # A variance at or below zero is the rounding of an undetermined parameter.
+        errors = np.sqrt(np.where(variances > 0.0, variances, np.inf))
         loose = [n for n, v, e in zip(free, fit.theta, errors, strict=True) if not e < abs(v)]
         if not loose:
             theta = mapping @ fit.theta

@@ -124,19 +124,35 @@ def diagnosis_figure_data(
     table: Any, model: Any, system: Any, diagnosis: Any, settings: Any = None,
     units: Mapping[str, str] | None = None, title: str = "",
 ) -> FigureData:
-    """The figure of ``diagnose``'s verdict on ``table`` (the same tests, again)."""
+    """The figure of ``diagnose``'s verdict on ``table`` (the same tests, again).
+
+    Under an unmeasured load the pairs of different functions are not tested: their
+    strips follow the verdict's rule matrix from the isolation on.
+    """
+    from itertools import combinations
+
     from dpfdi.detect.settings import DetectionSettings
     from dpfdi.diagnosis import _gather
+    from dpfdi.rules.attribution import twin_sets
 
-    evidence = _gather(table, model, system, settings or DetectionSettings())
+    settings = settings or DetectionSettings()
+    sets = twin_sets(system) if settings.unmeasured_load else None
+    evidence = _gather(table, model, system, settings, sets)
     time = np.asarray(evidence.time, dtype=float)
     names = [g.name for g in system.groups]
     ratios: dict[str, np.ndarray] = {}
     strips: dict[str, np.ndarray] = {}
-    for (i, j), verdict in evidence.pairs.items():
+    for i, j in combinations(range(len(names)), 2):
         label = f"{names[i]}|{names[j]}"
-        ratios[label] = np.max(np.vstack(list(verdict.ratios.values())), axis=0)
-        strips[label] = _agreement(len(time), verdict.alarm_index)
+        verdict = evidence.pairs.get((i, j))
+        if verdict is not None:
+            ratios[label] = np.max(np.vstack(list(verdict.ratios.values())), axis=0)
+            strips[label] = _agreement(len(time), verdict.alarm_index)
+            continue
+        parted = None
+        if diagnosis.isolated_at is not None and not diagnosis.matrix[i][j]:
+            parted = int(np.searchsorted(time, diagnosis.isolated_at))
+        strips[label] = _agreement(len(time), parted)
     for device, verdict in evidence.twins.items():
         twin = system.twins[device]
         if f"twins {twin}|{device}" not in ratios:

@@ -195,3 +195,22 @@ def test_a_model_mismatch_is_adapted_beside_supervision(
     assert during - 720.0 == pytest.approx(before - 330.0, abs=0.3)
     assert not [e for e in events if e.kind == "state" and e.data["state"] == "adapting"
                 and e.time > 400.0]
+
+
+def test_run_supervises_a_simulated_thruster_at_sea_from_the_command_line(
+    tmp_path, model: IdentifiedModel  # type: ignore[no-untyped-def]
+) -> None:
+    runner = CliRunner()
+    model_file, store = tmp_path / "model.json", tmp_path / "sea.db"
+    model.save(model_file)
+    result = runner.invoke(app, [
+        "run", "--source", "sim:station", "--inflow", "rough", "--duration", "420",
+        "--seed", "4", "--fault", "ia_r:bias=150@300", "--model", str(model_file),
+        "--db", str(store), "--no-tracking",
+    ])
+    assert result.exit_code == 0, result.output
+    alarms = runner.invoke(app, ["alarms", "--db", str(store), "--json"])
+    assert '"sensor": "ia_r"' in alarms.output and '"sensor": "ia"' not in alarms.output
+    refused = runner.invoke(app, ["run", "--source", "sim:station", "--vessel", "--inflow",
+                                  "rough", "--db", str(tmp_path / "v.db")])
+    assert refused.exit_code == 2 and "--inflow" in refused.output

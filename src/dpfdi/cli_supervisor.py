@@ -35,10 +35,12 @@ def supervised_system(config: Any) -> Any:
     return config.system()
 
 
-def _simulated(profile: str, duration: float, seed: int, faults: list[str]) -> Callable[
-        [str], Iterator[Any]]:
+def _simulated(
+    profile: str, duration: float, seed: int, faults: list[str], inflow: str = "none"
+) -> Callable[[str], Iterator[Any]]:
     def generate(name: str) -> Iterator[Any]:
         from dpfdi.plant import make_profile, simulate
+        from dpfdi.plant.inflow import Inflow
         from dpfdi.sensors import COLUMNS, measure, parse_fault
         from dpfdi.sources.stream import table_samples
 
@@ -47,7 +49,8 @@ def _simulated(profile: str, duration: float, seed: int, faults: list[str]) -> C
         except ValueError as error:
             raise ConfigError(f"--source sim:{name}: {error}") from None
         specs = [parse_fault(spec, COLUMNS[1:]) for spec in faults]
-        yield from table_samples(measure(simulate(chosen, duration), specs, seed=seed))
+        run = simulate(chosen, duration, inflow=Inflow.level(inflow, seed=seed))
+        yield from table_samples(measure(run, specs, seed=seed))
 
     return generate
 
@@ -78,6 +81,9 @@ def register(app: typer.Typer, user_errors: Callable[[Any], Any]) -> None:
             help="With sim:station: the DP vessel's four thrusters.")] = False,
         weather: Annotated[str | None, typer.Option(
             help="With --vessel: calm, moderate (default) or rough.")] = None,
+        inflow: Annotated[str | None, typer.Option(
+            help="With a single thruster's sim: source, the unmeasured inflow at the "
+            "propeller: none (default), light, moderate or rough.")] = None,
         thrusters: Annotated[str | None, typer.Option(
             help="Thrusters watched together, e.g. T1,T2: columns T1.ia … "
             "(default: the configuration's [vessel]).")] = None,
@@ -120,7 +126,7 @@ def register(app: typer.Typer, user_errors: Callable[[Any], Any]) -> None:
         elif publish is not None:
             raise ConfigError("--publish: only with an opcua: source")
         chosen = _run_options(source, duration, seed, fault or [], weather, vessel,
-                              confirmation, new_run, resume)
+                              confirmation, new_run, resume, inflow)
         duration, seed, weather = chosen["duration"], chosen["seed"], chosen["weather"]
         factor = _speed(speed)
         names = thruster_names(thrusters, plant, vessel)
@@ -142,7 +148,7 @@ def register(app: typer.Typer, user_errors: Callable[[Any], Any]) -> None:
                 console.print(line, soft_wrap=True, highlight=False)
             return
         simulated = (vessel_samples(duration, seed, fault or [], weather) if vessel
-                     else _simulated("", duration, seed, fault or []))
+                     else _simulated("", duration, seed, fault or [], chosen["inflow"]))
         raw = open_source(source, list(columns), simulated, plant.recording)
 
         def renamed() -> Iterator[Any]:
@@ -292,6 +298,7 @@ SIMULATION_RATE = 10.0
 def _run_options(
     source: str, duration: float | None, seed: int | None, faults: list[str],
     weather: str | None, vessel: bool, confirmation: float, new_run: bool, resume: bool,
+    inflow: str | None = None,
 ) -> dict[str, Any]:
     """Check ``run``'s options together, before any store is opened; the chosen values."""
     simulated = source.startswith("sim:")
@@ -303,6 +310,14 @@ def _run_options(
                               "recording (inject a fault with `dpfdi simulate --fault`)")
     if weather is not None and not vessel:
         raise ConfigError("--weather: only with --vessel (the simulated DP vessel)")
+    if inflow is not None:
+        from dpfdi.plant.inflow import INFLOW_LEVELS
+
+        if not simulated or vessel:
+            raise ConfigError("--inflow: only with a single thruster's sim: source (a vessel's "
+                              "thrusters get theirs from --weather)")
+        if inflow not in INFLOW_LEVELS:
+            raise ConfigError(f"--inflow {inflow!r}: expected one of {', '.join(INFLOW_LEVELS)}")
     if not (math.isfinite(confirmation) and confirmation >= 0):
         raise ConfigError(f"--confirmation {confirmation:g}: expected 0 or more seconds")
     if new_run and resume:
@@ -318,8 +333,11 @@ def _run_options(
     settings = {"duration": length, "seed": seed or 0, "faults": faults}
     if vessel:
         settings["weather"] = weather or "moderate"
+    if inflow not in (None, "none"):
+        settings["inflow"] = inflow
     return {
         "duration": length, "seed": seed or 0, "weather": weather or "moderate",
+        "inflow": inflow or "none",
         "simulation": settings if simulated else None,
         "continuation": "new-run" if new_run else "resume" if resume else "auto",
     }

@@ -63,6 +63,9 @@ def test_a_fault_free_hour_in_rough_weather_raises_no_alarm(model: IdentifiedMod
     assert diagnose(first, model, CONFIG.system(), settings=CONFIG.detection()).status == (
         "healthy")
     fleet, events = supervise(measure_vessel(vessel, seed=5), model, vessel.layout.names)
+    # No sensor alarm. Low-priority process-change alarms still come (the waves' inflow
+    # moves the tracked armature resistance): a known limit of the tracker at sea, left
+    # out of this check and counted in the closing figures, not hidden.
     assert [a.message for a in fleet.alarms.alarms() if a.kind != "process-change"] == []
     assert [e.message for e in events if e.kind == "verdict"] == []
     adapted = [e.source for e in events if e.kind == "identification" and e.time < ADAPTED + 60]
@@ -70,6 +73,17 @@ def test_a_fault_free_hour_in_rough_weather_raises_no_alarm(model: IdentifiedMod
     # Supervision never stops again after the first adaptation: no model mismatch.
     assert [e for e in events if e.data.get("reason") == "model mismatch"] == []
     assert {s.phase.value for s in fleet.supervisors.values()} == {"supervising"}
+
+
+def test_a_fault_free_hour_in_moderate_weather_raises_no_alarm_at_all(
+    model: IdentifiedModel,
+) -> None:
+    """Moderate weather: no alarm of any kind, not even a process change (in rough
+    weather the tracker's process-change test is still misled by the waves' inflow)."""
+    vessel = simulate_vessel(3600.0, "moderate", seed=3)
+    fleet, events = supervise(measure_vessel(vessel, seed=5), model, vessel.layout.names)
+    assert [a.message for a in fleet.alarms.alarms()] == []
+    assert [e.message for e in events if e.kind in ("verdict", "process-change")] == []
 
 
 def test_a_sudden_change_of_the_load_raises_no_sensor_alarm_and_stops_no_test(

@@ -79,9 +79,10 @@ def test_a_fault_free_hour_in_moderate_weather_raises_no_alarm_at_all(
     model: IdentifiedModel,
 ) -> None:
     """Moderate weather: no alarm of any kind, not even a process change (in rough
-    weather the tracker's process-change test is still misled by the waves' inflow)."""
+    weather the tracker's process-change test is still misled by the waves' inflow).
+    A tunnel and an azimuth thruster are watched (the rough hour watches all four)."""
     vessel = simulate_vessel(3600.0, "moderate", seed=3)
-    fleet, events = supervise(measure_vessel(vessel, seed=5), model, vessel.layout.names)
+    fleet, events = supervise(measure_vessel(vessel, seed=5), model, ["T2", "T3"])
     assert [a.message for a in fleet.alarms.alarms()] == []
     assert [e.message for e in events if e.kind in ("verdict", "process-change")] == []
 

@@ -102,6 +102,8 @@ def integrated_correlation_time(series: FloatArray, max_lag: int | None = None) 
     size = 1 << (2 * count - 1).bit_length()
     spectrum = np.fft.rfft(x, size)
     autocovariance = np.fft.irfft(spectrum * np.conj(spectrum), size)[:count]
+    if not autocovariance[0] > 0.0:  # a constant series: no correlation to integrate
+        return 1.0
     rho = autocovariance / autocovariance[0]
     limit = max_lag or count // 4
     tau = 1.0

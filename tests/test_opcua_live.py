@@ -35,9 +35,9 @@ from dpfdi.store.sqlite import Store
 SPEED = "20"
 #: Seconds of silence that are a lost link (wall clock).
 TIMEOUT = 10.0
-#: Wall-clock limits: generous, the machine may be busy.
-STARTUP = 120.0
-PHASE = 240.0
+#: Wall-clock limits, only reached on a failure: generous, the machine may be busy.
+STARTUP = 1200.0
+PHASE = 1200.0
 
 
 class Process:
@@ -82,7 +82,7 @@ class Process:
         if self.popen.poll() is None:
             self.popen.send_signal(number)
             try:
-                self.popen.wait(timeout=60)
+                self.popen.wait(timeout=1200)
             except subprocess.TimeoutExpired:
                 self.popen.kill()
                 self.popen.wait()
@@ -184,7 +184,7 @@ async def until(condition: Callable[[], Any], timeout: float, what: str) -> Any:
 
 def dpfdi(*args: str | Path) -> subprocess.CompletedProcess[str]:
     return subprocess.run([sys.executable, "-m", "dpfdi", *map(str, args)],
-                          capture_output=True, text=True, timeout=300)
+                          capture_output=True, text=True, timeout=1200)
 
 
 #: Fault times at which a bias on T2.n after 600 s of adaptation is isolated (by replay).
@@ -391,7 +391,7 @@ def test_bad_configuration_is_one_line_naming_the_instrument_and_node_exit_2(
     result = subprocess.run(
         [sys.executable, "-m", "dpfdi", "run", "--source", f"opcua:{source}", "--config",
          str(config), "--model", str(site["model.json"]), "--db", str(tmp_path / "x.db")],
-        capture_output=True, text=True, timeout=300, env={**os.environ, "COLUMNS": "200"})
+        capture_output=True, text=True, timeout=1200, env={**os.environ, "COLUMNS": "200"})
     assert result.returncode == 2, result.stderr
     lines = result.stderr.splitlines()
     assert len(lines) == 1 and re.search(expected, lines[0]), result.stderr

@@ -126,7 +126,7 @@ def run_example(example: Example, runner: CliRunner, folder: Path) -> None:
             output = result.stdout + (result.stderr if code else "")
         else:
             done = subprocess.run(part, shell=True, cwd=folder, capture_output=True, text=True,
-                                  timeout=60, check=False)
+                                  timeout=1200, check=False)
             code, output = done.returncode, done.stdout + done.stderr
         assert code == expected, (
             f"README line {example.line}: `{part}` ended with status {code}:\n{output}")

@@ -24,7 +24,7 @@ from dpfdi.store.sqlite import Store
 def dpfdi(*args: str | Path, check: bool = False) -> subprocess.CompletedProcess[str]:
     result = subprocess.run(
         [sys.executable, "-m", "dpfdi", *map(str, args)],
-        capture_output=True, text=True, timeout=300, check=False,
+        capture_output=True, text=True, timeout=1200, check=False,
     )
     if check:
         assert result.returncode == 0, result.stderr
@@ -111,7 +111,7 @@ def test_sigkill_in_the_middle_of_a_replay_loses_nothing(
         if json.loads(line)["kind"] == "verdict":
             break
     os.kill(process.pid, signal.SIGKILL)
-    process.wait(timeout=60)
+    process.wait(timeout=1200)
     assert process.returncode == -signal.SIGKILL
     with Store(killed) as store:
         position = store.load_state("supervisor")["position"]

@@ -15,22 +15,19 @@ from dpfdi.errors import InputDataError
 from dpfdi.identify.model import IdentifiedModel
 from dpfdi.redundancy.groups import evaluate_groups
 from dpfdi.redundancy.system import System
-from dpfdi.rules.attribution import (
-    Attribution,
-    AttributionSettings,
-    attribute,
-    attributed_matrix,
-    attribution_block,
-    block_means,
-    references,
-    sets_with_disagreeing_twins,
-    twin_sets,
-)
+from dpfdi.rules.attribution import Attribution, AttributionSettings, attribute, block_means
 from dpfdi.rules.decision import decide
 from dpfdi.rules.devices import compare_twins, freeze_alarms
 from dpfdi.rules.fault_identification import FaultEstimate, identify_fault
 from dpfdi.rules.residuals import normalised_pair
 from dpfdi.rules.sequential import RESIDUAL_TESTS, ResidualVerdict, test_residual
+from dpfdi.rules.twin_sets import (
+    attributed_matrix,
+    attribution_block,
+    references,
+    sets_with_disagreeing_twins,
+    twin_sets,
+)
 
 __all__ = ["Diagnosis", "check_sampling", "diagnose"]
 
@@ -230,7 +227,7 @@ def _diagnose_under_load(
         parted, verdicts = tracks.at(index)
         matrix = attributed_matrix(len(names), sets, parted, verdicts)
         if len(sets_with_disagreeing_twins(system, sets, pairs)) > 1:
-            moved = tuple(sorted(_moved(evidence, index)))
+            moved = tuple(sorted(evidence.disagreeing(index)))
             return Diagnosis(
                 "ambiguous", names, matrix.tolist(), None, None, detected_at,
                 float(time[index]), moved,
@@ -262,15 +259,11 @@ def _diagnose_under_load(
     reasons = [verdicts[s].describe(names[s], names[t]) for s, t in sets if s in verdicts]
     return Diagnosis(
         "ambiguous", names, matrix.tolist(), None, None, detected_at, None,
-        tuple(sorted(_moved(evidence, horizon))),
+        tuple(sorted(evidence.disagreeing(horizon))),
         explanation="no single device explains the evidence within the horizon"
         + (": " + "; ".join(reasons) if reasons else ""),
         statistics=_statistics(evidence, names, horizon, verdicts, sets),
     )
-
-
-def _moved(evidence: _Evidence, index: int) -> set[str]:
-    return evidence.disagreeing(index)
 
 
 class _Attributions:

@@ -133,7 +133,7 @@ def diagnosis_figure_data(
 
     from dpfdi.detect.settings import DetectionSettings
     from dpfdi.diagnosis import _gather
-    from dpfdi.rules.attribution import twin_sets
+    from dpfdi.rules.twin_sets import twin_sets
 
     settings = settings or DetectionSettings()
     sets = twin_sets(system) if settings.unmeasured_load else None

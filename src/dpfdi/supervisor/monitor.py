@@ -27,20 +27,18 @@ from dpfdi.identify.model import IdentifiedModel
 from dpfdi.redundancy.groups import evaluate_groups
 from dpfdi.redundancy.residuals import twin_spread
 from dpfdi.redundancy.system import System
-from dpfdi.rules.attribution import (
-    Attribution,
-    AttributionSettings,
-    attribute,
+from dpfdi.rules.attribution import Attribution, AttributionSettings, attribute
+from dpfdi.rules.decision import Decision
+from dpfdi.rules.isolate import groups_disagree
+from dpfdi.rules.residuals import normalised_pair
+from dpfdi.rules.sequential import RESIDUAL_TESTS
+from dpfdi.rules.twin_sets import (
     attributed_matrix,
     attribution_block,
     references,
     sets_with_disagreeing_twins,
     twin_sets,
 )
-from dpfdi.rules.decision import Decision
-from dpfdi.rules.isolate import groups_disagree
-from dpfdi.rules.residuals import normalised_pair
-from dpfdi.rules.sequential import RESIDUAL_TESTS
 from dpfdi.supervisor.streams import ResidualStream
 
 __all__ = ["Evidence", "Monitor"]

@@ -28,8 +28,8 @@ from dpfdi.detect.settings import DetectionSettings
 from dpfdi.errors import DpfdiError
 from dpfdi.identify.model import IdentifiedModel, identify
 from dpfdi.redundancy.system import System
-from dpfdi.rules.attribution import twin_sets
 from dpfdi.rules.decision import decide
+from dpfdi.rules.twin_sets import twin_sets
 from dpfdi.supervisor.alarms import AlarmManager, Priority
 from dpfdi.supervisor.estimate import estimate_fault
 from dpfdi.supervisor.events import Event

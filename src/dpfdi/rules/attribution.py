@@ -312,7 +312,10 @@ def _innovations(series: FloatArray, coefficients: FloatArray, start: int) -> Fl
     """One-step prediction errors of ``series`` from block ``start`` on."""
     order = len(coefficients) - 1
     out = np.full(len(series) - start, np.nan)
-    for t in range(max(start, order), len(series)):
-        past = series[t - order : t][::-1]
-        out[t - start] = series[t] - coefficients[0] - coefficients[1:] @ past
+    first = max(start, order)
+    if first >= len(series):
+        return out
+    # Row t of the window holds series[t - order : t]; reversed, the lags 1 … order.
+    past = np.lib.stride_tricks.sliding_window_view(series[first - order : -1], order)
+    out[first - start :] = series[first:] - coefficients[0] - past[:, ::-1] @ coefficients[1:]
     return out

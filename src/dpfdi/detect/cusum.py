@@ -25,6 +25,7 @@ from numpy.typing import NDArray
 
 from dpfdi.checks import above, positive
 from dpfdi.detect.base import SequentialTest
+from dpfdi.detect.quantiles import normal_cdf
 from dpfdi.errors import ParameterError
 
 __all__ = [
@@ -54,8 +55,6 @@ def cusum_run_length(
     >>> round(cusum_run_length(4.0, 0.5))  # tables give about 336
     335
     """
-    from scipy.special import ndtr  # imported here: commands that test nothing skip scipy
-
     x, weights = leggauss(nodes)
     y = (x + 1.0) * threshold / 2.0
     weights = weights * threshold / 2.0
@@ -63,7 +62,7 @@ def cusum_run_length(
     difference = y[None, :] + reference - starts[:, None] - shift
     kernel = np.exp(-0.5 * difference**2) / np.sqrt(2.0 * np.pi) * weights[None, :]
     system = np.eye(nodes + 1)
-    system[:, 0] -= ndtr(reference - starts - shift)
+    system[:, 0] -= normal_cdf(reference - starts - shift)
     system[:, 1:] -= kernel
     return float(np.linalg.solve(system, np.ones(nodes + 1))[0])
 

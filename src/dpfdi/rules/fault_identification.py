@@ -31,14 +31,15 @@ from dataclasses import dataclass, field
 import numpy as np
 from numpy.typing import NDArray
 
+from dpfdi.detect.quantiles import chi_square_upper_quantile
 from dpfdi.enums import FaultKind, member
 
 __all__ = ["FaultEstimate", "identify_fault"]
 
 FloatArray = NDArray[np.float64]
 
-#: The two-sided 95 % normal quantile, ``-scipy.special.ndtri(0.025)`` (scipy is imported
-#: where it computes, not at start-up).
+#: The two-sided 95 % normal quantile, ``-scipy.special.ndtri(0.025)`` (scipy is not
+#: imported: its start-up costs more than a diagnosis).
 _Z95 = 1.9599639845400545
 
 
@@ -150,15 +151,37 @@ def identify_fault(
     candidates = np.arange(low, max(high, low) + 1, step)
     best: dict[str, tuple[float, int, dict[str, tuple[float, float, float]]]] = {}
 
+    finite = bool(np.isfinite(y).all() and np.isfinite(reference).all())
+
     def scan(starts: Iterable[int], kinds: Collection[str] | None = None) -> None:
+        starts = np.fromiter(starts, dtype=int)
+        if not finite:  # the sums below need finite values; one fit per start then
+            _scan_each(starts, kinds)
+            return
+        totals = _scan_totals(t, y, reference, low, starts, noise_faulty, noise_twin)
+        for kind, values in totals.items():
+            if starts.size == 0 or (kinds is not None and kind not in kinds):
+                continue
+            position = int(np.argmax(values))
+            if not np.isfinite(values[position]):
+                continue
+            start = int(starts[position])
+            # The winner's figures come from the direct fit, as each start's once did.
+            total, parameters = _fit_at(start)[kind]
+            if kind not in best or total > best[kind][0]:
+                best[kind] = (total, start, parameters)
+
+    def _fit_at(start: int) -> dict[str, tuple[float, dict[str, tuple[float, float, float]]]]:
+        before = y[low:start]
+        quiet = _gaussian(before, variance) if before.size else 0.0
+        fits = _fits(t[start:], y[start:], reference[start:], noise_faulty, noise_twin)
+        return {kind: (quiet + value, parameters) for kind, (value, parameters) in fits.items()}
+
+    def _scan_each(starts: Iterable[int], kinds: Collection[str] | None) -> None:
         for start in starts:
-            before = y[low:start]
-            quiet = _gaussian(before, variance) if before.size else 0.0
-            fits = _fits(t[start:], y[start:], reference[start:], noise_faulty, noise_twin)
-            for kind, (log_likelihood, parameters) in fits.items():
+            for kind, (total, parameters) in _fit_at(int(start)).items():
                 if kinds is not None and kind not in kinds:
                     continue
-                total = quiet + log_likelihood
                 if kind not in best or total > best[kind][0]:
                     best[kind] = (total, int(start), parameters)
 
@@ -176,6 +199,50 @@ def identify_fault(
     kind = next(k for k in PREFERENCE if k in criteria and criteria[k] <= lowest + BIC_MARGIN)
     _, onset, parameters = best[kind]
     return FaultEstimate(kind, float(t[onset]), parameters, criteria)
+
+
+def _scan_totals(
+    t: FloatArray, y: FloatArray, reference: FloatArray, low: int, starts: NDArray[np.int_],
+    noise_faulty: float, noise_twin: float,
+) -> dict[str, FloatArray]:
+    """Log-likelihood of the record under each type for every start at once.
+
+    The quiet part before a start and each fit after it from prefix sums: the same
+    likelihoods :func:`_fits` gives one start at a time, to rounding, in one pass;
+    ``-inf`` where a type cannot be fitted."""
+    variance = noise_faulty**2 + noise_twin**2
+    log_two_pi = math.log(2 * math.pi)
+
+    def suffix(values: FloatArray) -> FloatArray:
+        prefix = np.concatenate([[0.0], np.cumsum(values)])
+        return prefix[-1] - prefix[starts]
+
+    centred = t - t[len(t) // 2]  # a straight line's fit is the same about any origin
+    n = (len(y) - starts).astype(float)
+    sum_y, sum_yy = suffix(y), suffix(y * y)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        spread_bias = np.maximum(sum_yy - sum_y * sum_y / n, 0.0)
+        quiet_squares = np.concatenate([[0.0], np.cumsum(y[low:] ** 2)])[starts - low]
+        quiet = -0.5 * ((starts - low) * math.log(2 * math.pi * variance)
+                        + quiet_squares / variance)
+
+        def gaussian(squares: FloatArray, spread: FloatArray | float) -> FloatArray:
+            return quiet - 0.5 * (n * (log_two_pi + np.log(spread)) + squares / spread)
+
+        totals = {"bias": gaussian(spread_bias, variance)}
+        sum_t, sum_tt, sum_ty = suffix(centred), suffix(centred**2), suffix(centred * y)
+        sxx = sum_tt - sum_t * sum_t / n
+        sxy = sum_ty - sum_t * sum_y / n
+        drift = gaussian(np.maximum(spread_bias - sxy * sxy / sxx, 0.0), variance)
+        totals["drift"] = np.where((n > 2) & (sxx > 0), drift, -np.inf)
+        sum_ry, sum_rr = suffix(reference * y), suffix(reference * reference)
+        slope = sum_ry / sum_rr
+        gain = gaussian(np.maximum(sum_yy - slope * sum_ry, 0.0),
+                        ((1.0 + slope) * noise_faulty) ** 2 + noise_twin**2)
+        totals["gain"] = np.where(sum_rr > 0, gain, -np.inf)
+        total = np.maximum(spread_bias / n, variance)
+        totals["precision"] = np.where(n > 2, gaussian(spread_bias, total), -np.inf)
+    return totals
 
 
 def _gaussian(residual: FloatArray, variance: float) -> float:
@@ -215,12 +282,10 @@ def _fits(
             {"factor": (factor, factor - half, factor + half)},
         )
     if n > 2:
-        from scipy.special import chdtri
-
         spread = float(np.mean((y - bias) ** 2))
         total = max(spread, variance)
-        low_total = (n - 1) * spread / chdtri(n - 1, 0.025)
-        high_total = (n - 1) * spread / chdtri(n - 1, 0.975)
+        low_total = (n - 1) * spread / chi_square_upper_quantile(n - 1, 0.025)
+        high_total = (n - 1) * spread / chi_square_upper_quantile(n - 1, 0.975)
         fits["precision"] = (
             _gaussian(y - bias, total),
             {

@@ -1,0 +1,102 @@
+"""The normal distribution function and chi-square quantiles, without scipy.
+
+The tests' calibration and the fault estimates' intervals need only these two; scipy's
+``special`` module costs a quarter of a second to import, more than a whole diagnosis,
+so they are computed here from :func:`math.erfc` and :func:`math.lgamma` — to the last
+digits scipy gives (``ndtr``, ``chdtri``).
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+__all__ = ["chi_square_upper_quantile", "normal_cdf"]
+
+_EPSILON = 1e-16
+_ITERATIONS = 200
+#: Terms of the series or the continued fraction at most (about 6·sqrt(a) are needed).
+_TERMS = 1_000_000
+
+
+def normal_cdf(x: ArrayLike) -> NDArray[np.float64]:
+    """Standard normal distribution function, element-wise (scipy's ``ndtr``).
+
+    >>> float(normal_cdf(1.959963984540054))
+    0.975
+    """
+    values = np.asarray(x, dtype=float)
+    flat = [0.5 * math.erfc(-v / math.sqrt(2.0)) for v in values.ravel().tolist()]
+    return np.array(flat, dtype=float).reshape(values.shape)
+
+
+def chi_square_upper_quantile(degrees: float, probability: float) -> float:
+    """The ``x`` with ``P(X > x) = probability`` for ``X`` chi-square with ``degrees``
+    degrees of freedom (scipy's ``chdtri``).
+
+    Newton's method on the regularised upper incomplete gamma function, kept inside a
+    bracket that bisection shrinks when a step would leave it.
+
+    >>> round(chi_square_upper_quantile(10, 0.025), 6)
+    20.483177
+    """
+    if degrees <= 0 or not 0.0 < probability < 1.0:
+        raise ValueError("chi_square_upper_quantile: degrees must be positive and "
+                         "probability strictly between 0 and 1")
+    a = degrees / 2.0
+    log_gamma = math.lgamma(a)
+    low, high = 0.0, math.inf
+    x = max(degrees, 1e-3)
+    for _ in range(_ITERATIONS):
+        excess = _upper_regularised(a, x / 2.0, log_gamma) - probability
+        if excess > 0:
+            low = x  # the tail is still too heavy: x lies further out
+        else:
+            high = x
+        log_density = (a - 1.0) * math.log(x / 2.0) - x / 2.0 - log_gamma - math.log(2.0)
+        density = math.exp(log_density)
+        step = excess / density if density > 0 else math.inf
+        proposal = x + step
+        if not low < proposal < high:
+            proposal = (low + high) / 2.0 if math.isfinite(high) else 2.0 * x
+        if abs(proposal - x) <= 4 * _EPSILON * x:
+            return proposal
+        x = proposal
+    return x
+
+
+def _upper_regularised(a: float, x: float, log_gamma: float) -> float:
+    """``Q(a, x)``: the series of ``P`` below ``a + 1``, Lentz's continued fraction above."""
+    if x <= 0.0:
+        return 1.0
+    prefactor = math.exp(-x + a * math.log(x) - log_gamma)
+    if x < a + 1.0:
+        term = total = 1.0 / a
+        denominator = a
+        for _ in range(_TERMS):
+            denominator += 1.0
+            term *= x / denominator
+            total += term
+            if abs(term) < abs(total) * _EPSILON:
+                break
+        return 1.0 - total * prefactor
+    tiny = 1e-300
+    b = x + 1.0 - a
+    c = 1.0 / tiny
+    d = 1.0 / b
+    fraction = d
+    for i in range(1, _TERMS):
+        an = -i * (i - a)
+        b += 2.0
+        d = an * d + b
+        d = tiny if abs(d) < tiny else d
+        c = b + an / c
+        c = tiny if abs(c) < tiny else c
+        d = 1.0 / d
+        delta = d * c
+        fraction *= delta
+        if abs(delta - 1.0) < _EPSILON:
+            break
+    return fraction * prefactor

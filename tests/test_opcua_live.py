@@ -115,7 +115,7 @@ def site(tmp_path_factory: pytest.TempPathFactory, model: IdentifiedModel) -> di
 
 def configuration(site: dict[str, Path], path: Path, adaptation: float = 60.0,
                   timeout: float = TIMEOUT, nodes: dict[str, str] | None = None,
-                  **opcua: str) -> Path:
+                  **opcua: Any) -> Path:
     """The default thruster with two thrusters of the vessel, read over OPC UA.
 
     The communication timeout is longer than the shipped 2 s: on a busy machine a
@@ -308,66 +308,57 @@ def _wait(check: Callable[[], Any], timeout: float, what: str) -> Any:
     raise AssertionError(f"timed out waiting for {what}")
 
 
-def test_source_server_stopping_is_one_communication_alarm_and_no_sensor_verdict(
+#: How long the source server stays away [s, wall clock].
+OUTAGE = 30.0
+
+
+def test_a_30_s_outage_is_one_link_alarm_and_kill_9_during_it_loses_nothing(
     site: dict[str, Path], processes: list[Process], tmp_path: Path,
 ) -> None:
+    """The source server stops for 30 s; dpfdi run is killed (-9) and restarted meanwhile.
+
+    The two acceptance runs overlap: the restart happens while the link is down.
+    """
     sim, source = sim_server(site, processes)
     port = int(source.rsplit(":", 1)[1])
     db = tmp_path / "live.db"
-    config = configuration(site, tmp_path / "vessel.toml", timeout=4.0)
-    supervise(site, processes, source, config, db)
-    _wait(lambda: _phases(db) == {"T1": "supervising", "T2": "supervising"}, PHASE,
-          "both thrusters supervising")
-    sim.stop()
-    lost = _wait(lambda: [a for a in _communication_alarms(db) if a.active] or None, PHASE,
-                 "the communication-loss alarm")
-    time.sleep(4.0)  # the server stays away well past the 4 s timeout
-    processes.remove(sim)
-    sim_server(site, processes, port)
-    _wait(lambda: _communication_alarms(db) and not any(a.active
-                                                        for a in _communication_alarms(db)),
-          PHASE, "the communication-loss alarm to return")
-    _wait(lambda: _phases(db) == {"T1": "supervising", "T2": "supervising"}, PHASE,
-          "supervision to resume after the safe check")
-    alarms = _communication_alarms(db)
-    assert sorted(a.source for a in alarms) == ["T1", "T2"]  # one per thruster watched
-    assert {a.state.value for a in alarms} == {"returned-unacknowledged"}
-    assert len(lost) >= 1
-    with Store(db) as store:
-        assert store.verdicts() == []
-        assert [a.kind for a in store.alarms()] == ["communication-loss"] * 2
-        resumed = [e.message for e in store.events(kind="state")
-                   if "communication restored" in e.message]
-    assert len(resumed) >= 2
-
-
-def test_kill_9_of_the_live_run_keeps_the_store_and_supervision_resumes(
-    site: dict[str, Path], processes: list[Process], tmp_path: Path,
-) -> None:
-    _, source = sim_server(site, processes)
-    db = tmp_path / "live.db"
-    config = configuration(site, tmp_path / "vessel.toml")
+    config = configuration(site, tmp_path / "vessel.toml", timeout=4.0, reconnect_max=2.0)
     run, _ = supervise(site, processes, source, config, db)
     _wait(lambda: _phases(db) == {"T1": "supervising", "T2": "supervising"}, PHASE,
           "both thrusters supervising")
+    sim.stop()
+    stopped = time.monotonic()
+    lost = _wait(lambda: [a for a in _communication_alarms(db) if a.active], PHASE,
+                 "the communication-loss alarm")
     run.stop(signal.SIGKILL)
     with Store(db) as store:
         before = [(e.id, e.kind, e.source, e.message) for e in store.events()]
     processes.remove(run)
     supervise(site, processes, source, config, db)
-
-    def resumed() -> bool:
-        with Store(db) as store:
-            return any("communication restored" in e.message for e in store.events(kind="state"))
-
-    _wait(resumed, PHASE, "the restarted run to resume")
+    time.sleep(max(0.0, stopped + OUTAGE - time.monotonic()))
+    processes.remove(sim)
+    sim_server(site, processes, port)
+    _wait(lambda: not any(a.active for a in _communication_alarms(db)), PHASE,
+          "the communication-loss alarm to return")
     _wait(lambda: _phases(db) == {"T1": "supervising", "T2": "supervising"}, PHASE,
-          "supervision after the safe check")
+          "supervision to resume after the safe check")
+    alarms = _communication_alarms(db)
+    assert [(a.id, a.source, a.key) for a in alarms] == [
+        (lost[0].id, source, f"{source}/communication-loss")]  # one for the link
+    assert alarms[0].message.startswith(f"{source}: no sample for 4 s")
+    assert alarms[0].state.value == "returned-unacknowledged"
     with Store(db) as store:
+        assert store.verdicts() == []
+        assert [a.kind for a in store.alarms()] == ["communication-loss"]
+        changes = [e.message for e in store.events(kind="alarm")]
         after = [(e.id, e.kind, e.source, e.message) for e in store.events()]
         started = [e for e in store.events(kind="state") if e.data.get("previous") == "identifying"]
-    assert after[:len(before)] == before
+        resumed = {e.source for e in store.events(kind="state")
+                   if "communication restored" in e.message}
+    assert changes == [f"{source}: no sample for 4 s", f"{source}: samples arrive again"]
+    assert after[:len(before)] == before  # kill -9 lost no event
     assert len(started) == 2  # each thruster started once: the restart resumed its supervisor
+    assert resumed == {"T1", "T2"}
 
 
 @pytest.mark.parametrize("change, expected", [

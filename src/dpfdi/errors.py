@@ -18,6 +18,7 @@ __all__ = [
     "ModelFileError",
     "ParameterError",
     "Problems",
+    "SessionRefused",
     "StoreError",
     "write_error",
 ]
@@ -82,6 +83,14 @@ class ParameterError(DpfdiError, ValueError):
 
 class AlarmError(DpfdiError, ValueError):
     """An alarm operation is invalid: unknown alarm, wrong state or missing operator."""
+
+
+class SessionRefused(ConfigError):
+    """An OPC UA server or client refuses this configuration.
+
+    The user or password, the security policy, a certificate that is not trusted,
+    or a node that does not exist or holds the wrong type: retrying cannot help.
+    """
 
 
 class StoreError(DpfdiError, RuntimeError):

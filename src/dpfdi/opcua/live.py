@@ -15,8 +15,10 @@ checkpoint of the whole supervisor in the same transaction
 ``checkpoint_period`` seconds otherwise; so ``kill -9`` loses no event or alarm
 change that was published, and a restart resumes from the last checkpoint with
 the live readings of now. No reading for the communication timeout (wall clock)
-raises the communication-loss alarm — never a sensor verdict — and the first
-sample after it clears the alarm and sends the scheduler back to the safe check.
+raises the link's communication-loss alarm, one for every thruster it carries and
+naming the endpoint (:mod:`~dpfdi.opcua.link`) — never a sensor verdict — and the
+first sample after it clears the alarm and sends each scheduler back to the safe
+check.
 """
 
 from __future__ import annotations
@@ -33,6 +35,7 @@ from typing import Any
 
 from dpfdi.errors import ConfigError
 from dpfdi.opcua.align import Aligner, Reading
+from dpfdi.opcua.link import LinkAlarms
 from dpfdi.store.sqlite import Store, StoreError
 from dpfdi.supervisor.events import Event
 
@@ -88,6 +91,7 @@ class LiveLoop:
         supervisor: Any,
         store: Store,
         *,
+        endpoint: str,
         period: float,
         staleness: float,
         instruments: list[str],
@@ -104,6 +108,7 @@ class LiveLoop:
         self.on_event = on_event
         self.checkpoint_period = checkpoint_period
         self.historian_period = historian_period
+        self.endpoint = endpoint
         self.members = _members(supervisor)
         self.samples = 0
         self.events = 0
@@ -118,7 +123,15 @@ class LiveLoop:
         self._signals: list[tuple[Any, ...]] = []
         self._written: list[Event] = []
         self._queue: asyncio.Queue[list[tuple[float, dict[str, float]]]] = asyncio.Queue()
+        self.alarms = LinkAlarms.adopt(supervisor.alarms, endpoint)
         self._restore()
+        self._link_alarms()
+
+    def _link_alarms(self) -> None:
+        """Every scheduler files its communication loss under the link's alarm."""
+        self.supervisor.alarms = self.alarms
+        for member in self.members.values():
+            member.alarms = self.alarms
 
     def _restore(self) -> None:
         from dpfdi.application.runner import CHECKPOINT_KEY
@@ -141,6 +154,8 @@ class LiveLoop:
             restore_supervisor(self.supervisor, saved["supervisor"])
         self.members = _members(self.supervisor)
         self.base = float(live["base"])
+        self.alarms = LinkAlarms.adopt(self.supervisor.alarms, self.endpoint,
+                                       int(live.get("link_sequence", 0)))
         self.samples = int(saved.get("position", 0))
         last = saved.get("last_record")
         self.last_record = -math.inf if last is None else float(last)
@@ -191,7 +206,8 @@ class LiveLoop:
                             "the supervisor's time goes on from its last sample")
         self.last_arrival = now
         # In a worker thread: an isolation's computation must not stall the OPC UA sessions.
-        events = await asyncio.to_thread(supervisor.update, time, dict(values))
+        events = self.alarms.link_events(
+            await asyncio.to_thread(supervisor.update, time, dict(values)))
         self.samples += 1
         if time - self.last_record >= self.historian_period - 1e-9:
             self.last_record = time
@@ -211,7 +227,7 @@ class LiveLoop:
         if last is None:
             return
         self.supervisor.tick(last + (clock.monotonic() - self.last_arrival))
-        events = self.supervisor.drain()
+        events = self.alarms.link_events(self.supervisor.drain())
         if events or self.commit_soon:
             await self.commit(events)
 
@@ -220,8 +236,10 @@ class LiveLoop:
         from dpfdi.application import runner
 
         self._written = []
+        events = self.alarms.link_events([*events, *self.supervisor.drain()])
         with self.store.transaction():
-            self.store.save_state(LIVE_KEY, {"base": self.base})
+            self.store.save_state(LIVE_KEY, {"base": self.base,
+                                             "link_sequence": self.alarms.sequence})
             self.events += runner._commit(self.store, self.supervisor, events, self._signals,
                                           self.samples, self.last_record, self._wrote)
         self._signals = []
@@ -303,8 +321,8 @@ async def _live(
     for number in (signal.SIGTERM, signal.SIGINT):
         loop.add_signal_handler(number, stop.set)
     with Store(db) as store:
-        live = LiveLoop(supervisor, store, period=period, staleness=section.staleness,
-                        instruments=list(nodes), on_event=on_event,
+        live = LiveLoop(supervisor, store, endpoint=url, period=period,
+                        staleness=section.staleness, instruments=list(nodes), on_event=on_event,
                         checkpoint_period=checkpoint_period)
         publisher = None
         if publish is not None:

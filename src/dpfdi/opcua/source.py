@@ -23,10 +23,10 @@ from pathlib import Path
 from typing import Any
 
 from dpfdi.configuration.opcua import OpcUaSection
-from dpfdi.errors import ConfigError
+from dpfdi.errors import SessionRefused
 from dpfdi.opcua.align import Reading
 
-__all__ = ["NUMERIC_TYPES", "OpcUaSource", "Refused"]
+__all__ = ["NUMERIC_TYPES", "OpcUaSource"]
 
 _log = logging.getLogger(__name__)
 
@@ -40,10 +40,6 @@ _REFUSALS = {
     "BadSecurityPolicyRejected", "BadCertificateInvalid", "BadCertificateUntrusted",
     "BadSecurityChecksFailed", "BadCertificateUriInvalid", "BadApplicationSignatureInvalid",
 }
-
-
-class Refused(ConfigError):
-    """The server refuses this configuration (user, security, nodes)."""
 
 
 @dataclass(frozen=True)
@@ -84,7 +80,7 @@ class OpcUaSource:
     async def run(self, stop: asyncio.Event) -> None:
         """Connect, subscribe and keep the link up until ``stop`` is set.
 
-        Raises :class:`Refused` when the server refuses the configuration.
+        Raises :class:`SessionRefused` when the server refuses the configuration.
         """
         delay = self.section.reconnect_initial
         while not stop.is_set():
@@ -92,14 +88,15 @@ class OpcUaSource:
             try:
                 await self._session(stop)
                 delay = self.section.reconnect_initial
-            except Refused:
+            except SessionRefused:
                 raise
             except (OSError, TimeoutError, ConnectionError) as error:
                 _log.info("OPC UA link to %s: %s", self.url, error)
             except Exception as error:  # asyncua raises its own errors for a lost link
                 if _refusal(error):
-                    raise Refused(f"{self.url}: the server refused the session "
-                                  f"({_status_name(error)}) for {self._identity()}") from None
+                    raise SessionRefused(
+                        f"{self.url}: the server refused the session ({_status_name(error)}) "
+                        f"for {self._identity()}") from None
                 _log.info("OPC UA link to %s: %r", self.url, error)
             self._down()
             if stop.is_set():
@@ -137,7 +134,7 @@ class OpcUaSource:
             for key in ("certificate", "private_key", "server_certificate"):
                 path = getattr(section, key)
                 if path is not None and not Path(path).is_file():
-                    raise Refused(f"{self.where}: opcua.{key}: {path}: no such file")
+                    raise SessionRefused(f"{self.where}: opcua.{key}: {path}: no such file")
             await client.set_security(
                 SecurityPolicyBasic256Sha256, str(section.certificate), str(section.private_key),
                 server_certificate=section.server_certificate,
@@ -160,8 +157,9 @@ class OpcUaSource:
             results = await subscription.create_monitored_items(requests)
             for item, result in zip(self.items, results, strict=True):
                 if isinstance(result, ua.StatusCode):
-                    raise Refused(f"{self.where}: instrument {item.key}: node {item.spec}: the "
-                                  f"server refuses to monitor it ({result.name})")
+                    raise SessionRefused(f"{self.where}: instrument {item.key}: node "
+                                         f"{item.spec}: the server refuses to monitor it "
+                                         f"({result.name})")
             self.connected = True
             self.attempts = 0
             if self.on_link is not None:
@@ -203,29 +201,29 @@ class OpcUaSource:
             try:
                 node = await client.nodes.objects.get_child(path)
             except ua.UaStatusCodeError as error:
-                raise Refused(f"{where}: no such browse path on {self.url} "
+                raise SessionRefused(f"{where}: no such browse path on {self.url} "
                               f"({_status_name(error)})") from None
         else:
             try:
                 nodeid = ua.NodeId.from_string(item.spec)
             except Exception:
-                raise Refused(f"{where}: not a NodeId (expected e.g. ns=2;s=T1.ia or i=2258, "
-                              "or a browse path /2:Vessel/2:T1/2:ia)") from None
+                raise SessionRefused(f"{where}: not a NodeId (expected e.g. ns=2;s=T1.ia or "
+                                     "i=2258, or a browse path /2:Vessel/2:T1/2:ia)") from None
             node = client.get_node(nodeid)
         try:
             node_class = await node.read_node_class()
             if node_class != ua.NodeClass.Variable:
-                raise Refused(f"{where}: is a {node_class.name}, not a variable")
+                raise SessionRefused(f"{where}: is a {node_class.name}, not a variable")
             data_type = await node.read_data_type()
             rank = await node.read_value_rank()
         except ua.UaStatusCodeError as error:
-            raise Refused(f"{where}: does not exist on {self.url} "
+            raise SessionRefused(f"{where}: does not exist on {self.url} "
                           f"({_status_name(error)})") from None
         numeric = data_type.NamespaceIndex == 0 and data_type.Identifier in NUMERIC_TYPES
         if not numeric or rank not in (-1, 0):
             name = await _type_name(client, data_type)
             shape = "scalar" if rank in (-1, 0) else f"array (value rank {rank})"
-            raise Refused(f"{where}: holds a {name} {shape}; expected a numeric scalar "
+            raise SessionRefused(f"{where}: holds a {name} {shape}; expected a numeric scalar "
                           "(Double, Float or an integer type)")
         return node
 

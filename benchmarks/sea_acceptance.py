@@ -32,7 +32,7 @@ import pandas as pd
 
 import dpfdi
 from dpfdi.identify import IdentifiedModel
-from dpfdi.plant import PlantRun, StationKeeping, StepTest, simulate
+from dpfdi.plant import Response, StationKeeping, StepTest, simulate
 from dpfdi.plant.inflow import Inflow
 from dpfdi.sensors import measure, parse_fault
 
@@ -50,7 +50,7 @@ def fault_spec(clean: pd.DataFrame, model: IdentifiedModel, sensor: str, kind: s
     return f"{sensor}:{kind}{value}@{start:g}"
 
 
-def at_sea(duration: float, seed: int) -> PlantRun:
+def at_sea(duration: float, seed: int) -> Response:
     return simulate(StationKeeping(seed=seed), duration, inflow=Inflow.level("rough", seed=seed))
 
 

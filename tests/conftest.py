@@ -15,23 +15,23 @@ import pytest
 
 from dpfdi.configuration import THRUSTER
 from dpfdi.identify import IdentifiedModel, identify
-from dpfdi.plant import PlantRun, StepTest, simulate
+from dpfdi.plant import Response, StepTest, simulate
 from dpfdi.scenario import SUPERVISION_PROFILE
 from dpfdi.sensors import measure
 
 
 @pytest.fixture(scope="session")
-def step_run() -> PlantRun:
+def step_run() -> Response:
     return simulate(StepTest(), 600.0)
 
 
 @pytest.fixture(scope="session")
-def model(step_run: PlantRun) -> IdentifiedModel:
+def model(step_run: Response) -> IdentifiedModel:
     return identify(measure(step_run, seed=1), THRUSTER)
 
 
 @pytest.fixture(scope="session")
-def supervision_run() -> PlantRun:
+def supervision_run() -> Response:
     return simulate(SUPERVISION_PROFILE, 300.0)
 
 

@@ -12,7 +12,7 @@ from typer.testing import CliRunner
 from dpfdi.cli import app
 from dpfdi.configuration import THRUSTER
 from dpfdi.identify import IdentifiedModel
-from dpfdi.plant import PlantRun
+from dpfdi.plant import Response
 from dpfdi.rules.decision import Decision
 from dpfdi.sensors import measure, parse_fault
 from dpfdi.sources import write_recording
@@ -37,7 +37,7 @@ def feed(supervisor: Supervisor, table: pd.DataFrame, start: float = -1.0,
 
 
 @pytest.fixture(scope="module")
-def biased(supervision_run: PlantRun) -> pd.DataFrame:
+def biased(supervision_run: Response) -> pd.DataFrame:
     return measure(supervision_run, [parse_fault("ia_r:bias=200@100")], seed=5)
 
 

@@ -8,7 +8,7 @@ from dpfdi.configuration import THRUSTER
 from dpfdi.detect import DetectionSettings
 from dpfdi.diagnosis import diagnose
 from dpfdi.identify import IdentifiedModel
-from dpfdi.plant import PlantRun, StationKeeping, StepTest, simulate
+from dpfdi.plant import Response, StationKeeping, StepTest, simulate
 from dpfdi.sensors import measure, parse_fault
 
 #: Clearly detectable sizes: bias 4-5 % of range, drift reaching that in ~1 min,
@@ -39,7 +39,7 @@ def spec(sensor: str, kind: str, start: float = 100.0, sizes: dict = SIZES) -> s
 @pytest.mark.parametrize("kind", TYPES)
 @pytest.mark.parametrize("sensor", SENSORS)
 def test_each_fault_type_on_each_sensor_is_isolated_exactly(
-    model: IdentifiedModel, supervision_run: PlantRun, sensor: str, kind: str
+    model: IdentifiedModel, supervision_run: Response, sensor: str, kind: str
 ) -> None:
     table = measure(supervision_run, [parse_fault(spec(sensor, kind))], seed=7)
     verdict = diagnose(table, model, THRUSTER)
@@ -54,7 +54,7 @@ def test_each_fault_type_on_each_sensor_is_isolated_exactly(
 @pytest.mark.parametrize("kind", TYPES[:4])
 @pytest.mark.parametrize("sensor", SENSORS)
 def test_smaller_faults_of_the_other_sign_are_identified_with_their_size(
-    model: IdentifiedModel, supervision_run: PlantRun, sensor: str, kind: str
+    model: IdentifiedModel, supervision_run: Response, sensor: str, kind: str
 ) -> None:
     table = measure(supervision_run, [parse_fault(spec(sensor, kind, 150.0, SMALL_SIZES))], seed=9)
     verdict = diagnose(table, model, THRUSTER)
@@ -76,7 +76,7 @@ def check_identified(verdict, table, sensor, kind, sizes) -> None:  # type: igno
     assert low <= true <= high, (true, verdict.fault.parameters)
 
 
-def test_the_paper_fault_gives_table_ii(model: IdentifiedModel, supervision_run: PlantRun) -> None:
+def test_the_paper_fault_gives_table_ii(model: IdentifiedModel, supervision_run: Response) -> None:
     table = measure(supervision_run, [parse_fault("ia_r:bias=200@120")], seed=2)
     verdict = diagnose(table, model, THRUSTER)
     assert verdict.groups == ("MVa", "MVr", "MVa'", "MVr'")
@@ -108,7 +108,7 @@ def test_ten_minutes_of_station_keeping_without_fault_are_healthy(model: Identif
     ],
 )
 def test_two_simultaneous_faults_never_blame_a_healthy_device(
-    model: IdentifiedModel, supervision_run: PlantRun, faults: tuple[str, str]
+    model: IdentifiedModel, supervision_run: Response, faults: tuple[str, str]
 ) -> None:
     verdict = diagnose(measure(supervision_run, [parse_fault(f) for f in faults], seed=3), model,
                        THRUSTER)
@@ -130,7 +130,7 @@ def test_an_hour_of_station_keeping_with_transients_raises_no_alarm(
 
 
 def test_a_fault_present_from_the_start_is_never_guessed_under_an_unmeasured_load(
-    model: IdentifiedModel, supervision_run: PlantRun
+    model: IdentifiedModel, supervision_run: Response
 ) -> None:
     """Without fault-free data the load's variation cannot be learnt: which twin is
     wrong stays open (both candidates named); at the quay, where every pair of groups

@@ -10,7 +10,7 @@ import pytest
 from dpfdi.application.runner import run
 from dpfdi.configuration import THRUSTER
 from dpfdi.identify import IdentifiedModel
-from dpfdi.plant import PlantRun, StepTest, simulate
+from dpfdi.plant import Response, StepTest, simulate
 from dpfdi.sensors import measure, parse_fault
 from dpfdi.sources.stream import table_samples
 from dpfdi.store.sqlite import Store
@@ -19,7 +19,7 @@ from dpfdi.supervisor.scheduler import Supervisor, SupervisorOptions
 from dpfdi.supervisor.tracking import TrackingOptions
 
 
-def vessel_table(first: PlantRun, second: PlantRun, faults: dict[str, list[str]]) -> pd.DataFrame:
+def vessel_table(first: Response, second: Response, faults: dict[str, list[str]]) -> pd.DataFrame:
     parts = []
     for name, plant, seed in (("T1", first, 1), ("T2", second, 2)):
         table = measure(plant, [parse_fault(f) for f in faults.get(name, [])], seed=seed)
@@ -40,7 +40,7 @@ def samples(table: pd.DataFrame):  # type: ignore[no-untyped-def]
 
 
 def test_events_and_alarms_name_the_thruster_and_the_sensor(
-    model: IdentifiedModel, supervision_run: PlantRun, tmp_path: Path
+    model: IdentifiedModel, supervision_run: Response, tmp_path: Path
 ) -> None:
     other = simulate(StepTest(levels=(0.6, 0.2, 0.9, -0.5, 0.4), dwell=30.0), 300.0)
     table = vessel_table(supervision_run, other, {"T2": ["n:gain=1.04@100"]})
@@ -60,7 +60,7 @@ def test_events_and_alarms_name_the_thruster_and_the_sensor(
 
 @pytest.mark.parametrize("tracking", [None, TrackingOptions(adaptation_time=60.0)])
 def test_the_fleet_resumes_from_its_checkpoint(
-    model: IdentifiedModel, supervision_run: PlantRun, tmp_path: Path,
+    model: IdentifiedModel, supervision_run: Response, tmp_path: Path,
     tracking: TrackingOptions | None,
 ) -> None:
     other = simulate(StepTest(levels=(0.5, 0.8, 0.3), dwell=40.0), 300.0)

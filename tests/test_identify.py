@@ -13,7 +13,7 @@ from scipy.stats import binom
 from dpfdi.configuration import THRUSTER
 from dpfdi.errors import ModelFileError
 from dpfdi.identify import GaussianSmoother, IdentifiedModel, fit_least_squares, identify
-from dpfdi.plant import PlantRun, ThrusterParameters
+from dpfdi.plant import Response, ThrusterParameters
 from dpfdi.sensors import measure
 
 
@@ -34,7 +34,7 @@ SEEDS = range(11, 19)
 
 
 def test_true_parameters_lie_in_their_95_percent_intervals_across_seeds(
-    step_run: PlantRun,
+    step_run: Response,
 ) -> None:
     truth = true_parameters(step_run.parameters)
     inside = 0
@@ -53,7 +53,7 @@ def test_true_parameters_lie_in_their_95_percent_intervals_across_seeds(
 
 
 def test_plain_least_squares_on_noisy_regressors_is_biased_but_ours_is_not(
-    step_run: PlantRun,
+    step_run: Response,
 ) -> None:
     table = measure(step_run, seed=3)
     smoother = GaussianSmoother()

@@ -12,7 +12,7 @@ from typer.testing import CliRunner
 from dpfdi import __version__
 from dpfdi.cli import app
 from dpfdi.identify import IdentifiedModel
-from dpfdi.plant import PlantRun
+from dpfdi.plant import Response
 from dpfdi.sensors import measure, parse_fault
 from dpfdi.sources import write_recording
 from dpfdi.store.sqlite import Store
@@ -40,7 +40,7 @@ def refused(*args: str | Path) -> str:
 
 @pytest.fixture(scope="module")
 def files(
-    tmp_path_factory: pytest.TempPathFactory, model: IdentifiedModel, supervision_run: PlantRun
+    tmp_path_factory: pytest.TempPathFactory, model: IdentifiedModel, supervision_run: Response
 ) -> dict[str, Path]:
     folder = tmp_path_factory.mktemp("new_user")
     paths = {"model": folder / "model.json", "a": folder / "a.csv", "b": folder / "b.csv"}
@@ -230,7 +230,7 @@ def test_a_configuration_error_spells_out_the_other_problems(tmp_path: Path) -> 
 
 
 def test_identify_one_thruster_of_a_vessels_recording(
-    step_run: PlantRun, model: IdentifiedModel, tmp_path: Path
+    step_run: Response, model: IdentifiedModel, tmp_path: Path
 ) -> None:
     table = measure(step_run, seed=1)
     vessel = table[["time"]].copy()

@@ -49,7 +49,8 @@ def test_steady_state_satisfies_the_shaft_balance() -> None:
     _, torque = propeller_loads(n, 0.0, p)
     expected = p.drive_gain * 0.6 * p.rated_torque
     assert torque + p.friction * 2 * math.pi * n == pytest.approx(expected, rel=1e-4)
-    assert state_derivative((run.torque[-1], n, 0.0), expected, p)[1] == pytest.approx(0, abs=1e-4)
+    rate = state_derivative(0.0, (run.torque[-1], n, 0.0), (0.6 * p.rated_torque, 0.0), p)
+    assert rate[1] == pytest.approx(0, abs=1e-4)
 
 
 def test_current_and_voltage_are_physical_consequences_of_torque_and_speed() -> None:

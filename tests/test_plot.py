@@ -13,7 +13,7 @@ from dpfdi.cli import app
 from dpfdi.configuration import THRUSTER, default_config
 from dpfdi.diagnosis import diagnose
 from dpfdi.identify import IdentifiedModel
-from dpfdi.plant import PlantRun
+from dpfdi.plant import Response
 from dpfdi.plotting import diagnosis_figure_data, store_figure_data
 from dpfdi.sensors import measure, parse_fault
 from dpfdi.sources import write_recording
@@ -24,7 +24,7 @@ PNG = b"\x89PNG\r\n\x1a\n"
 
 
 @pytest.fixture(scope="module")
-def biased(supervision_run: PlantRun) -> pd.DataFrame:
+def biased(supervision_run: Response) -> pd.DataFrame:
     table = measure(supervision_run, [parse_fault("ia_r:bias=200@100")], seed=5)
     return table.iloc[:1600].reset_index(drop=True)
 

@@ -16,11 +16,8 @@ from dpfdi.configuration import PlantConfig, example_text, load_config
 from dpfdi.diagnosis import diagnose
 from dpfdi.filters import GaussianSmoother
 from dpfdi.identify import IdentifiedModel, identify
-from dpfdi.plant.pump import (
-    PumpParameters,
-    PumpRun,
-    simulate_pump,
-)
+from dpfdi.plant import Response
+from dpfdi.plant.pump import PumpParameters, simulate_pump
 from dpfdi.redundancy import System
 from dpfdi.sensors import Bias, Fault, Gain
 from dpfdi.sensors.pump import PUMP_INSTRUMENTS, measure_pump
@@ -47,7 +44,7 @@ def model(system: System) -> IdentifiedModel:
 
 
 @pytest.fixture(scope="module")
-def supervision_run() -> PumpRun:
+def supervision_run() -> Response:
     return simulate_pump(600.0)
 
 
@@ -98,7 +95,7 @@ def test_identification_without_twin_groups_finds_the_true_parameters(
 
 
 def test_a_fault_free_run_is_healthy(
-    model: IdentifiedModel, config: PlantConfig, supervision_run: PumpRun
+    model: IdentifiedModel, config: PlantConfig, supervision_run: Response
 ) -> None:
     table = measure_pump(supervision_run, seed=2)
     verdict = diagnose(table, model, system=config.system(), settings=config.detection())
@@ -110,7 +107,7 @@ def test_a_fault_free_run_is_healthy(
                                                        ("t1", "P_hyd1", -5.0),
                                                        ("t2", "P_hyd2", 5.0)])
 def test_a_temperature_bias_is_isolated_to_its_sensor(
-    model: IdentifiedModel, config: PlantConfig, supervision_run: PumpRun,
+    model: IdentifiedModel, config: PlantConfig, supervision_run: Response,
     sensor: str, group: str, size: float,
 ) -> None:
     table = measure_pump(supervision_run, [Bias(sensor, FAULT_START, size=size)], seed=3)
@@ -134,7 +131,7 @@ def test_a_temperature_bias_is_isolated_to_its_sensor(
     ids=lambda fault: f"{fault.sensor}-{fault.kind}",
 )
 def test_a_fault_on_an_untwinned_sensor_is_detected_but_not_blamed_on_one_device(
-    model: IdentifiedModel, config: PlantConfig, supervision_run: PumpRun, fault: Fault
+    model: IdentifiedModel, config: PlantConfig, supervision_run: Response, fault: Fault
 ) -> None:
     # q and p are read by both hydraulic groups, which then disagree with P_el alone:
     # the pattern of a fault in P_el, whose instruments have no twin to confirm it.

@@ -19,7 +19,8 @@ from dpfdi.identify.model import _first_group_of_each_function, _stacked_equatio
 from dpfdi.identify.online import OnlineIdentifier
 from dpfdi.identify.process_change import ProcessChangeDetector, wald_statistic
 from dpfdi.identify.recursive import RecursiveLeastSquares
-from dpfdi.plant import PlantRun, StationKeeping, StepTest, ThrusterParameters, simulate
+from dpfdi.plant import Response, StationKeeping, StepTest, ThrusterParameters, simulate
+from dpfdi.plant.integrate import rk4_step
 from dpfdi.plant.profiles import Profile
 from dpfdi.plant.propeller import propeller_loads
 from dpfdi.plant.thruster import state_derivative
@@ -30,7 +31,7 @@ RHO_D5 = ThrusterParameters().water_density * ThrusterParameters().diameter ** 5
 
 def fouling_run(
     profile: Profile, duration: float, start: float, end: float, rise: float
-) -> PlantRun:
+) -> Response:
     """The thruster with K_Q (ahead) rising linearly by ``rise`` from ``start`` to ``end``.
 
     The same RK4 as :func:`dpfdi.plant.simulate`, with the parameters of each sample.
@@ -38,35 +39,22 @@ def fouling_run(
     base = ThrusterParameters()
     time = np.arange(int(round(duration * 10.0))) / 10.0
     setpoint = profile.setpoint(time, base.rated_torque)
-    state = np.zeros(3)
+    state = (0.0, 0.0, 0.0)
     states, load = np.empty((len(time), 3)), np.empty(len(time))
     for i, t in enumerate(time):
         share = min(max((t - start) / (end - start), 0.0), 1.0)
         p = replace(base, kq0_ahead=base.kq0_ahead * (1.0 + rise * share))
-        states[i], load[i] = state, propeller_loads(float(state[1]), 0.0, p)[1]
+        states[i], load[i] = state, propeller_loads(state[1], 0.0, p)[1]
         for _ in range(5):
-            state = rk4_step(state, float(setpoint[i]), p, 0.02)
+            state = rk4_step(state_derivative, t, state, (float(setpoint[i]), 0.0), p, 0.02)
     torque, speed, surge = states.T
     current = torque / base.torque_per_ampere
-    return PlantRun(
-        time=time, setpoint=setpoint, torque=torque, speed=speed, surge=surge,
-        thrust=np.zeros(len(time)), propeller_torque=load, current=current,
-        voltage=base.emf_per_speed * speed + base.armature_resistance * current,
-        parameters=base,
+    return Response(
+        time, states={"torque": torque, "speed": speed, "surge": surge},
+        inputs={"setpoint": setpoint}, parameters=base,
+        outputs={"thrust": np.zeros(len(time)), "propeller_torque": load, "current": current,
+                 "voltage": base.emf_per_speed * speed + base.armature_resistance * current},
     )
-
-
-def rk4_step(
-    state: np.ndarray, setpoint: float, parameters: ThrusterParameters, h: float
-) -> np.ndarray:
-    def rate(x: np.ndarray) -> np.ndarray:
-        return np.array(state_derivative((x[0], x[1], x[2]), setpoint, parameters))
-
-    k1 = rate(state)
-    k2 = rate(state + h / 2 * k1)
-    k3 = rate(state + h / 2 * k2)
-    k4 = rate(state + h * k3)
-    return np.asarray(state + h / 6 * (k1 + 2 * k2 + 2 * k3 + k4))
 
 
 def true_load(time: float, start: float, end: float, rise: float) -> float:

@@ -14,7 +14,7 @@ from dpfdi.configuration import PlantConfig
 from dpfdi.detect import DetectionSettings
 from dpfdi.diagnosis import diagnose as diagnose_table
 from dpfdi.identify import IdentifiedModel
-from dpfdi.plant import PlantRun, StationKeeping, simulate
+from dpfdi.plant import Response, StationKeeping, simulate
 from dpfdi.plant.inflow import Inflow
 from dpfdi.rules.attribution import AttributionSettings, attribute
 from dpfdi.sensors import measure, parse_fault
@@ -31,12 +31,12 @@ def config() -> PlantConfig:
 
 
 @pytest.fixture(scope="module")
-def at_sea() -> PlantRun:
+def at_sea() -> Response:
     """Ten minutes of station keeping with the inflow at its largest setting."""
     return simulate(StationKeeping(seed=3), 600.0, inflow=Inflow.level("rough", seed=3))
 
 
-def fault_spec(run: PlantRun, model: IdentifiedModel, sensor: str, kind: str) -> str:
+def fault_spec(run: Response, model: IdentifiedModel, sensor: str, kind: str) -> str:
     reading = float(np.mean(np.abs(measure(run, seed=0)[sensor])))
     size = {
         "bias": 0.06 * reading, "drift": 0.06 * reading / 60.0,
@@ -62,7 +62,7 @@ def test_the_inflow_is_off_by_default_and_reaches_the_sea_range() -> None:
 
 
 def test_the_inflow_moves_the_load_the_quay_model_does_not_know(
-    config: PlantConfig, model: IdentifiedModel, at_sea: PlantRun
+    config: PlantConfig, model: IdentifiedModel, at_sea: Response
 ) -> None:
     """Every pair of groups tested, as at the quay: the functions part without a fault."""
     table = measure(at_sea, seed=3)
@@ -78,7 +78,7 @@ def test_the_inflow_moves_the_load_the_quay_model_does_not_know(
      ("n_r", "stuck"), ("va", "bias"), ("n", "drift"), ("ia", "precision")],
 )
 def test_each_fault_type_is_isolated_at_sea(
-    config: PlantConfig, model: IdentifiedModel, at_sea: PlantRun, sensor: str, kind: str
+    config: PlantConfig, model: IdentifiedModel, at_sea: Response, sensor: str, kind: str
 ) -> None:
     table = measure(at_sea, [parse_fault(fault_spec(at_sea, model, sensor, kind))], seed=3)
     verdict = dpfdi.diagnose(table, model, config)
@@ -88,7 +88,7 @@ def test_each_fault_type_is_isolated_at_sea(
 
 
 def test_the_stream_gives_the_batch_verdict_at_sea(
-    config: PlantConfig, model: IdentifiedModel, at_sea: PlantRun
+    config: PlantConfig, model: IdentifiedModel, at_sea: Response
 ) -> None:
     table = measure(at_sea, [parse_fault(fault_spec(at_sea, model, "ia_r", "bias"))], seed=3)
     batch = dpfdi.diagnose(table, model, config)

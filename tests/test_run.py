@@ -15,7 +15,7 @@ import pytest
 from dpfdi.configuration import THRUSTER
 from dpfdi.diagnosis import diagnose
 from dpfdi.identify import IdentifiedModel
-from dpfdi.plant import PlantRun
+from dpfdi.plant import Response
 from dpfdi.sensors import measure, parse_fault
 from dpfdi.sources import read_recording, write_recording
 from dpfdi.store.sqlite import Store
@@ -33,7 +33,7 @@ def dpfdi(*args: str | Path, check: bool = False) -> subprocess.CompletedProcess
 
 @pytest.fixture(scope="module")
 def recording(
-    tmp_path_factory: pytest.TempPathFactory, model: IdentifiedModel, supervision_run: PlantRun
+    tmp_path_factory: pytest.TempPathFactory, model: IdentifiedModel, supervision_run: Response
 ) -> dict[str, Path]:
     folder = tmp_path_factory.mktemp("run")
     paths = {"csv": folder / "paper.csv", "model": folder / "model.json"}

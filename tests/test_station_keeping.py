@@ -19,8 +19,8 @@ from dpfdi.api import load_config
 from dpfdi.detect import DetectionSettings
 from dpfdi.diagnosis import diagnose
 from dpfdi.identify import IdentifiedModel
-from dpfdi.plant import StationKeeping
-from dpfdi.plant.vessel import Fouling, VesselRun, simulate_vessel
+from dpfdi.plant import Response, StationKeeping
+from dpfdi.plant.vessel import Fouling, simulate_vessel
 from dpfdi.sensors import measure, measure_vessel, parse_fault
 from dpfdi.supervisor.events import Event
 from dpfdi.supervisor.fleet import Fleet
@@ -132,12 +132,12 @@ def test_propeller_fouling_is_a_process_parameter_change_not_a_sensor_fault(
 
 
 @pytest.fixture(scope="module")
-def station() -> VesselRun:
+def station() -> Response:
     return simulate_vessel(1200.0, "moderate", seed=4)
 
 
 @pytest.fixture(scope="module")
-def adapted(station: VesselRun, model: IdentifiedModel) -> Mapping[str, IdentifiedModel]:
+def adapted(station: Response, model: IdentifiedModel) -> Mapping[str, IdentifiedModel]:
     """Each thruster's step-test model adapted on its first fault-free minutes."""
     table = measure_vessel(station, seed=6)
     models = {}
@@ -155,7 +155,7 @@ def adapted(station: VesselRun, model: IdentifiedModel) -> Mapping[str, Identifi
 @pytest.mark.parametrize("sensor", SENSORS)
 @pytest.mark.parametrize("thruster", ["T1", "T3"])  # a bow tunnel thruster, a stern azimuth
 def test_each_fault_type_on_each_sensor_of_two_thrusters_is_isolated_in_station_keeping(
-    station: VesselRun, adapted: Mapping[str, IdentifiedModel], thruster: str, sensor: str,
+    station: Response, adapted: Mapping[str, IdentifiedModel], thruster: str, sensor: str,
     kind: str,
 ) -> None:
     faults = {thruster: [parse_fault(spec(sensor, kind, FAULT_AT))]}
@@ -169,7 +169,7 @@ def test_each_fault_type_on_each_sensor_of_two_thrusters_is_isolated_in_station_
 
 
 def test_faults_on_two_thrusters_are_each_named_with_their_thruster(
-    model: IdentifiedModel, station: VesselRun
+    model: IdentifiedModel, station: Response
 ) -> None:
     faults = {"T2": [parse_fault("n:drift=0.001@700")], "T4": [parse_fault("va_r:bias=30@800")]}
     # T1 watched alongside as the healthy one (the fault-free hour covers all four).

@@ -12,7 +12,7 @@ import pytest
 from dpfdi.configuration import THRUSTER
 from dpfdi.detect import DetectionSettings
 from dpfdi.identify import IdentifiedModel, identify
-from dpfdi.plant import PlantRun, StepTest, simulate
+from dpfdi.plant import Response, StepTest, simulate
 from dpfdi.sensors import DEFAULT_INSTRUMENTS, Instrument, measure, parse_fault
 from dpfdi.supervisor.alarms import AlarmState, Priority
 from dpfdi.supervisor.checkpoint import restore_supervisor, supervisor_state
@@ -36,7 +36,7 @@ def states(events: Iterable[Event]) -> list[str]:
 
 
 def test_safe_start_then_supervision_without_fault(
-    model: IdentifiedModel, supervision_run: PlantRun
+    model: IdentifiedModel, supervision_run: Response
 ) -> None:
     supervisor = Supervisor(THRUSTER, model, options=OPTIONS)
     events = feed(supervisor, measure(supervision_run, seed=4))
@@ -47,7 +47,7 @@ def test_safe_start_then_supervision_without_fault(
 
 
 def test_fault_is_isolated_alarmed_acknowledged_and_supervision_resumes(
-    model: IdentifiedModel, supervision_run: PlantRun
+    model: IdentifiedModel, supervision_run: Response
 ) -> None:
     table = measure(supervision_run, [parse_fault("ia_r:bias=200@100-150")], seed=5)
     supervisor = Supervisor(THRUSTER, model, options=OPTIONS)
@@ -71,7 +71,7 @@ def test_fault_is_isolated_alarmed_acknowledged_and_supervision_resumes(
 
 
 def test_a_fault_present_at_start_is_caught_by_the_safe_condition_check(
-    model: IdentifiedModel, supervision_run: PlantRun
+    model: IdentifiedModel, supervision_run: Response
 ) -> None:
     """Caught by the safe check; under an unmeasured load no fault-free data tells which
     twin, so both are named; with every pair tested (at the quay) the device is isolated."""
@@ -107,7 +107,7 @@ def test_an_unexcited_stream_says_it_waits_for_a_step_test() -> None:
     assert supervisor.phase is Phase.IDENTIFYING
 
 
-def test_double_redundancy_reconfigures_instead_of_stopping(supervision_run: PlantRun) -> None:
+def test_double_redundancy_reconfigures_instead_of_stopping(supervision_run: Response) -> None:
     spare = Instrument("ia_s", "current", "A", noise=10.0)
     instruments = (*DEFAULT_INSTRUMENTS, spare)
     system = replace(
@@ -132,7 +132,7 @@ def test_double_redundancy_reconfigures_instead_of_stopping(supervision_run: Pla
 
 
 def test_two_faults_give_an_ambiguous_alarm(
-    model: IdentifiedModel, supervision_run: PlantRun
+    model: IdentifiedModel, supervision_run: Response
 ) -> None:
     faults = [parse_fault("ia:bias=150@100"), parse_fault("n_r:bias=0.05@100")]
     supervisor = Supervisor(THRUSTER, model, options=OPTIONS)
@@ -144,7 +144,7 @@ def test_two_faults_give_an_ambiguous_alarm(
 
 
 def test_communication_loss_is_its_own_alarm_and_restarts_the_checks(
-    model: IdentifiedModel, supervision_run: PlantRun
+    model: IdentifiedModel, supervision_run: Response
 ) -> None:
     table = measure(supervision_run, seed=9)
     gap = table[(table["time"] < 80.0) | (table["time"] > 90.0)]
@@ -160,7 +160,7 @@ def test_communication_loss_is_its_own_alarm_and_restarts_the_checks(
 
 
 def test_out_of_order_and_duplicate_samples_are_rejected_and_counted(
-    model: IdentifiedModel, supervision_run: PlantRun
+    model: IdentifiedModel, supervision_run: Response
 ) -> None:
     table = measure(supervision_run, seed=10).iloc[:1200]
     shuffled = pd.concat([table.iloc[:500], table.iloc[[400, 499]], table.iloc[500:]])
@@ -173,7 +173,7 @@ def test_out_of_order_and_duplicate_samples_are_rejected_and_counted(
 
 
 def test_missing_readings_are_no_reading_not_a_fault(
-    model: IdentifiedModel, supervision_run: PlantRun
+    model: IdentifiedModel, supervision_run: Response
 ) -> None:
     table = measure(supervision_run, seed=11)
     table.loc[(table["time"] > 100) & (table["time"] < 105), "ia"] = np.nan
@@ -185,7 +185,7 @@ def test_missing_readings_are_no_reading_not_a_fault(
 
 
 def test_a_reading_outside_its_valid_range_is_a_range_fault_of_that_sensor(
-    model: IdentifiedModel, supervision_run: PlantRun
+    model: IdentifiedModel, supervision_run: Response
 ) -> None:
     table = measure(supervision_run, seed=12)
     table.loc[table["time"] >= 120.0, "va_r"] = 9999.0
@@ -199,7 +199,7 @@ def test_a_reading_outside_its_valid_range_is_a_range_fault_of_that_sensor(
 
 
 def test_checkpoint_and_restore_continue_exactly(
-    model: IdentifiedModel, supervision_run: PlantRun
+    model: IdentifiedModel, supervision_run: Response
 ) -> None:
     table = measure(supervision_run, [parse_fault("n_r:drift=0.001@100")], seed=13)
     whole = Supervisor(THRUSTER, model, options=OPTIONS)

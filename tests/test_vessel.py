@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 
 from dpfdi.errors import ConfigError
-from dpfdi.plant import PlantRun, ThrusterParameters
+from dpfdi.plant import Response, StepTest, ThrusterParameters, simulate
 from dpfdi.plant.dp_control import DPController, ThrustAllocation
 from dpfdi.plant.environment import Weather, weather_series
 from dpfdi.plant.layout import ThrusterLayout
@@ -21,7 +21,7 @@ from dpfdi.plant.quadrants import (
     linear_curve_error,
     pitch_angle,
 )
-from dpfdi.plant.vessel import Fouling, VesselRun, simulate_vessel
+from dpfdi.plant.vessel import Fouling, simulate_vessel, thruster_response
 from dpfdi.sensors import COLUMNS, Bias, measure, measure_vessel
 
 RHO, D = 1025.0, 4.0
@@ -29,12 +29,12 @@ SETTLED = 60.0  # seconds
 
 
 @pytest.fixture(scope="module")
-def moderate() -> VesselRun:
+def moderate() -> Response:
     return simulate_vessel(600.0, "moderate", seed=3)
 
 
 @pytest.fixture(scope="module")
-def fouled() -> VesselRun:
+def fouled() -> Response:
     return simulate_vessel(600.0, "moderate", seed=3, fouling=Fouling("T3", duration=600.0))
 
 
@@ -176,7 +176,7 @@ def test_unsaturated_allocation_delivers_the_demanded_force() -> None:
 # The vessel in closed loop --------------------------------------------------------------------
 
 
-def test_vessel_holds_station_in_moderate_weather(moderate: VesselRun) -> None:
+def test_vessel_holds_station_in_moderate_weather(moderate: Response) -> None:
     settled = moderate.time >= SETTLED
     north, east, heading = moderate.position[settled].T
     assert np.max(np.hypot(north, east)) < 3.0
@@ -184,14 +184,14 @@ def test_vessel_holds_station_in_moderate_weather(moderate: VesselRun) -> None:
     assert np.max(np.abs(moderate.velocity[:, :2])) < 0.2
 
 
-def test_thrusters_advance_ratio_varies(moderate: VesselRun) -> None:
+def test_thrusters_advance_ratio_varies(moderate: Response) -> None:
     ratio = moderate.advance_ratio
     assert np.all(np.nanstd(ratio, axis=0) > 0.003)
     assert np.all(np.nanmax(np.abs(ratio), axis=0) > 0.05)
     assert np.all(np.std(moderate.advance_speed, axis=0) > 0.005)
 
 
-def test_thrust_opposes_the_mean_environmental_force(moderate: VesselRun) -> None:
+def test_thrust_opposes_the_mean_environmental_force(moderate: Response) -> None:
     environment = moderate.environmental_force.mean(axis=0)
     thrusters = moderate.thruster_force.mean(axis=0)
     assert np.dot(environment[:2], thrusters[:2]) < 0
@@ -201,25 +201,25 @@ def test_thrust_opposes_the_mean_environmental_force(moderate: VesselRun) -> Non
 
 
 def test_every_shaft_delivers_power_to_the_water_and_the_drive_balance_holds(
-    moderate: VesselRun,
+    moderate: Response,
 ) -> None:
     power = (2.0 * math.pi * moderate.speed * moderate.propeller_torque).mean(axis=0)
     assert np.all(power > 0)
     for k in range(4):
-        run = moderate.thruster(k)
+        run = thruster_response(moderate, k)
         p = run.parameters
         assert np.allclose(run.current * p.torque_per_ampere, run.torque)
         assert np.allclose(run.voltage, p.emf_per_speed * run.speed
                            + p.armature_resistance * run.current)
 
 
-def test_one_azimuth_turns_both_ways_so_all_quadrants_are_visited(moderate: VesselRun) -> None:
+def test_one_azimuth_turns_both_ways_so_all_quadrants_are_visited(moderate: Response) -> None:
     speed = moderate.speed[:, 3]
     assert speed.min() < -0.2 and speed.max() > 0.1
 
 
 def test_fouling_raises_the_torque_needed_for_the_same_thrust(
-    moderate: VesselRun, fouled: VesselRun
+    moderate: Response, fouled: Response
 ) -> None:
     late = moderate.time >= 480.0
     k = 2
@@ -266,19 +266,23 @@ def test_wind_feedforward_is_optional() -> None:
 # Records --------------------------------------------------------------------------------------
 
 
-def test_each_thruster_is_a_plant_run_that_the_instruments_read(moderate: VesselRun) -> None:
-    run = moderate.thruster("T3")
-    assert isinstance(run, PlantRun)
-    assert np.array_equal(run.speed, moderate.thruster(2).speed)
+def test_each_thruster_is_a_plant_run_that_the_instruments_read(moderate: Response) -> None:
+    run = thruster_response(moderate, "T3")
+    assert isinstance(run, Response)
+    assert list(run) == list(simulate(StepTest(), 1.0))
+    assert np.array_equal(run.speed, thruster_response(moderate, 2).speed)
+    # V_A = inflow + (1 - w)·surge, as in the single thruster's model.
+    advance = run.inflow + (1.0 - run.parameters.wake_fraction) * run.surge
+    assert np.allclose(advance, moderate.advance_speed[:, 2], rtol=0, atol=1e-12)
     table = measure(run, seed=1)
     assert list(table.columns) == list(COLUMNS)
     assert len(table) == 6000
     with pytest.raises(ConfigError, match="T9"):
-        moderate.thruster("T9")
+        thruster_response(moderate, "T9")
 
 
 def test_table_has_the_documented_columns_and_faults_land_on_their_thruster(
-    moderate: VesselRun,
+    moderate: Response,
 ) -> None:
     table = measure_vessel(moderate, {"T2": [Bias("ia_r", start=300.0, size=200.0)]}, seed=4)
     expected = ["time"] + [f"T{k}.{c}" for k in range(1, 5) for c in COLUMNS[1:]]

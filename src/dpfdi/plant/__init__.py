@@ -1,27 +1,40 @@
 """The plant: one thruster (drive, shaft, propeller, surge), profiles, and the DP vessel with
-four thrusters in wind, current and waves."""
+four thrusters in wind, current and waves.
+
+Every model is a state derivative ``f(t, x, u, params)`` stepped by the one integrator
+(:mod:`dpfdi.plant.integrate`); every simulation returns a :class:`Response`.
+"""
 
 from __future__ import annotations
 
 from dpfdi.plant.environment import Weather
 from dpfdi.plant.parameters import ThrusterParameters
 from dpfdi.plant.profiles import Profile, Ramp, StationKeeping, StepTest, make_profile
-from dpfdi.plant.simulate import PlantRun, simulate
-from dpfdi.plant.vessel import Fouling, ThrusterLayout, VesselParameters, VesselRun, simulate_vessel
+from dpfdi.plant.response import Response
+from dpfdi.plant.simulate import simulate
+from dpfdi.plant.vessel import (
+    Fouling,
+    ThrusterLayout,
+    VesselParameters,
+    VesselSetup,
+    simulate_vessel,
+    thruster_response,
+)
 
 __all__ = [
     "Fouling",
-    "PlantRun",
     "Profile",
     "Ramp",
+    "Response",
     "StationKeeping",
     "StepTest",
     "ThrusterLayout",
     "ThrusterParameters",
     "VesselParameters",
-    "VesselRun",
+    "VesselSetup",
     "Weather",
     "make_profile",
     "simulate",
     "simulate_vessel",
+    "thruster_response",
 ]

@@ -22,7 +22,9 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import NDArray
 
-__all__ = ["PumpParameters", "PumpProfile", "PumpRun", "simulate_pump"]
+from dpfdi.plant.response import Response
+
+__all__ = ["PumpParameters", "PumpProfile", "outputs", "simulate_pump", "state_derivative"]
 
 FloatArray = NDArray[np.float64]
 
@@ -109,29 +111,63 @@ class PumpProfile:
         return speed, flow, temperature
 
 
-@dataclass(frozen=True)
-class PumpRun:
-    """True (noise-free) pump signals at the sample times.
+def state_derivative(
+    time: float,
+    state: tuple[float, float],
+    inputs: tuple[float, float, float],
+    parameters: PumpParameters,
+) -> tuple[float, float]:
+    """Time derivative of the drive's and the valve's first-order lags.
 
-    Attributes
-    ----------
-    time : s; speed : rad/s; flow : m³/s; pressure : Pa (rise across the pump);
-    temperature : °C; shaft_power : W; current : A; voltage : V.
+    State ``x = (speed fraction, flow fraction)``, input ``u = (speed set-point,
+    flow set-point, temperature)``: ``T_s·dx_0/dt = u_0 - x_0``, ``T_f·dx_1/dt = u_1 - x_1``.
+
+    >>> [round(rate, 6) for rate in state_derivative(0.0, (0.5, 1.0), (0.7, 0.6, 20.0),
+    ...                                              PumpParameters())]
+    [0.1, -0.1]
     """
+    p = parameters
+    return ((inputs[0] - state[0]) / p.speed_time_constant,
+            (inputs[1] - state[1]) / p.flow_time_constant)
 
-    time: FloatArray
-    speed: FloatArray
-    flow: FloatArray
-    pressure: FloatArray
-    temperature: FloatArray
-    shaft_power: FloatArray
-    current: FloatArray
-    voltage: FloatArray
-    parameters: PumpParameters
+
+def outputs(
+    time: FloatArray | float,
+    state: tuple[FloatArray, FloatArray],
+    inputs: tuple[FloatArray, FloatArray, FloatArray],
+    parameters: PumpParameters,
+) -> tuple[FloatArray, ...]:
+    """Speed, flow, pressure rise, shaft power, current and voltage (one or many samples).
+
+    The affinity laws, the power balance of the module's docstring and the DC drive:
+    ``q = x_1·x_0·q_rated``, ``p = x_0²·p_shutoff - droop·q²``,
+    ``shaft = q·p·(a0 + b0·T) + c0·q``, ``i = shaft/(omega·K)``, ``u = K·omega + r0·i``.
+    """
+    p = parameters
+    speed_fraction, flow_fraction = state
+    temperature = inputs[2]
+    speed = speed_fraction * p.rated_speed
+    flow = flow_fraction * speed_fraction * p.rated_flow
+    pressure = speed_fraction**2 * p.shutoff_pressure - p.pressure_droop * flow**2
+    ratio = p.hydraulic_coefficient + p.temperature_coefficient * temperature
+    shaft_power = flow * pressure * ratio + p.flow_loss * flow
+    current = shaft_power / speed / p.torque_constant
+    voltage = p.torque_constant * speed + p.resistance * current
+    return speed, flow, pressure, shaft_power, current, voltage
+
+
+#: The state's, the input's and the outputs' signal names, in order.
+STATES = ("speed_fraction", "flow_fraction")
+INPUTS = ("speed_setpoint", "flow_setpoint", "temperature")
+OUTPUTS = ("speed", "flow", "pressure", "shaft_power", "current", "voltage")
 
 
 def _lag(setpoint: FloatArray, time_constant: float, sample_rate: float) -> FloatArray:
-    """First-order lag of a set-point held over each sample."""
+    """A first-order lag of :func:`state_derivative`, the set-point held over each sample.
+
+    Its exact solution over a sample, ``x + (1 - e^(-h/T))·(u - x)``, to which any
+    integrator of the derivative converges (the lag is linear); it starts in balance.
+    """
     gain = 1.0 - np.exp(-1.0 / (time_constant * sample_rate))
     output = np.empty_like(setpoint)
     state = float(setpoint[0])
@@ -147,8 +183,13 @@ def simulate_pump(
     parameters: PumpParameters | None = None,
     *,
     sample_rate: float = 10.0,
-) -> PumpRun:
+) -> Response[PumpParameters]:
     """Simulate the pump following ``profile`` for ``duration`` seconds.
+
+    The response has the states ``speed_fraction`` and ``flow_fraction``, the inputs
+    ``speed_setpoint``, ``flow_setpoint`` and ``temperature`` [°C], and the outputs
+    ``speed`` [rad/s], ``flow`` [m³/s], ``pressure`` [Pa] (rise across the pump),
+    ``shaft_power`` [W], ``current`` [A] and ``voltage`` [V].
 
     >>> run = simulate_pump(60.0)
     >>> p = run.parameters
@@ -163,14 +204,13 @@ def simulate_pump(
     if duration <= 0 or sample_rate <= 0:
         raise ValueError("duration and sample_rate must be positive")
     time = np.arange(int(round(duration * sample_rate))) / sample_rate
-    speed_setpoint, flow_setpoint, temperature = chosen.setpoints(time)
-    speed_fraction = _lag(speed_setpoint, p.speed_time_constant, sample_rate)
-    flow_fraction = _lag(flow_setpoint, p.flow_time_constant, sample_rate)
-    speed = speed_fraction * p.rated_speed
-    flow = flow_fraction * speed_fraction * p.rated_flow
-    pressure = speed_fraction**2 * p.shutoff_pressure - p.pressure_droop * flow**2
-    ratio = p.hydraulic_coefficient + p.temperature_coefficient * temperature
-    shaft_power = flow * pressure * ratio + p.flow_loss * flow
-    current = shaft_power / speed / p.torque_constant
-    voltage = p.torque_constant * speed + p.resistance * current
-    return PumpRun(time, speed, flow, pressure, temperature, shaft_power, current, voltage, p)
+    inputs = chosen.setpoints(time)
+    state = (_lag(inputs[0], p.speed_time_constant, sample_rate),
+             _lag(inputs[1], p.flow_time_constant, sample_rate))
+    return Response(
+        time,
+        states=dict(zip(STATES, state, strict=True)),
+        inputs=dict(zip(INPUTS, inputs, strict=True)),
+        outputs=dict(zip(OUTPUTS, outputs(time, state, inputs, p), strict=True)),
+        parameters=p,
+    )

@@ -2,12 +2,11 @@
 
 The set-point is held constant over each sample interval (the DP controller
 writes it at the sample rate); the plant is integrated with several RK4 steps
-per sample and its true outputs are returned at the sample times.
+per sample and its true signals are returned at the sample times as a
+:class:`~dpfdi.plant.response.Response`.
 """
 
 from __future__ import annotations
-
-from dataclasses import dataclass
 
 import numpy as np
 from numpy.typing import NDArray
@@ -16,42 +15,12 @@ from dpfdi.plant.inflow import Inflow
 from dpfdi.plant.integrate import rk4_step
 from dpfdi.plant.parameters import ThrusterParameters
 from dpfdi.plant.profiles import Profile
-from dpfdi.plant.propeller import propeller_loads
-from dpfdi.plant.thruster import armature_current, armature_voltage, state_derivative
+from dpfdi.plant.response import Response
+from dpfdi.plant.thruster import INPUTS, OUTPUTS, STATES, outputs, state_derivative
 
-__all__ = ["PlantRun", "simulate"]
+__all__ = ["simulate"]
 
 FloatArray = NDArray[np.float64]
-
-
-@dataclass(frozen=True)
-class PlantRun:
-    """True (noise-free) plant signals at the sample times.
-
-    Attributes
-    ----------
-    time : seconds; setpoint : SP_Q [N·m]; torque : Q [N·m]; speed : n [rev/s];
-    surge : v [m/s]; thrust : T_p [N]; propeller_torque : Q_p [N·m];
-    current : I_a [A]; voltage : V_a [V]; inflow : the unmeasured advance speed
-    added at the propeller [m/s] (zeros without one).
-    """
-
-    time: FloatArray
-    setpoint: FloatArray
-    torque: FloatArray
-    speed: FloatArray
-    surge: FloatArray
-    thrust: FloatArray
-    propeller_torque: FloatArray
-    current: FloatArray
-    voltage: FloatArray
-    parameters: ThrusterParameters
-    inflow: FloatArray | None = None
-
-    @property
-    def sample_rate(self) -> float:
-        """Samples per second."""
-        return float(1.0 / (self.time[1] - self.time[0]))
 
 
 def simulate(
@@ -62,17 +31,22 @@ def simulate(
     sample_rate: float = 10.0,
     steps_per_sample: int = 5,
     inflow: Inflow | None = None,
-) -> PlantRun:
+) -> Response[ThrusterParameters]:
     """Simulate the thruster following ``profile`` for ``duration`` seconds.
 
-    Starts at rest. Returns :class:`PlantRun` sampled at ``sample_rate`` Hz.
-    ``inflow`` adds an unmeasured advance speed at the propeller, interpolated
-    linearly within each sample interval.
+    Starts at rest. The response, sampled at ``sample_rate`` Hz, has the states
+    ``torque`` Q [N·m], ``speed`` n [rev/s], ``surge`` v [m/s]; the inputs
+    ``setpoint`` SP_Q [N·m] and ``inflow`` [m/s] (zeros without one); the outputs
+    ``thrust`` T_p [N], ``propeller_torque`` Q_p [N·m], ``current`` I_a [A] and
+    ``voltage`` V_a [V]. ``inflow`` adds an unmeasured advance speed at the
+    propeller, interpolated linearly within each sample interval.
 
     >>> from dpfdi.plant.profiles import StepTest
     >>> run = simulate(StepTest(levels=(0.5,), dwell=60.0), 30.0)
     >>> len(run.time), round(float(run.speed[-1]), 2)
     (300, 1.42)
+    >>> list(run.states), list(run.inputs)
+    (['torque', 'speed', 'surge'], ['setpoint', 'inflow'])
     """
     p = parameters or ThrusterParameters()
     if duration <= 0 or sample_rate <= 0:
@@ -81,44 +55,28 @@ def simulate(
     time = np.arange(count) / sample_rate
     setpoint = profile.setpoint(time, p.rated_torque)
     h = 1.0 / (sample_rate * steps_per_sample)
+    # The inflow at every step's start, middle and end.
     fine = np.arange(count * steps_per_sample * 2 + 1, dtype=float) * (h / 2.0)
-    advance = (inflow or Inflow()).advance_speed(fine)
+    advance = (inflow or Inflow()).advance_speed(fine).tolist()
     states = np.empty((count, 3))
-    state = (0.0, 0.0, 0.0)
+    state: tuple[float, ...] = (0.0, 0.0, 0.0)
     for i in range(count):
         states[i] = state
         sp = float(setpoint[i])
         for k in range(steps_per_sample):
             at = 2 * (i * steps_per_sample + k)
-            state = _rk4_step(state, sp, h, p, advance[at : at + 3])
-    torque, speed, surge = states.T
-    sampled = advance[:: 2 * steps_per_sample][:count]
-    loads = np.array(
-        [propeller_loads(n, a + (0.0 if p.held else (1 - p.wake_fraction) * v), p)
-         for n, v, a in zip(speed, surge, sampled, strict=True)]
-    ).reshape(-1, 2)
-    current = np.array([armature_current(q, p) for q in torque])
-    voltage = np.array(
-        [armature_voltage(n, i, p) for n, i in zip(speed, current, strict=True)]
+            state = rk4_step(state_derivative, float(time[i]) + k * h, state,
+                             (sp, advance[at]), p, h,
+                             middle=(sp, advance[at + 1]), end=(sp, advance[at + 2]))
+    sampled = np.asarray(advance[:: 2 * steps_per_sample][:count])
+    signals = np.array(
+        [outputs(0.0, (q, n, v), (0.0, a), p)
+         for q, n, v, a in zip(*states.T, sampled, strict=True)]
+    ).reshape(-1, len(OUTPUTS))
+    return Response(
+        time,
+        states=dict(zip(STATES, states.T, strict=True)),
+        inputs=dict(zip(INPUTS, (setpoint, sampled), strict=True)),
+        outputs=dict(zip(OUTPUTS, np.ascontiguousarray(signals.T), strict=True)),
+        parameters=p,
     )
-    return PlantRun(
-        time=time, setpoint=setpoint, torque=torque, speed=speed, surge=surge,
-        thrust=loads[:, 0], propeller_torque=loads[:, 1], current=current,
-        voltage=voltage, parameters=p,
-        inflow=sampled if inflow is not None and inflow.active else None,
-    )
-
-
-def _rk4_step(
-    state: tuple[float, float, float], setpoint: float, h: float, p: ThrusterParameters,
-    inflow: FloatArray,
-) -> tuple[float, float, float]:
-    """One step of :func:`~dpfdi.plant.integrate.rk4_step`; ``inflow`` holds V_A at the
-    step's start, middle and end."""
-    start, middle, end = (float(a) for a in inflow)
-
-    def derivative(t: float, x: tuple[float, ...]) -> tuple[float, ...]:
-        advance = start if t == 0.0 else end if t == h else middle
-        return state_derivative(x, setpoint, p, advance)  # type: ignore[arg-type]
-
-    return rk4_step(derivative, 0.0, state, h)  # type: ignore[return-value]

@@ -53,17 +53,20 @@ from dpfdi.plant.environment import (
 )
 from dpfdi.plant.hull import VesselParameters
 from dpfdi.plant.inflow import Inflow
+from dpfdi.plant.integrate import rk4_step
 from dpfdi.plant.layout import ThrusterLayout
+from dpfdi.plant.parameters import ThrusterParameters
 from dpfdi.plant.quadrants import PropellerBank
-from dpfdi.plant.simulate import PlantRun
-from dpfdi.plant.vessel_dynamics import VesselDynamics, steady_speed
+from dpfdi.plant.response import Response
+from dpfdi.plant.vessel_dynamics import VesselDynamics, state_derivative, steady_speed
 
 __all__ = [
     "Fouling",
     "ThrusterLayout",
     "VesselParameters",
-    "VesselRun",
+    "VesselSetup",
     "simulate_vessel",
+    "thruster_response",
 ]
 
 FloatArray = NDArray[np.float64]
@@ -105,87 +108,43 @@ class Fouling:
 
 
 @dataclass(frozen=True)
-class VesselRun:
-    """True signals of the vessel and its thrusters at the sample times.
+class VesselSetup:
+    """What a vessel was simulated with: the parameters of its :class:`Response`."""
 
-    Per-thruster arrays have shape (samples, thrusters), in the order of
-    ``layout.names``; vessel arrays (samples, 3).
-
-    Attributes
-    ----------
-    time : [s]
-    position : north [m], east [m], heading psi [rad] (not wrapped)
-    velocity : u, v [m/s], r [rad/s] in the body frame
-    setpoint, torque, speed, thrust, propeller_torque, current, voltage
-        SP_Q, Q, n, T, Q_p, I_a, V_a of each thruster, as in :class:`PlantRun`.
-    axial_speed : velocity of the hull relative to the water along each thruster's axis [m/s]
-    advance_speed : V_A = (1 - w)·axial_speed [m/s]
-    thrust_factor, torque_factor : fouling factors on K_T and K_Q
-    demand : force and moment asked of the thrusters (X, Y, N)
-    thruster_force : force and moment the thrusters deliver (X, Y, N)
-    wind_force, wave_force, current_force : environmental loads (X, Y, N) [N, N, N·m]
-    layout, vessel, weather : the configuration simulated
-    """
-
-    time: FloatArray
-    position: FloatArray
-    velocity: FloatArray
-    setpoint: FloatArray
-    torque: FloatArray
-    speed: FloatArray
-    thrust: FloatArray
-    propeller_torque: FloatArray
-    current: FloatArray
-    voltage: FloatArray
-    axial_speed: FloatArray
-    advance_speed: FloatArray
-    thrust_factor: FloatArray
-    torque_factor: FloatArray
-    demand: FloatArray
-    thruster_force: FloatArray
-    wind_force: FloatArray
-    wave_force: FloatArray
-    current_force: FloatArray
-    layout: ThrusterLayout
     vessel: VesselParameters
+    layout: ThrusterLayout
     weather: Weather
 
-    @property
-    def sample_rate(self) -> float:
-        """Samples per second."""
-        return float(1.0 / (self.time[1] - self.time[0]))
 
-    @property
-    def environmental_force(self) -> FloatArray:
-        """Wind, wave-drift and current loads together (X, Y, N)."""
-        return np.asarray(self.wind_force + self.wave_force + self.current_force)
+def thruster_response(
+    run: Response[VesselSetup], thruster: int | str
+) -> Response[ThrusterParameters]:
+    """One thruster's signals, as :func:`dpfdi.plant.simulate` gives them (index or name).
 
-    @property
-    def advance_ratio(self) -> FloatArray:
-        """J = V_A/(n·D), NaN where ``|n| < 0.05 rev/s`` (J is unbounded there)."""
-        diameter = np.array([p.diameter for p in self.layout.parameters])
-        turning = np.abs(self.speed) >= 0.05
-        safe = np.where(turning, self.speed, 1.0)
-        return np.asarray(np.where(turning, self.advance_speed / (safe * diameter), np.nan))
+    ``surge`` holds the thruster's axial speed and ``inflow`` the waves' inflow, so
+    ``V_A = inflow + (1 - w)·surge`` as in the single-thruster plant; ``parameters``
+    are the unfouled ones.
 
-    def thruster(self, thruster: int | str) -> PlantRun:
-        """One thruster's signals as a :class:`PlantRun` (0-based index or name).
+    >>> run = simulate_vessel(2.0, "calm")
+    >>> list(thruster_response(run, "T2"))  # doctest: +NORMALIZE_WHITESPACE
+    ['torque', 'speed', 'surge', 'setpoint', 'inflow', 'thrust', 'propeller_torque',
+     'current', 'voltage']
+    """
+    layout = run.parameters.layout
+    k = layout.index(thruster)
 
-        ``surge`` holds the thruster's axial speed, so ``V_A = (1 - w)·surge`` as in
-        the single-thruster plant; ``parameters`` are the unfouled ones.
-        """
-        k = self.layout.index(thruster)
+    def column(name: str) -> FloatArray:
+        return np.ascontiguousarray(run[name][:, k])
 
-        def column(values: FloatArray) -> FloatArray:
-            return np.ascontiguousarray(values[:, k])
-
-        return PlantRun(
-            time=self.time, setpoint=column(self.setpoint), torque=column(self.torque),
-            speed=column(self.speed), surge=column(self.axial_speed),
-            thrust=column(self.thrust), propeller_torque=column(self.propeller_torque),
-            current=column(self.current), voltage=column(self.voltage),
-            parameters=self.layout.parameters[k],
-        )
+    return Response(
+        run.time,
+        states={"torque": column("torque"), "speed": column("speed"),
+                "surge": column("axial_speed")},
+        inputs={"setpoint": column("setpoint"), "inflow": column("inflow")},
+        outputs={name: column(name)
+                 for name in ("thrust", "propeller_torque", "current", "voltage")},
+        parameters=layout.parameters[k],
+    )
 
 
 def _foulings(
@@ -214,11 +173,30 @@ def simulate_vessel(
     layout: ThrusterLayout | None = None,
     controller: DPController | None = None,
     steps_per_sample: int = 1,
-) -> VesselRun:
+) -> Response[VesselSetup]:
     """Simulate the vessel keeping station for ``duration`` seconds.
 
     ``weather`` is a :class:`Weather` or a preset name; ``seed`` draws its gusts
-    and wave groups. Returns a :class:`VesselRun` sampled at ``sample_rate`` Hz.
+    and wave groups. Returns a :class:`~dpfdi.plant.response.Response` sampled at
+    ``sample_rate`` Hz. Per-thruster signals have one column per thruster, in the
+    order of ``layout.names``; the hull's three (X, Y, N or north, east, psi).
+
+    * states: ``position`` north [m], east [m], heading psi [rad] (not wrapped);
+      ``velocity`` u, v [m/s], r [rad/s] in the body frame; ``torque`` Q and
+      ``speed`` n of each thruster.
+    * inputs: ``setpoint`` SP_Q of each thruster (from the DP loop); the weather's
+      ``wind_speed`` [m/s] and wave ``drift_envelope``; the waves' ``inflow`` at each
+      propeller [m/s]; ``thrust_factor`` and ``torque_factor``, the fouling factors
+      on K_T and K_Q.
+    * outputs: ``thrust``, ``propeller_torque``, ``current``, ``voltage`` (T, Q_p,
+      I_a, V_a); ``axial_speed``, the hull's velocity relative to the water along
+      each thruster's axis [m/s]; ``advance_speed`` V_A = (1 - w)·axial_speed + inflow;
+      ``advance_ratio`` J = V_A/(n·D), NaN where ``|n| < 0.05 rev/s``; ``demand``, the
+      force and moment asked of the thrusters, and ``thruster_force``, what they
+      deliver (X, Y, N); ``wind_force``, ``wave_force``, ``current_force`` and their
+      sum ``environmental_force`` (X, Y, N) [N, N, N·m].
+
+    :func:`thruster_response` gives one thruster's signals as a single thruster's.
 
     >>> run = simulate_vessel(60.0, "moderate", seed=1)
     >>> run.setpoint.shape, bool(np.abs(run.position[:, :2]).max() < 1.0)
@@ -253,6 +231,7 @@ def simulate_vessel(
     bank = PropellerBank(layout.parameters)
     dynamics = VesselDynamics(vessel, layout, weather, bank)
     m = layout.count
+    time_list = time.tolist()
 
     thrust_factor = np.ones((count, m))
     torque_factor = np.ones((count, m))
@@ -280,12 +259,12 @@ def simulate_vessel(
         integral = clamp_integral((integral[0] + error[0] * interval,
                                    integral[1] + error[1] * interval,
                                    integral[2] + error[2] * interval), gains)
-        dynamics.hold(setpoint, (wind[0] + waves[0], wind[1] + waves[1], wind[2] + waves[2]))
-        dynamics.inflow = orbital[i]
-        if foulings:
-            dynamics.foul(thrust_factor[i], torque_factor[i])
-        for _ in range(steps_per_sample):
-            state = dynamics.rk4_step(state, h)
+        held = dynamics.inputs(
+            setpoint, (wind[0] + waves[0], wind[1] + waves[1], wind[2] + waves[2]), orbital[i],
+            dynamics.fouled(thrust_factor[i], torque_factor[i]) if foulings else None,
+        )
+        for k in range(steps_per_sample):
+            state = rk4_step(state_derivative, time_list[i] + k * h, state, held, dynamics, h)
     return _record(time, states, setpoints, demands, series.wind_speed, series.drift_envelope,
                    thrust_factor, torque_factor, weather, vessel, layout, bank, orbital)
 
@@ -313,8 +292,8 @@ def _initial_state(
     advance = dynamics.advance_matrix @ np.array([-u_c, -v_c, 0.0])
     demand = required.copy()
     for _ in range(30):
-        dynamics.hold(allocation.torque_setpoints(allocation.allocate(demand)), (0.0, 0.0, 0.0))
-        torque = dynamics.target_torque
+        setpoint = allocation.torque_setpoints(allocation.allocate(demand))
+        torque = dynamics.inputs(setpoint, (0.0, 0.0, 0.0)).target_torque
         speed = steady_speed(dynamics.bank, torque, advance)
         thrust, _ = dynamics.bank.loads(speed, advance)
         demand = demand + (required - dynamics.configuration @ thrust)
@@ -343,7 +322,7 @@ def _record(
     layout: ThrusterLayout,
     bank: PropellerBank,
     orbital: FloatArray,
-) -> VesselRun:
+) -> Response[VesselSetup]:
     m = layout.count
     psi = states[:, 2]
     u, v, r = states[:, 3], states[:, 4], states[:, 5]
@@ -363,15 +342,27 @@ def _record(
     emf = np.array([p.emf_per_speed for p in layout.parameters])
     resistance = np.array([p.armature_resistance for p in layout.parameters])
     current = torque / per_ampere
-    return VesselRun(
-        time=time, position=states[:, :3].copy(), velocity=states[:, 3:6].copy(),
-        setpoint=setpoints, torque=torque.copy(), speed=speed.copy(), thrust=thrust,
-        propeller_torque=load, current=current, voltage=emf * speed + resistance * current,
-        axial_speed=axial, advance_speed=advance, thrust_factor=thrust_factor,
-        torque_factor=torque_factor, demand=demands,
-        thruster_force=thrust @ layout.effective_configuration.T,
-        wind_force=np.column_stack(wind_load(wind_speed, weather.wind_from, psi, vessel)),
-        wave_force=np.column_stack(wave_drift_load(weather, envelope, psi, vessel)),
-        current_force=np.column_stack(current_load(relative_u, relative_v, r, vessel)),
-        layout=layout, vessel=vessel, weather=weather,
+    voltage = emf * speed + resistance * current
+    diameter = np.array([p.diameter for p in layout.parameters])
+    turning = np.abs(speed) >= 0.05
+    safe = np.where(turning, speed, 1.0)
+    wind_force = np.column_stack(wind_load(wind_speed, weather.wind_from, psi, vessel))
+    wave_force = np.column_stack(wave_drift_load(weather, envelope, psi, vessel))
+    current_force = np.column_stack(current_load(relative_u, relative_v, r, vessel))
+    return Response(
+        time,
+        states={"position": states[:, :3].copy(), "velocity": states[:, 3:6].copy(),
+                "torque": torque.copy(), "speed": speed.copy()},
+        inputs={"setpoint": setpoints, "wind_speed": wind_speed, "drift_envelope": envelope,
+                "inflow": orbital, "thrust_factor": thrust_factor,
+                "torque_factor": torque_factor},
+        outputs={
+            "thrust": thrust, "propeller_torque": load, "current": current, "voltage": voltage,
+            "axial_speed": axial, "advance_speed": advance,
+            "advance_ratio": np.asarray(np.where(turning, advance / (safe * diameter), np.nan)),
+            "demand": demands, "thruster_force": thrust @ layout.effective_configuration.T,
+            "wind_force": wind_force, "wave_force": wave_force, "current_force": current_force,
+            "environmental_force": np.asarray(wind_force + wave_force + current_force),
+        },
+        parameters=VesselSetup(vessel, layout, weather),
     )

@@ -33,7 +33,8 @@ class Instrument:
     name : str
         Column name in recordings (``ia_r`` is the redundant twin of ``ia``).
     signal : str
-        The :class:`~dpfdi.plant.simulate.PlantRun` attribute it reads.
+        The simulated plant's signal it reads, by name
+        (:class:`~dpfdi.plant.response.Response`).
     unit : str
         Unit of the reading.
     noise : float
@@ -73,11 +74,15 @@ DEFAULT_INSTRUMENTS: tuple[Instrument, ...] = (
 
 
 class Recordable(Protocol):
-    """Anything with sample times and the true signals the instruments read, by name."""
+    """Anything with sample times and the true signals the instruments read, by name:
+    a :class:`~dpfdi.plant.response.Response`."""
 
     @property
     def time(self) -> np.ndarray:
         """Sample times [s]."""
+
+    def __getitem__(self, name: str) -> np.ndarray:
+        """The true signal ``name`` at the sample times."""
 
 
 def measure(
@@ -100,7 +105,7 @@ def measure(
     names = [instrument.name for instrument in instruments]
     table = pd.DataFrame({"time": run.time})
     for instrument in instruments:
-        table[instrument.name] = instrument.read(getattr(run, instrument.signal), rng)
+        table[instrument.name] = instrument.read(run[instrument.signal], rng)
     for fault in faults:
         if fault.sensor not in names:
             raise ConfigError(

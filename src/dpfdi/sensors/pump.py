@@ -11,7 +11,8 @@ from dpfdi.sensors.faults import Fault
 from dpfdi.sensors.instruments import Instrument, measure
 
 if TYPE_CHECKING:
-    from dpfdi.plant.pump import PumpRun
+    from dpfdi.plant.pump import PumpParameters
+    from dpfdi.plant.response import Response
 
 __all__ = ["PUMP_INSTRUMENTS", "measure_pump"]
 
@@ -28,7 +29,7 @@ PUMP_INSTRUMENTS: tuple[Instrument, ...] = (
 
 
 def measure_pump(
-    run: PumpRun,
+    run: Response[PumpParameters],
     faults: Iterable[Fault] = (),
     *,
     instruments: Sequence[Instrument] = PUMP_INSTRUMENTS,

@@ -12,13 +12,14 @@ from dpfdi.sensors.faults import Fault
 from dpfdi.sensors.instruments import COLUMNS, measure
 
 if TYPE_CHECKING:
-    from dpfdi.plant.vessel import VesselRun
+    from dpfdi.plant.response import Response
+    from dpfdi.plant.vessel import VesselSetup
 
 __all__ = ["measure_vessel"]
 
 
 def measure_vessel(
-    run: VesselRun,
+    run: Response[VesselSetup],
     faults_by_thruster: Mapping[int | str, Iterable[Fault]] | None = None,
     seed: int = 0,
 ) -> pd.DataFrame:
@@ -33,13 +34,16 @@ def measure_vessel(
     >>> list(table.columns[:4]), len(table)
     (['time', 'T1.sp_q', 'T1.ia', 'T1.ia_r'], 100)
     """
+    from dpfdi.plant.vessel import thruster_response
+
+    layout = run.parameters.layout
     faults: dict[int, list[Fault]] = {}
     for key, items in (faults_by_thruster or {}).items():
-        faults.setdefault(run.layout.index(key), []).extend(items)
+        faults.setdefault(layout.index(key), []).extend(items)
     columns: dict[str, np.ndarray] = {"time": run.time}
-    for k, name in enumerate(run.layout.names):
+    for k, name in enumerate(layout.names):
         stream = int(np.random.SeedSequence([seed, k]).generate_state(1)[0])
-        readings = measure(run.thruster(k), faults.get(k, []), seed=stream)
+        readings = measure(thruster_response(run, k), faults.get(k, []), seed=stream)
         for column in COLUMNS[1:]:
             columns[f"{name}.{column}"] = readings[column].to_numpy()
     return pd.DataFrame(columns)

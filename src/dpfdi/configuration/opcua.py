@@ -8,6 +8,12 @@ override it (``"T2.n" = "ns=3;i=1017"``). The connection is secure unless the fi
 says otherwise: the default is Basic256Sha256 Sign & Encrypt with the client's
 certificate and a user name whose password comes from a file or an environment
 variable; ``security_policy = "None"`` and ``anonymous = true`` must be written out.
+``server_certificate`` pins the source server's certificate (DER or PEM): the
+client connects only to a server that presents exactly it; without it the
+client trusts the certificate the server offers. dpfdi's own server
+(``--publish``) takes its users from ``publish_users`` and, with
+``publish_trusted_clients`` (a folder of client certificates, or of the CA
+certificates that signed them), accepts only the clients it trusts.
 """
 
 from __future__ import annotations
@@ -41,6 +47,7 @@ class OpcUaSection(Section):
     password_env: str | None = None
     anonymous: bool = False
     publish_users: str | None = None
+    publish_trusted_clients: str | None = None
     staleness: float = Field(default=0.5, gt=0)
     reconnect_initial: float = Field(default=0.5, gt=0)
     reconnect_max: float = Field(default=30.0, gt=0)
@@ -70,6 +77,9 @@ class OpcUaSection(Section):
                 raise Problems((("password_file",), "give either password_file or "
                                 "password_env for the user's password, "
                                 + ("not both" if self.password_file else "one is required")))
+        if unsecured and self.publish_trusted_clients is not None:
+            raise Problems((("publish_trusted_clients",), "a trust list of client "
+                            "certificates needs security_policy 'Basic256Sha256'"))
         if self.reconnect_max < self.reconnect_initial:
             raise Problems((("reconnect_max",), f"{self.reconnect_max:g} s is below "
                             f"reconnect_initial {self.reconnect_initial:g} s"))

@@ -55,6 +55,9 @@ def register(app: typer.Typer, user_errors: Callable[[Any], Any]) -> None:
             help="Serve only these thrusters, e.g. T1,T2 (default: all four).")] = None,
         wait_for_client: Annotated[bool, typer.Option(
             help="Start the simulated time when a client first subscribes.")] = False,
+        trusted_clients: Annotated[Path | None, typer.Option(
+            help="Folder of the client certificates (or their CAs) accepted; without "
+            "it, any client certificate.")] = None,
     ) -> None:
         """Serve the simulated vessel's instruments over OPC UA.
 
@@ -84,7 +87,8 @@ def register(app: typer.Typer, user_errors: Callable[[Any], Any]) -> None:
         asyncio.run(serve_vessel(simulated, endpoint, speed=speed, certificate=certificate,
                                  private_key=private_key, unencrypted=unencrypted,
                                  users=accounts, on_ready=ready,
-                                 wait_for_client=wait_for_client))
+                                 wait_for_client=wait_for_client,
+                                 trusted_clients=trusted_clients))
 
 
 def run_opcua(

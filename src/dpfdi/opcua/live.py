@@ -333,7 +333,8 @@ async def _live(
                 [group.name for group in next(iter(members.values())).system.groups],
                 live.acknowledge,
                 certificate=section.certificate, private_key=section.private_key,
-                unencrypted=section.security_policy == "None", users=users)
+                unencrypted=section.security_policy == "None", users=users,
+                trusted_clients=section.publish_trusted_clients)
             live.publisher = publisher
             await publisher.start()
             await publisher.events([], supervisor.alarms.alarms(), live.base or 0.0)

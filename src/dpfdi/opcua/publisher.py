@@ -15,17 +15,13 @@ Address space (namespace ``urn:dpfdi:supervisor:signals``, index 2), per source
 A validated value carries the reading's SourceTimestamp and the StatusCode of
 its quality: Good (two or more healthy instruments), Uncertain (one, a fault
 pending, or the virtual sensor: ``UncertainSubstituteValue``), Bad (no value).
-Each alarm is an AlarmConditionType condition (OPC UA Part 9) whose events —
-on every change of state, emitted by the Server object — carry ActiveState,
-AckedState, Severity (from the priority), Message and the ConditionId.
-Acknowledge (method ``i=9111`` on the condition) from any client records the
-acknowledgment in the store with the session's user and the comment, exactly as
-``dpfdi ack`` does, and the running supervisor applies it at its next commit.
+Each alarm is an AlarmConditionType condition (OPC UA Part 9) with its events and
+its Acknowledge method (:mod:`~dpfdi.opcua.conditions`); the running supervisor
+applies an acknowledgment at its next commit.
 """
 
 from __future__ import annotations
 
-import contextvars
 import logging
 import math
 from collections.abc import Callable, Mapping, Sequence
@@ -33,24 +29,16 @@ from datetime import UTC, datetime
 from pathlib import Path
 from typing import Any
 
-from dpfdi.errors import DpfdiError
-from dpfdi.supervisor.alarms import Alarm, AlarmState, Priority
+from dpfdi.opcua.conditions import Conditions
+from dpfdi.supervisor.alarms import Alarm
 from dpfdi.supervisor.events import Event
 
-__all__ = ["NAMESPACE", "SEVERITY", "Publisher"]
+__all__ = ["NAMESPACE", "Publisher"]
 
 _log = logging.getLogger(__name__)
 
 #: Namespace URI of the published nodes.
 NAMESPACE = "urn:dpfdi:supervisor:signals"
-
-#: OPC UA Severity (1–1000) of each ISA-18.2 priority.
-SEVERITY: Mapping[Priority, int] = {
-    Priority.HIGH: 800, Priority.MEDIUM: 500, Priority.LOW: 300, Priority.DIAGNOSTIC: 100,
-}
-
-#: The user of the session calling a method (set around each Call request).
-_OPERATOR: contextvars.ContextVar[str | None] = contextvars.ContextVar("operator", default=None)
 
 
 class Publisher:
@@ -58,8 +46,8 @@ class Publisher:
 
     ``acknowledge(alarm_id, operator, comment)`` records an acknowledgment (the
     store's, as ``dpfdi ack``) and returns the alarm as recorded; it raises
-    :class:`~dpfdi.errors.DpfdiError` when the alarm cannot be acknowledged. ``base``
-    is the supervisor's clock origin (seconds since the epoch) for events' times.
+    :class:`~dpfdi.errors.DpfdiError` when the alarm cannot be acknowledged
+    (:class:`~dpfdi.opcua.conditions.Conditions`).
     """
 
     def __init__(
@@ -73,23 +61,17 @@ class Publisher:
         private_key: str | Path | None = None,
         unencrypted: bool = False,
         users: dict[str, str] | None = None,
+        trusted_clients: str | Path | None = None,
     ) -> None:
         self.endpoint = endpoint
         self.sources = {name: tuple(variables) for name, variables in sources.items()}
         self.groups = tuple(groups)
-        self._acknowledge = acknowledge
-        self._security = (certificate, private_key, unencrypted, users)
+        self.conditions = Conditions(acknowledge)
+        self._security = (certificate, private_key, unencrypted, users, trusted_clients)
         self.url = endpoint
         self._server: Any = None
         self._index = 2
         self._values: dict[str, Any] = {}
-        self._conditions: dict[int, Any] = {}
-        self._alarm_of: dict[Any, int] = {}
-        self._event_ids: dict[int, set[bytes]] = {}
-        self._published: dict[int, tuple[Any, ...]] = {}
-        self.base = 0.0
-        self._generator: Any = None
-        self._alarms_folder: Any = None
         self._source_nodes: dict[str, Any] = {}
         self._last_matrix: dict[str, Any] = {}
         self._last_text: dict[str, str] = {}
@@ -98,17 +80,20 @@ class Publisher:
         """Start serving; return the URL (with the port chosen)."""
         from asyncua import Server, ua
 
+        from dpfdi.opcua.conditions import trace_operators
         from dpfdi.opcua.security import PUBLISHER_URI, secure_server
 
         server = Server()
+        server.iserver.bind_condition_methods = True  # ConditionRefresh
         await server.init()
         server.set_endpoint(self.endpoint)
         server.set_server_name("dpfdi supervisor")
         await server.set_application_uri(PUBLISHER_URI)
-        certificate, private_key, unencrypted, users = self._security
+        certificate, private_key, unencrypted, users, trusted_clients = self._security
         await secure_server(server, certificate=certificate, private_key=private_key,
-                            unencrypted=unencrypted, users=users)
-        _trace_operators(server)
+                            unencrypted=unencrypted, users=users,
+                            trusted_clients=trusted_clients)
+        trace_operators(server)
         index = self._index = await server.register_namespace(NAMESPACE)
         root = await server.nodes.objects.add_object(ua.NodeId("dpfdi", index), f"{index}:dpfdi")
         for name, variables in self.sources.items():
@@ -146,11 +131,8 @@ class Publisher:
                 added = await fault.add_variable(ua.NodeId(f"{name}.IsolatedFault.{leaf}", index),
                                                  f"{index}:{leaf}", initial)
                 self._values[f"{name}.IsolatedFault.{leaf}"] = added.nodeid
-        self._alarms_folder = await root.add_folder(ua.NodeId("Alarms", index), f"{index}:Alarms")
-        self._generator = await server.get_event_generator(ua.ObjectIds.AlarmConditionType,
-                                                           ua.ObjectIds.Server)
-        server.link_method(server.get_node(ua.ObjectIds.AcknowledgeableConditionType_Acknowledge),
-                           self._on_acknowledge)
+        alarms = await root.add_folder(ua.NodeId("Alarms", index), f"{index}:Alarms")
+        await self.conditions.attach(server, alarms, index, self._source_nodes)
         await server.start()
         self._server = server
         bserver = server.bserver
@@ -210,7 +192,6 @@ class Publisher:
 
         if self._server is None:
             return
-        self.base = epoch
         for event in events:
             if event.kind not in ("verdict", "fault-estimate", "state") or (
                     event.source not in self.sources):
@@ -233,74 +214,7 @@ class Publisher:
                     self._values[f"{prefix}.{leaf}"],
                     ua.DataValue(ua.Variant(value, kind), SourceTimestamp=when))
         for alarm in alarms:
-            if self._published.get(alarm.id) != _shown(alarm):
-                await self._condition(alarm, epoch)
-
-    async def _condition(self, alarm: Alarm, epoch: float, comment: str = "") -> None:
-        from asyncua import ua
-
-        condition = self._conditions.get(alarm.id)
-        if condition is None:
-            condition = await self._alarms_folder.add_object(
-                ua.NodeId(f"Alarm.{alarm.id}", self._index), f"{self._index}:Alarm{alarm.id}")
-            self._conditions[alarm.id] = condition
-            self._alarm_of[condition.nodeid] = alarm.id
-        self._published[alarm.id] = _shown(alarm)
-        event = self._generator.event
-        source = self._source_nodes.get(alarm.source)
-        event.SourceNode = source.nodeid if source is not None else ua.NodeId(ua.ObjectIds.Server)
-        sensor = f".{alarm.sensor}" if alarm.sensor else ""
-        event.SourceName = f"{alarm.source}{sensor}"
-        event.NodeId = condition.nodeid
-        event.ConditionName = alarm.key
-        event.ConditionClassName = ua.LocalizedText(alarm.kind)
-        severity = SEVERITY.get(alarm.priority, 500)
-        event.Severity = severity
-        event.LastSeverity = severity
-        event.Message = ua.LocalizedText(alarm.message)
-        acked = alarm.state not in (AlarmState.UNACKNOWLEDGED, AlarmState.RETURNED_UNACKNOWLEDGED)
-        hidden = alarm.state in (AlarmState.SHELVED, AlarmState.SUPPRESSED,
-                                 AlarmState.OUT_OF_SERVICE)
-        fields = {
-            "EnabledState": ua.LocalizedText("Enabled"), "EnabledState/Id": True,
-            "ActiveState": ua.LocalizedText("Active" if alarm.active else "Inactive"),
-            "ActiveState/Id": alarm.active,
-            "AckedState": ua.LocalizedText("Acknowledged" if acked else "Unacknowledged"),
-            "AckedState/Id": acked,
-            "SuppressedState/Id": alarm.state is AlarmState.SUPPRESSED,
-            "OutOfServiceState/Id": alarm.state is AlarmState.OUT_OF_SERVICE,
-            "SuppressedOrShelved": hidden,
-            "Retain": alarm.state is not AlarmState.NORMAL,
-            "Comment": ua.LocalizedText(comment),
-            "ClientUserId": alarm.acknowledged_by or "",
-            "Quality": ua.StatusCode(ua.StatusCodes.Good),
-        }
-        for name, value in fields.items():
-            setattr(event, name, value)
-        when = datetime.fromtimestamp(epoch + alarm.updated_at, UTC)
-        await self._generator.trigger(time_attr=when)
-        self._event_ids.setdefault(alarm.id, set()).add(bytes(event.EventId.Value))
-
-    async def _on_acknowledge(self, parent: Any, event_id: Any, comment: Any) -> Any:
-        from asyncua import ua
-
-        alarm_id = self._alarm_of.get(parent)
-        if alarm_id is None:
-            return ua.StatusCode(ua.StatusCodes.BadNodeIdInvalid)
-        identifier = event_id.Value if isinstance(event_id, ua.Variant) else event_id
-        if bytes(identifier or b"") not in self._event_ids.get(alarm_id, set()):
-            return ua.StatusCode(ua.StatusCodes.BadEventIdUnknown)
-        text = comment.Value if isinstance(comment, ua.Variant) else comment
-        note = str(getattr(text, "Text", text) or "")
-        operator = _OPERATOR.get() or "OPC UA client"
-        try:
-            alarm = self._acknowledge(alarm_id, operator, note)
-        except DpfdiError as error:
-            _log.info("acknowledgment of alarm %s refused: %s", alarm_id, error)
-            return ua.StatusCode(ua.StatusCodes.BadConditionBranchAlreadyAcked)
-        if alarm is not None:
-            await self._condition(alarm, self.base, note)
-        return []
+            await self.conditions.publish(alarm, epoch)
 
 
 def _size(parameters: Any) -> float:
@@ -321,11 +235,6 @@ def _size(parameters: Any) -> float:
         return math.nan
 
 
-def _shown(alarm: Alarm) -> tuple[Any, ...]:
-    """What an event shows of an alarm; a change is a new event."""
-    return (alarm.state, alarm.active, alarm.message, alarm.priority, alarm.acknowledged_by)
-
-
 def _quality(quality: str, origin: str) -> int:
     from asyncua import ua
 
@@ -335,27 +244,3 @@ def _quality(quality: str, origin: str) -> int:
         return int(ua.StatusCodes.UncertainSubstituteValue if origin == "model"
                    else ua.StatusCodes.Uncertain)
     return int(ua.StatusCodes.Bad)
-
-
-def _trace_operators(server: Any) -> None:
-    """Tell method callbacks the calling session's user."""
-    iserver = server.iserver
-    create = iserver.create_session
-
-    def create_session(name: str, *args: Any, **kwargs: Any) -> Any:
-        session = create(name, *args, **kwargs)
-        call = session.call
-
-        async def traced(parameters: Any) -> Any:
-            user = getattr(session, "user", None)
-            operator = getattr(user, "name", None) or f"anonymous OPC UA session {session.name}"
-            token = _OPERATOR.set(operator)
-            try:
-                return await call(parameters)
-            finally:
-                _OPERATOR.reset(token)
-
-        session.call = traced
-        return session
-
-    iserver.create_session = create_session

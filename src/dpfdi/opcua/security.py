@@ -5,26 +5,41 @@ from the configuration itself. A server's users are listed in a text file, one
 ``name:password`` per line (``#`` starts a comment); keep it readable by the
 service account only. :func:`make_certificate` writes a self-signed application
 instance certificate (DER) and its private key (PEM) for Basic256Sha256.
+
+Trust, both ways. A server given a trust list (a folder of certificates, DER or
+PEM) accepts a secure session only from a client whose certificate is in it, or
+is signed by a CA certificate in it, and is valid now, for the client's
+application URI and for a client's use (:class:`TrustList`); any other is refused
+with BadCertificateUntrusted (or the check that failed) and a warning in the log.
+A client given the server's certificate (``server_certificate``) connects only to
+the server that presents exactly that certificate (:func:`check_pinned`), instead
+of trusting the certificate the server offers.
 """
 
 from __future__ import annotations
 
+import hashlib
+import logging
 import os
 import socket
 from pathlib import Path
 from typing import Any
 
-from dpfdi.errors import ConfigError
+from dpfdi.errors import ConfigError, SessionRefused
 
 __all__ = [
     "CLIENT_URI",
     "PUBLISHER_URI",
     "SIMULATOR_URI",
     "PasswordUsers",
+    "TrustList",
+    "check_pinned",
     "make_certificate",
     "read_password",
     "read_users",
 ]
+
+_log = logging.getLogger(__name__)
 
 #: Application URIs: a certificate names the application it belongs to; dpfdi's
 #: client and its publishing server are one application with one certificate.
@@ -125,14 +140,104 @@ def make_certificate(certificate: Path, private_key: Path, uri: str) -> None:
     ))
 
 
+class TrustList:
+    """asyncua certificate validator of a folder of trusted certificates.
+
+    A client's certificate must be in ``folder`` or signed by a CA there, not
+    revoked, valid now, name the client's application URI and allow a client's
+    use (asyncua's ``TRUSTED_VALIDATION``).
+    """
+
+    def __init__(self, folder: str | Path) -> None:
+        self.folder = Path(folder)
+        if not self.folder.is_dir():
+            raise ConfigError(f"{folder}: no such folder of trusted client certificates")
+        if not [p for p in self.folder.iterdir() if p.suffix.lower() in (".der", ".pem")]:
+            raise ConfigError(f"{folder}: no certificate (.der or .pem) in the folder of "
+                              "trusted client certificates")
+        self._validator: Any = None
+
+    async def load(self) -> None:
+        """Read the folder's certificates."""
+        from asyncua.crypto.truststore import TrustStore
+        from asyncua.crypto.validator import CertificateValidator, CertificateValidatorOptions
+
+        store = TrustStore([self.folder], [])
+        await store.load()
+        options = (CertificateValidatorOptions.TRUSTED_VALIDATION
+                   | CertificateValidatorOptions.PEER_CLIENT)
+        self._validator = CertificateValidator(options, store)
+        # The store logs every untrusted certificate with a traceback; one warning says it.
+        logging.getLogger("asyncua.crypto.truststore").setLevel(logging.CRITICAL)
+
+    async def __call__(self, certificate: Any, application: Any) -> None:
+        """Raise asyncua's ServiceError unless the client is trusted."""
+        from asyncua import ua
+        from asyncua.common.utils import ServiceError
+
+        if self._validator is None:
+            await self.load()
+        try:
+            await self._validator(certificate, application)
+        except ServiceError as error:
+            _log.warning("refused the OPC UA client %s (certificate %s, SHA-256 %s): %s",
+                         application.ApplicationUri, certificate.subject.rfc4514_string(),
+                         _fingerprint(_der(certificate)), ua.StatusCode(error.code).name)
+            raise
+
+
+def check_pinned(pinned: str | Path, offered: bytes, url: str, where: str) -> None:
+    """Refuse a server whose certificate (DER) is not the pinned one."""
+    expected = _der(_load(pinned, where))
+    if offered != expected:
+        raise SessionRefused(
+            f"{where}: opcua.server_certificate: {pinned}: the server at {url} presents "
+            f"another certificate (SHA-256 {_fingerprint(offered)}, pinned "
+            f"{_fingerprint(expected)}); if its certificate was renewed, pin the new one")
+
+
+def _load(path: str | Path, where: str) -> Any:
+    from cryptography import x509
+
+    try:
+        data = Path(path).read_bytes()
+    except OSError as error:
+        raise ConfigError(f"{where}: {path}: cannot read the certificate: "
+                          f"{error.strerror or error}") from None
+    try:
+        if data.lstrip().startswith(b"-----BEGIN"):
+            return x509.load_pem_x509_certificate(data)
+        return x509.load_der_x509_certificate(data)
+    except ValueError:
+        raise ConfigError(f"{where}: {path}: not a certificate (DER or PEM)") from None
+
+
+def _der(certificate: Any) -> bytes:
+    from cryptography.hazmat.primitives.serialization import Encoding
+
+    return bytes(certificate.public_bytes(Encoding.DER))
+
+
+def _fingerprint(der: bytes) -> str:
+    """The first 16 hex digits of a certificate's SHA-256.
+
+    >>> _fingerprint(b"certificate")
+    '03d66dd08835c1ca'
+    """
+    return hashlib.sha256(der).hexdigest()[:16]
+
+
 async def secure_server(
     server: Any, *, certificate: str | Path | None, private_key: str | Path | None,
     unencrypted: bool, users: dict[str, str] | None,
+    trusted_clients: str | Path | None = None,
 ) -> None:
     """Set a server's security policies and identity tokens.
 
     Basic256Sha256 (Sign, Sign & Encrypt) when a certificate is given, no security
-    only if ``unencrypted``; user names from ``users``, else anonymous.
+    only if ``unencrypted``; user names from ``users``, else anonymous; a secure
+    session only from a client whose certificate ``trusted_clients`` (a folder)
+    trusts, if given.
     """
     from asyncua import ua
 
@@ -147,6 +252,13 @@ async def secure_server(
         await server.load_private_key(str(private_key))
         policies += [ua.SecurityPolicyType.Basic256Sha256_SignAndEncrypt,
                      ua.SecurityPolicyType.Basic256Sha256_Sign]
+    if trusted_clients is not None:
+        if certificate is None:
+            raise ConfigError("a trust list of client certificates needs the server's own "
+                              "certificate and key (Sign or Sign & Encrypt)")
+        trust = TrustList(trusted_clients)
+        await trust.load()
+        server.set_certificate_validator(trust)
     if unencrypted or not policies:
         if not unencrypted:
             raise ConfigError("no certificate given: pass one (and its private key), or allow "

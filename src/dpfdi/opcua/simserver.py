@@ -128,11 +128,13 @@ async def serve_vessel(
     users: dict[str, str] | None = None,
     on_ready: Callable[[str], None] | None = None,
     wait_for_client: bool = False,
+    trusted_clients: str | Path | None = None,
 ) -> None:
     """Serve the readings at ``speed`` times real time to the end.
 
     ``wait_for_client``: the simulated time starts when a client first subscribes to
-    a variable, so that a run is repeatable from its first sample.
+    a variable, so that a run is repeatable from its first sample;
+    ``trusted_clients``: a folder of the client certificates accepted.
     """
     from asyncua import Server, ua
 
@@ -146,7 +148,8 @@ async def serve_vessel(
     server.set_server_name("dpfdi simulated vessel")
     await server.set_application_uri(SIMULATOR_URI)
     await secure_server(server, certificate=certificate, private_key=private_key,
-                        unencrypted=unencrypted, users=users)
+                        unencrypted=unencrypted, users=users,
+                        trusted_clients=trusted_clients)
     index = await server.register_namespace(NAMESPACE)
     root = await server.nodes.objects.add_object(ua.NodeId("Vessel", index), f"{index}:Vessel")
     simulation_time = await root.add_variable(ua.NodeId("Vessel.SimulationTime", index),

@@ -108,8 +108,12 @@ class OpcUaSource:
             delay = min(2.0 * delay, self.section.reconnect_max)
 
     def _identity(self) -> str:
-        user = "anonymous" if self.section.anonymous else f"user {self.section.user!r}"
-        return f"{user} with security {self.section.security_policy}/{self.section.security_mode}"
+        section = self.section
+        user = "anonymous" if section.anonymous else f"user {section.user!r}"
+        certificate = (f" and certificate {section.certificate}"
+                       if section.security_policy != "None" else "")
+        return (f"{user} with security {section.security_policy}/{section.security_mode}"
+                f"{certificate}")
 
     def _down(self) -> None:
         if self.connected:
@@ -135,10 +139,12 @@ class OpcUaSource:
                 path = getattr(section, key)
                 if path is not None and not Path(path).is_file():
                     raise SessionRefused(f"{self.where}: opcua.{key}: {path}: no such file")
+            mode = getattr(ua.MessageSecurityMode, section.security_mode)
+            if section.server_certificate is not None:
+                await self._check_pinned(client, mode)
             await client.set_security(
                 SecurityPolicyBasic256Sha256, str(section.certificate), str(section.private_key),
-                server_certificate=section.server_certificate,
-                mode=getattr(ua.MessageSecurityMode, section.security_mode))
+                server_certificate=section.server_certificate, mode=mode)
         if section.user is not None:
             client.set_user(section.user)
             client.set_password(read_password(section.password_file, section.password_env,
@@ -174,6 +180,23 @@ class OpcUaSource:
                 await asyncio.wait_for(client.disconnect(), timeout=2.0)
             except Exception:  # the link is gone already
                 client.disconnect_socket()
+
+    async def _check_pinned(self, client: Any, mode: Any) -> None:
+        """Refuse a server whose certificate is not the pinned one."""
+        from asyncua.crypto.security_policies import SecurityPolicyBasic256Sha256
+        from asyncua.crypto.uacrypto import der_from_x509, x509_from_der
+
+        from dpfdi.opcua.security import check_pinned
+
+        pinned = str(self.section.server_certificate)
+        endpoints = await client.connect_and_get_server_endpoints()
+        offered = [e.ServerCertificate for e in endpoints
+                   if e.SecurityPolicyUri == SecurityPolicyBasic256Sha256.URI
+                   and e.SecurityMode == mode and e.ServerCertificate]
+        if not offered:
+            raise SessionRefused(f"{self.where}: {self.url} offers no Basic256Sha256 "
+                                 f"{self.section.security_mode} endpoint with a certificate")
+        check_pinned(pinned, der_from_x509(x509_from_der(offered[0])), self.url, self.where)
 
     def _request(self, node: Any, handle: int) -> Any:
         from asyncua import ua

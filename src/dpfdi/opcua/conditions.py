@@ -1,0 +1,213 @@
+"""Alarms as OPC UA Alarms & Conditions (Part 9) of the publisher.
+
+Each alarm of the supervisor is an instance of AlarmConditionType,
+``Objects/dpfdi/Alarms/Alarm1`` (``ns=2;s=Alarm.1``), whose variables
+(EnabledState, ActiveState, AckedState, Severity, Message, Retain, Comment,
+ClientUserId, …) follow the alarm's state, and whose Acknowledge method
+(``ns=2;s=Alarm.1.Acknowledge``, or the type's ``i=9111`` on the condition)
+records the acknowledgment. Every change of the alarm is an event of the
+condition's type, emitted by the Server object: ConditionId (the condition's
+NodeId), SourceName (``T2.n``), ActiveState/Id, AckedState/Id, Severity from the
+priority (:data:`SEVERITY`), Message. A condition that needs the operator (active
+or unacknowledged) is retained, so ConditionRefresh (``i=3875`` on the Server
+object) sends a client that subscribes late every standing condition.
+
+An acknowledgment from any client — Acknowledge with the EventId of one of the
+condition's events and a comment — is recorded by the publisher's
+``acknowledge(alarm_id, operator, comment)`` with the calling session's user as
+the operator, as ``dpfdi ack`` records it; an EventId the condition never sent is
+BadEventIdUnknown, an alarm that cannot be acknowledged (already acknowledged,
+normal) BadConditionBranchAlreadyAcked.
+"""
+
+from __future__ import annotations
+
+import contextvars
+import logging
+from collections.abc import Callable, Mapping
+from datetime import UTC, datetime
+from typing import Any
+
+from dpfdi.errors import DpfdiError
+from dpfdi.supervisor.alarms import Alarm, AlarmState, Priority
+
+__all__ = ["SEVERITY", "Conditions", "trace_operators"]
+
+_log = logging.getLogger(__name__)
+
+#: OPC UA Severity (1–1000) of each ISA-18.2 priority.
+SEVERITY: Mapping[Priority, int] = {
+    Priority.HIGH: 800, Priority.MEDIUM: 500, Priority.LOW: 300, Priority.DIAGNOSTIC: 100,
+}
+
+#: States in which the alarm waits for the operator's acknowledgment.
+_UNACKNOWLEDGED = (AlarmState.UNACKNOWLEDGED, AlarmState.RETURNED_UNACKNOWLEDGED)
+
+#: States in which the alarm is hidden from the operator.
+_HIDDEN = (AlarmState.SHELVED, AlarmState.SUPPRESSED, AlarmState.OUT_OF_SERVICE)
+
+#: The user of the session calling a method (set around each Call request).
+_OPERATOR: contextvars.ContextVar[str | None] = contextvars.ContextVar("operator", default=None)
+
+
+class Conditions:
+    """The alarm conditions of one server.
+
+    ``acknowledge(alarm_id, operator, comment)`` records an acknowledgment and
+    returns the alarm as recorded; it raises :class:`~dpfdi.errors.DpfdiError` when
+    the alarm cannot be acknowledged.
+    """
+
+    def __init__(self, acknowledge: Callable[[int, str, str], Alarm | None]) -> None:
+        self._acknowledge = acknowledge
+        self._server: Any = None
+        self._folder: Any = None
+        self._index = 2
+        self._sources: Mapping[str, Any] = {}
+        self._generators: dict[int, Any] = {}
+        self._alarm_of: dict[Any, int] = {}
+        self._event_ids: dict[int, set[bytes]] = {}
+        self._shown: dict[int, tuple[Any, ...]] = {}
+        self.base = 0.0
+
+    async def attach(self, server: Any, folder: Any, index: int,
+                     sources: Mapping[str, Any]) -> None:
+        """Serve the conditions in ``folder`` (before the server starts).
+
+        ``sources`` maps a thruster's name to its object, the conditions' SourceNode.
+        """
+        from asyncua import ua
+
+        self._server, self._folder, self._index, self._sources = server, folder, index, sources
+        server.link_method(server.get_node(ua.ObjectIds.AcknowledgeableConditionType_Acknowledge),
+                           self._on_acknowledge)
+
+    async def publish(self, alarm: Alarm, epoch: float, comment: str = "") -> None:
+        """Show ``alarm`` as it is now, if it changed; ``epoch``: the clock's base."""
+        from asyncua import ua
+
+        self.base = epoch
+        shown = _shown(alarm)
+        if self._shown.get(alarm.id) == shown and not comment:
+            return
+        self._shown[alarm.id] = shown
+        generator = self._generators.get(alarm.id) or await self._add(alarm)
+        event = generator.event
+        acknowledged = alarm.state not in _UNACKNOWLEDGED
+        severity = SEVERITY.get(alarm.priority, 500)
+        source = self._sources.get(alarm.source)
+        sensor = f".{alarm.sensor}" if alarm.sensor else ""
+        fields: dict[str, Any] = {
+            "SourceNode": source.nodeid if source is not None else ua.NodeId(ua.ObjectIds.Server),
+            "SourceName": f"{alarm.source}{sensor}",
+            "ConditionName": alarm.key,
+            "ConditionClassName": ua.LocalizedText(alarm.kind),
+            "Severity": severity,
+            "LastSeverity": severity,
+            "Message": ua.LocalizedText(alarm.message),
+            "EnabledState": ua.LocalizedText("Enabled"), "EnabledState/Id": True,
+            "ActiveState": ua.LocalizedText("Active" if alarm.active else "Inactive"),
+            "ActiveState/Id": alarm.active,
+            "AckedState": ua.LocalizedText("Acknowledged" if acknowledged
+                                           else "Unacknowledged"),
+            "AckedState/Id": acknowledged,
+            "SuppressedOrShelved": alarm.state in _HIDDEN,
+            "Retain": alarm.state is not AlarmState.NORMAL,
+            "Comment": ua.LocalizedText(comment),
+            "ClientUserId": alarm.acknowledged_by or "",
+            "Quality": ua.StatusCode(ua.StatusCodes.Good),
+        }
+        for name, value in fields.items():
+            setattr(event, name, value)
+        when = datetime.fromtimestamp(epoch + alarm.updated_at, UTC)
+        await generator.trigger(time_attr=when)
+        self._event_ids.setdefault(alarm.id, set()).add(bytes(event.EventId.Value))
+        await self._write_state(alarm.id, {**fields, "Time": when, "EventId": event.EventId})
+
+    async def _add(self, alarm: Alarm) -> Any:
+        """The alarm's condition node and its event generator."""
+        from asyncua import ua
+        from asyncua.server.event_generator import EventGenerator
+
+        node = await self._folder.add_object(
+            ua.NodeId(f"Alarm.{alarm.id}", self._index), f"{self._index}:Alarm{alarm.id}",
+            objecttype=ua.ObjectIds.AlarmConditionType, instantiate_optional=False)
+        self._server.link_method(
+            self._server.get_node(ua.NodeId(f"Alarm.{alarm.id}.Acknowledge", self._index)),
+            self._on_acknowledge)
+        # One generator per condition: ConditionRefresh sends each condition's own last event.
+        generator = EventGenerator(self._server.iserver.isession)
+        await generator.init(ua.ObjectIds.AlarmConditionType, ua.ObjectIds.Server,
+                             add_generates_event=not self._generators)
+        generator.event.NodeId = node.nodeid
+        self._generators[alarm.id] = generator
+        self._alarm_of[node.nodeid] = alarm.id
+        return generator
+
+    async def _write_state(self, alarm_id: int, fields: Mapping[str, Any]) -> None:
+        """Write the condition's variables (``ActiveState/Id``: ``Alarm.1.ActiveState.Id``)."""
+        from asyncua import ua
+
+        types = {bool: ua.VariantType.Boolean, str: ua.VariantType.String,
+                 int: ua.VariantType.UInt16, datetime: ua.VariantType.DateTime,
+                 ua.LocalizedText: ua.VariantType.LocalizedText,
+                 ua.StatusCode: ua.VariantType.StatusCode, ua.NodeId: ua.VariantType.NodeId}
+        write = self._server.write_attribute_value
+        for name, value in fields.items():
+            node = ua.NodeId(f"Alarm.{alarm_id}.{name.replace('/', '.')}", self._index)
+            variant = value if isinstance(value, ua.Variant) else ua.Variant(
+                value, types[type(value)])
+            try:
+                await write(node, ua.DataValue(variant))
+            except Exception:  # a variable the condition does not have (none expected)
+                _log.debug("condition %s has no %s", alarm_id, name)
+
+    async def _on_acknowledge(self, parent: Any, event_id: Any, comment: Any) -> Any:
+        from asyncua import ua
+
+        alarm_id = self._alarm_of.get(parent)
+        if alarm_id is None:
+            return ua.StatusCode(ua.StatusCodes.BadNodeIdInvalid)
+        identifier = event_id.Value if isinstance(event_id, ua.Variant) else event_id
+        if bytes(identifier or b"") not in self._event_ids.get(alarm_id, set()):
+            return ua.StatusCode(ua.StatusCodes.BadEventIdUnknown)
+        text = comment.Value if isinstance(comment, ua.Variant) else comment
+        note = str(getattr(text, "Text", text) or "")
+        operator = _OPERATOR.get() or "OPC UA client"
+        try:
+            alarm = self._acknowledge(alarm_id, operator, note)
+        except DpfdiError as error:
+            _log.info("acknowledgment of alarm %s refused: %s", alarm_id, error)
+            return ua.StatusCode(ua.StatusCodes.BadConditionBranchAlreadyAcked)
+        if alarm is not None:
+            await self.publish(alarm, self.base, note)
+        return []
+
+
+def _shown(alarm: Alarm) -> tuple[Any, ...]:
+    """What an event shows of an alarm; a change is a new event."""
+    return (alarm.state, alarm.active, alarm.message, alarm.priority, alarm.acknowledged_by)
+
+
+def trace_operators(server: Any) -> None:
+    """Tell method callbacks the calling session's user."""
+    iserver = server.iserver
+    create = iserver.create_session
+
+    def create_session(name: str, *args: Any, **kwargs: Any) -> Any:
+        session = create(name, *args, **kwargs)
+        call = session.call
+
+        async def traced(parameters: Any) -> Any:
+            user = getattr(session, "user", None)
+            operator = getattr(user, "name", None) or f"anonymous OPC UA session {session.name}"
+            token = _OPERATOR.set(operator)
+            try:
+                return await call(parameters)
+            finally:
+                _OPERATOR.reset(token)
+
+        session.call = traced
+        return session
+
+    iserver.create_session = create_session

@@ -1,0 +1,148 @@
+"""Alarms as OPC UA AlarmConditionType conditions, with a real asyncua client.
+
+The publisher serves on 127.0.0.1 (an ephemeral port) in this process; its
+acknowledgments are recorded in a real store as ``dpfdi ack`` records them.
+"""
+
+from __future__ import annotations
+
+import asyncio
+import time
+from collections.abc import Callable
+from pathlib import Path
+from typing import Any
+
+import pytest
+from asyncua import Client, ua
+
+from dpfdi.application.acknowledge import acknowledge
+from dpfdi.opcua.publisher import Publisher
+from dpfdi.store.sqlite import Store
+from dpfdi.supervisor.alarms import Alarm, AlarmManager, Priority
+
+#: Wall-clock limit of a wait, only reached on a failure.
+LIMIT = 1200.0
+
+
+class Events:
+    """Events a client receives."""
+
+    def __init__(self) -> None:
+        self.received: list[Any] = []
+
+    def event_notification(self, event: Any) -> None:
+        self.received.append(event)
+
+    def status_change_notification(self, status: Any) -> None:
+        pass
+
+
+async def until(check: Callable[[], Any], what: str) -> Any:
+    deadline = time.monotonic() + LIMIT
+    while time.monotonic() < deadline:
+        value = check()
+        if value:
+            return value
+        await asyncio.sleep(0.05)
+    raise AssertionError(f"timed out waiting for {what}")
+
+
+def _standing_sensor_fault(db: Path) -> AlarmManager:
+    alarms = AlarmManager()
+    alarms.activate("T2/n/sensor-fault", time=812.3, source="T2", sensor="n",
+                    kind="sensor-fault", priority=Priority.HIGH,
+                    message="n: bias 0.049 (0.046 … 0.052) on the shaft speed")
+    with Store(db) as store:
+        for alarm in alarms.alarms():
+            store.save_alarm(alarm)
+    return alarms
+
+
+def _recorder(db: Path) -> Callable[[int, str, str], Alarm | None]:
+    """Record an acknowledgment as dpfdi ack does; the alarm as the store has it."""
+
+    def record(alarm_id: int, operator: str, comment: str) -> Alarm | None:
+        acknowledge(db, alarm_id, operator, comment)
+        with Store(db) as store:
+            return store.alarm(alarm_id)
+
+    return record
+
+
+def test_a_late_client_gets_the_condition_acknowledges_it_and_the_store_records_it(
+    tmp_path: Path,
+) -> None:
+    db = tmp_path / "live.db"
+    alarms = _standing_sensor_fault(db)
+    publisher = Publisher("opc.tcp://127.0.0.1:0", {"T1": ("shaft_speed",),
+                                                    "T2": ("shaft_speed",)},
+                          ["ia", "n"], _recorder(db), unencrypted=True,
+                          users={"dpo": "bridge-secret"})
+
+    async def scenario() -> dict[str, Any]:
+        url = await publisher.start()
+        client = Client(url, timeout=30)
+        try:
+            # The alarm is raised before the client connects.
+            await publisher.events([], alarms.alarms(), 1.8e9)
+            client.set_user("dpo")
+            client.set_password("bridge-secret")
+            await client.connect()
+            events = Events()
+            subscription = await client.create_subscription(50, events)
+            await subscription.subscribe_events(
+                client.nodes.server, client.get_node(ua.ObjectIds.AlarmConditionType))
+            await client.nodes.server.call_method(
+                ua.NodeId(ua.ObjectIds.ConditionType_ConditionRefresh),
+                ua.Variant(subscription.subscription_id, ua.VariantType.UInt32))
+            raised = await until(lambda: next(
+                (e for e in events.received if getattr(e, "SourceName", None) == "T2.n"), None),
+                "the refreshed condition")
+            condition = client.get_node(raised.NodeId)
+            type_definition = await condition.read_type_definition()
+            acked_before = await client.get_node("ns=2;s=Alarm.1.AckedState.Id").read_value()
+            with pytest.raises(ua.UaStatusCodeError, match="BadEventIdUnknown"):
+                await condition.call_method(ua.NodeId("Alarm.1.Acknowledge", 2),
+                                            ua.Variant(b"not-an-event", ua.VariantType.ByteString),
+                                            ua.LocalizedText("wrong event"))
+            await condition.call_method(ua.NodeId("Alarm.1.Acknowledge", 2),
+                                        ua.Variant(raised.EventId, ua.VariantType.ByteString),
+                                        ua.LocalizedText("speed pick-up replaced"))
+            acked = await until(lambda: next(
+                (e for e in events.received if getattr(e, "AckedState/Id", False)), None),
+                "the acknowledged condition's event")
+            with pytest.raises(ua.UaStatusCodeError, match="BadConditionBranchAlreadyAcked"):
+                await condition.call_method(
+                    ua.NodeId(ua.ObjectIds.AcknowledgeableConditionType_Acknowledge),
+                    ua.Variant(acked.EventId, ua.VariantType.ByteString),
+                    ua.LocalizedText("again"))
+            return {
+                "raised": raised, "acked": acked, "type": type_definition,
+                "acked_before": acked_before,
+                "acked_after": await client.get_node("ns=2;s=Alarm.1.AckedState.Id").read_value(),
+                "active_after": await client.get_node("ns=2;s=Alarm.1.ActiveState.Id").read_value(),
+                "message": await client.get_node("ns=2;s=Alarm.1.Message").read_value(),
+            }
+        finally:
+            await client.disconnect()
+            await publisher.stop()
+
+    seen = asyncio.run(scenario())
+    raised, acked = seen["raised"], seen["acked"]
+    assert seen["type"] == ua.NodeId(ua.ObjectIds.AlarmConditionType)
+    assert getattr(raised, "ActiveState/Id") and not getattr(raised, "AckedState/Id")
+    assert raised.Severity == 800 and "bias 0.049" in raised.Message.Text
+    assert raised.ConditionName == "T2/n/sensor-fault"
+    assert raised.SourceNode == ua.NodeId("T2", 2)
+    assert getattr(acked, "ActiveState/Id") and acked.ClientUserId == "dpo"
+    assert acked.Comment.Text == "speed pick-up replaced"
+    assert (seen["acked_before"], seen["acked_after"], seen["active_after"]) == (
+        False, True, True)
+    assert "bias 0.049" in seen["message"].Text
+    with Store(db) as store:
+        alarm = store.alarm(1)
+        notes = [(e.data.get("operator"), e.data.get("comment"))
+                 for e in store.events(kind="alarm")]
+    assert alarm is not None and alarm.acknowledged_by == "dpo"
+    assert alarm.state.value == "active-acknowledged"
+    assert notes == [("dpo", "speed pick-up replaced")]

@@ -23,6 +23,11 @@ __all__ = ["check_fault_times", "register", "supervised_system"]
 
 console = Console()
 
+#: Samples between two checkpoints of a run without the operator station (a minute at
+#: 10 Hz): a run killed replays at most that much; the store's readers still see new
+#: records every second of wall clock (the runner's ``commit_period``).
+CHECKPOINT_EVERY = 600
+
 
 def _load(config_path: Path | None) -> Any:
     from dpfdi.configuration import default_config, load_config
@@ -151,10 +156,21 @@ def register(app: typer.Typer, user_errors: Callable[[Any], Any]) -> None:
                      else _simulated("", duration, seed, fault or [], chosen["inflow"]))
         raw = open_source(source, list(columns), simulated, plant.recording)
 
+        # The readings as the instruments': renamed, each known offset removed.
+        offsets = {name: plant.offsets[name.rpartition(".")[2]] for name in columns.values()
+                   if name.rpartition(".")[2] in plant.offsets}
+        unchanged = not offsets and all(column == name for column, name in columns.items())
+
         def renamed() -> Iterator[Any]:
+            if unchanged:  # the recording names the instruments as the configuration does
+                yield from raw()
+                return
             for sample in raw():
-                yield replace(sample, reading={columns.get(k, k): v
-                                               for k, v in sample.reading.items()})
+                reading = {columns.get(k, k): v for k, v in sample.reading.items()}
+                for name, offset in offsets.items():
+                    if name in reading:
+                        reading[name] -= offset
+                yield replace(sample, reading=reading)
 
         def show(event: Any) -> None:
             if json_events:
@@ -174,7 +190,7 @@ def register(app: typer.Typer, user_errors: Callable[[Any], Any]) -> None:
         with Store(db) as store, station_beside(db, config, users, hmi):
             try:
                 summary = run(renamed, supervisor, store, speed=factor, on_event=show,
-                              checkpoint_every=live_checkpoint(factor) if hmi else 100,
+                              checkpoint_every=live_checkpoint(factor) if hmi else CHECKPOINT_EVERY,
                               on_progress=progress.update if progress else None,
                               on_sample=writer.write if writer is not None else None,
                               identity=identity, continuation=chosen["continuation"])

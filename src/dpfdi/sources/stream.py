@@ -103,7 +103,20 @@ def _csv_rows(
             name, f"missing column {missing[0]!r}; expected {','.join(needed)}", row=1
         )
     positions = {c: header.index(c) for c in needed}
+    width = len(header)
+    plain = list(positions.items()) if not iso else None
     for line, cells in enumerate(reader, start=2):
+        if plain is not None and len(cells) >= width:
+            # A complete row of numbers (``float`` reads "nan" and spaces as _number
+            # does): no cell needs a second look.
+            try:
+                values = {column: float(cells[position]) for column, position in plain}
+            except ValueError:
+                pass
+            else:
+                time = values.pop(time_column)
+                yield Sample(line, time, values)
+                continue
         if not any(cell.strip() for cell in cells):
             continue
         problems = []

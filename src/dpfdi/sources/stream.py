@@ -110,12 +110,12 @@ def _csv_rows(
             # A complete row of numbers (``float`` reads "nan" and spaces as _number
             # does): no cell needs a second look.
             try:
-                values = {column: float(cells[position]) for column, position in plain}
+                numbers = {column: float(cells[position]) for column, position in plain}
             except ValueError:
                 pass
             else:
-                time = values.pop(time_column)
-                yield Sample(line, time, values)
+                time = numbers.pop(time_column)
+                yield Sample(line, time, numbers)
                 continue
         if not any(cell.strip() for cell in cells):
             continue

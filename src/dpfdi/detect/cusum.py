@@ -207,11 +207,16 @@ class MeanCusum(SequentialTest):
         value = float(value)
         upper, lower = self._upper, self._lower
         best = 0.0
+        # Comparisons rather than max(): this runs once a block for every residual.
         for k, (reference, limit) in enumerate(self._pairs):
-            up = max(0.0, upper[k] + value - reference)
-            down = max(0.0, lower[k] - value - reference)
+            up = upper[k] + value - reference
+            down = lower[k] - value - reference
+            up = up if up > 0.0 else 0.0
+            down = down if down > 0.0 else 0.0
             upper[k], lower[k] = up, down
-            best = max(best, up / limit, down / limit)
+            ratio = (up if up > down else down) / limit
+            if ratio > best:
+                best = ratio
         self._last = best
         return best >= 1.0
 

@@ -48,9 +48,14 @@ def chi_square_upper_quantile(degrees: float, probability: float) -> float:
     a = degrees / 2.0
     log_gamma = math.lgamma(a)
     low, high = 0.0, math.inf
-    x = max(degrees, 1e-3)
+    # Start from Wilson and Hilferty's cube-root normal approximation: a few steps remain.
+    spread = 2.0 / (9.0 * degrees)
+    guess = degrees * (1.0 - spread + _normal_upper_quantile(probability) * math.sqrt(spread)) ** 3
+    x = guess if guess > 0.0 else max(degrees, 1e-3)
     for _ in range(_ITERATIONS):
-        excess = _upper_regularised(a, x / 2.0, log_gamma) - probability
+        lower, upper = _regularised(a, x / 2.0, log_gamma)
+        # The smaller tail is computed directly: the other, as one minus it, loses digits.
+        excess = upper - probability if probability <= 0.5 else (1.0 - probability) - lower
         if excess > 0:
             low = x  # the tail is still too heavy: x lies further out
         else:
@@ -67,10 +72,24 @@ def chi_square_upper_quantile(degrees: float, probability: float) -> float:
     return x
 
 
-def _upper_regularised(a: float, x: float, log_gamma: float) -> float:
-    """``Q(a, x)``: the series of ``P`` below ``a + 1``, Lentz's continued fraction above."""
+def _normal_upper_quantile(probability: float) -> float:
+    """The ``z`` with ``P(Z > z) = probability`` (Newton's method from 0)."""
+    z = 0.0
+    for _ in range(_ITERATIONS):
+        tail = 0.5 * math.erfc(z / math.sqrt(2.0))
+        density = math.exp(-0.5 * z * z) / math.sqrt(2.0 * math.pi)
+        step = (tail - probability) / density
+        z += step
+        if abs(step) <= 1e-12 * max(1.0, abs(z)):
+            break
+    return z
+
+
+def _regularised(a: float, x: float, log_gamma: float) -> tuple[float, float]:
+    """``P(a, x)`` and ``Q(a, x)``: the series of ``P`` below ``a + 1``, Lentz's continued
+    fraction of ``Q`` above, the other one minus it."""
     if x <= 0.0:
-        return 1.0
+        return 0.0, 1.0
     prefactor = math.exp(-x + a * math.log(x) - log_gamma)
     if x < a + 1.0:
         term = total = 1.0 / a
@@ -81,7 +100,7 @@ def _upper_regularised(a: float, x: float, log_gamma: float) -> float:
             total += term
             if abs(term) < abs(total) * _EPSILON:
                 break
-        return 1.0 - total * prefactor
+        return total * prefactor, 1.0 - total * prefactor
     tiny = 1e-300
     b = x + 1.0 - a
     c = 1.0 / tiny
@@ -99,4 +118,4 @@ def _upper_regularised(a: float, x: float, log_gamma: float) -> float:
         fraction *= delta
         if abs(delta - 1.0) < _EPSILON:
             break
-    return fraction * prefactor
+    return 1.0 - fraction * prefactor, fraction * prefactor

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 from collections.abc import Sequence
+from typing import TYPE_CHECKING
 
 import numpy as np
 from rich.console import Console
@@ -11,8 +12,10 @@ from rich.table import Table
 from dpfdi.diagnosis import Diagnosis
 from dpfdi.identify.model import IdentifiedModel
 from dpfdi.rules.isolability import SensorIsolability
-from dpfdi.scenario import Scenario
 from dpfdi.sensors.instruments import DEFAULT_INSTRUMENTS
+
+if TYPE_CHECKING:  # the scenario imports the plant's simulation, which diagnose never needs
+    from dpfdi.scenario import Scenario
 
 __all__ = [
     "fault_line",
@@ -48,8 +51,23 @@ def print_model(console: Console, model: IdentifiedModel) -> None:
     console.print(
         f"s² = {model.residual_variance:.4g} W², {model.samples} equations at "
         f"{model.sample_rate:g} Hz; instrument noise σ: "
-        + ", ".join(f"{k} {v:.3g}" for k, v in model.noise.items()), soft_wrap=True,
+        + ", ".join(noise_text(model, k) for k in model.noise), soft_wrap=True,
     )
+
+
+def noise_text(model: IdentifiedModel, instrument: str) -> str:
+    """An instrument's noise, with its twin estimate beside it where it was declared.
+
+    A declared value the estimate misses by more than 20 % is marked: the twin tests
+    use the declared one.
+    """
+    used = model.noise[instrument]
+    estimate = model.twin_noise.get(instrument)
+    if estimate is None or estimate == used:
+        return f"{instrument} {used:.3g}"
+    far = not (0.8 * used <= estimate <= 1.25 * used)
+    return (f"{instrument} {used:.3g} (declared; twin estimate {estimate:.3g}"
+            + (", check the declared value)" if far else ")"))
 
 
 def matrix_table(diagnosis: Diagnosis, title: str = "Rule-base matrix") -> Table:

@@ -3,8 +3,9 @@
 ``dpfdi sim-server`` serves the simulated vessel (20 times faster than real time,
 from the first subscription on, so that each run sees the same samples),
 ``dpfdi run --source opcua:… --publish …`` supervises two of its thrusters over
-Basic256Sha256 Sign & Encrypt with a user name, and an asyncua client plays the
-DP controller and the alarm system. Every server binds to an ephemeral port and
+Basic256Sha256 Sign & Encrypt with a user name, the simulator's certificate pinned
+and trust lists of client certificates on both servers, and an asyncua client plays
+the DP controller and the alarm system. Every server binds to an ephemeral port and
 every process is stopped by the test.
 """
 
@@ -110,6 +111,12 @@ def site(tmp_path_factory: pytest.TempPathFactory, model: IdentifiedModel) -> di
     paths["sim-users.txt"].write_text("dpfdi:plc-secret\n")
     paths["bridge-users.txt"].write_text("dpo:bridge-secret\n")
     paths["password.txt"].write_text("plc-secret\n")
+    # Trust lists: the simulator trusts dpfdi and the test's client; dpfdi's server the client.
+    for folder, trusted in (("sim-trusts", ("dpfdi.der", "client.der")),
+                            ("dpfdi-trusts", ("client.der",))):
+        paths[folder] = tmp_path_factory.mktemp(folder)
+        for name in trusted:
+            (paths[folder] / name).write_bytes(paths[name].read_bytes())
     return paths
 
 
@@ -117,6 +124,8 @@ def configuration(site: dict[str, Path], path: Path, adaptation: float = 60.0,
                   timeout: float = TIMEOUT, nodes: dict[str, str] | None = None,
                   **opcua: Any) -> Path:
     """The default thruster with two thrusters of the vessel, read over OPC UA.
+
+    The simulator's certificate is pinned; dpfdi's server trusts the test's client.
 
     The communication timeout is longer than the shipped 2 s: on a busy machine a
     simulator that gets no processor for seconds is not a lost link. T1's armature
@@ -127,7 +136,9 @@ def configuration(site: dict[str, Path], path: Path, adaptation: float = 60.0,
         "node_template": "ns=2;s={thruster}.{instrument}",
         "certificate": str(site["dpfdi.der"]), "private_key": str(site["dpfdi.pem"]),
         "user": "dpfdi", "password_file": str(site["password.txt"]),
-        "publish_users": str(site["bridge-users.txt"]), **opcua,
+        "publish_users": str(site["bridge-users.txt"]),
+        "publish_trusted_clients": str(site["dpfdi-trusts"]),
+        "server_certificate": str(site["sim.der"]), **opcua,
     }
     text = subprocess.run([sys.executable, "-m", "dpfdi", "config", "init", str(path)],
                           capture_output=True, text=True, check=True)
@@ -142,12 +153,13 @@ def configuration(site: dict[str, Path], path: Path, adaptation: float = 60.0,
     return path
 
 
-def sim_server(site: dict[str, Path], processes: list[Process], port: int = 0) -> tuple[
-        Process, str]:
+def sim_server(site: dict[str, Path], processes: list[Process], port: int = 0,
+               duration: float = 3000.0) -> tuple[Process, str]:
     process = Process("sim-server", "--vessel", "--endpoint", f"opc.tcp://127.0.0.1:{port}",
-                      "--speed", SPEED, "--duration", "3000", "--thrusters", "T1,T2",
+                      "--speed", SPEED, "--duration", f"{duration:g}", "--thrusters", "T1,T2",
                       "--wait-for-client", "--certificate", site["sim.der"],
-                      "--private-key", site["sim.pem"], "--users", site["sim-users.txt"])
+                      "--private-key", site["sim.pem"], "--users", site["sim-users.txt"],
+                      "--trusted-clients", site["sim-trusts"])
     processes.append(process)
     return process, process.wait_for(r"on (opc\.tcp://\S+)").group(1)
 
@@ -372,7 +384,7 @@ def test_bad_configuration_is_one_line_naming_the_instrument_and_node_exit_2(
     site: dict[str, Path], processes: list[Process], tmp_path: Path, change: dict[str, Any],
     expected: str,
 ) -> None:
-    _, source = sim_server(site, processes)
+    _, source = sim_server(site, processes, duration=60.0)  # never served: refused first
     opcua: dict[str, Any] = {}
     if "password_file" in change:
         wrong = tmp_path / "wrong.txt"

@@ -67,7 +67,10 @@ class Publisher:
         self.sources = {name: tuple(variables) for name, variables in sources.items()}
         self.groups = tuple(groups)
         self.conditions = Conditions(acknowledge)
-        self._security = (certificate, private_key, unencrypted, users, trusted_clients)
+        from dpfdi.opcua.security import trust_list
+
+        self._security = (certificate, private_key, unencrypted, users,
+                          trust_list(trusted_clients, certificate))
         self.url = endpoint
         self._server: Any = None
         self._index = 2

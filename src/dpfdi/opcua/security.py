@@ -34,6 +34,7 @@ __all__ = [
     "PasswordUsers",
     "TrustList",
     "check_pinned",
+    "trust_list",
     "make_certificate",
     "read_password",
     "read_users",
@@ -186,6 +187,16 @@ class TrustList:
             raise
 
 
+def trust_list(folder: str | Path | None, certificate: str | Path | None) -> TrustList | None:
+    """The trust list of ``folder`` for a server with ``certificate`` (checked now)."""
+    if folder is None:
+        return None
+    if certificate is None:
+        raise ConfigError("a trust list of client certificates needs the server's own "
+                          "certificate and key (Sign or Sign & Encrypt)")
+    return TrustList(folder)
+
+
 def check_pinned(pinned: str | Path, offered: bytes, url: str, where: str) -> None:
     """Refuse a server whose certificate (DER) is not the pinned one."""
     expected = _der(_load(pinned, where))
@@ -229,15 +240,13 @@ def _fingerprint(der: bytes) -> str:
 
 async def secure_server(
     server: Any, *, certificate: str | Path | None, private_key: str | Path | None,
-    unencrypted: bool, users: dict[str, str] | None,
-    trusted_clients: str | Path | None = None,
+    unencrypted: bool, users: dict[str, str] | None, trusted_clients: TrustList | None = None,
 ) -> None:
     """Set a server's security policies and identity tokens.
 
     Basic256Sha256 (Sign, Sign & Encrypt) when a certificate is given, no security
     only if ``unencrypted``; user names from ``users``, else anonymous; a secure
-    session only from a client whose certificate ``trusted_clients`` (a folder)
-    trusts, if given.
+    session only from a client that ``trusted_clients`` trusts, if given.
     """
     from asyncua import ua
 
@@ -253,12 +262,9 @@ async def secure_server(
         policies += [ua.SecurityPolicyType.Basic256Sha256_SignAndEncrypt,
                      ua.SecurityPolicyType.Basic256Sha256_Sign]
     if trusted_clients is not None:
-        if certificate is None:
-            raise ConfigError("a trust list of client certificates needs the server's own "
-                              "certificate and key (Sign or Sign & Encrypt)")
-        trust = TrustList(trusted_clients)
-        await trust.load()
-        server.set_certificate_validator(trust)
+        trust_list(trusted_clients.folder, certificate)
+        await trusted_clients.load()
+        server.set_certificate_validator(trusted_clients)
     if unencrypted or not policies:
         if not unencrypted:
             raise ConfigError("no certificate given: pass one (and its private key), or allow "

@@ -138,10 +138,11 @@ async def serve_vessel(
     """
     from asyncua import Server, ua
 
-    from dpfdi.opcua.security import SIMULATOR_URI, secure_server
+    from dpfdi.opcua.security import SIMULATOR_URI, secure_server, trust_list
 
     if not (math.isfinite(speed) and speed > 0):
         raise ConfigError(f"--speed {speed!r}: expected a positive factor")
+    trusted = trust_list(trusted_clients, certificate)
     server = Server()
     await server.init()
     server.set_endpoint(endpoint)
@@ -149,7 +150,7 @@ async def serve_vessel(
     await server.set_application_uri(SIMULATOR_URI)
     await secure_server(server, certificate=certificate, private_key=private_key,
                         unencrypted=unencrypted, users=users,
-                        trusted_clients=trusted_clients)
+                        trusted_clients=trusted)
     index = await server.register_namespace(NAMESPACE)
     root = await server.nodes.objects.add_object(ua.NodeId("Vessel", index), f"{index}:Vessel")
     simulation_time = await root.add_variable(ua.NodeId("Vessel.SimulationTime", index),

@@ -137,7 +137,8 @@ def test_defaults_of_optional_fields() -> None:
     settings = config.detection()
     assert (settings.false_alarm_interval, settings.horizon) == (pytest.approx(2 * DAY), 60.0)
     system = config.system()
-    assert dict(system.noise) == {"n": 0.005}  # only instruments without a twin declare it
+    # Every declared noise is used, a twin's too; ia_r declares none: its twin's difference.
+    assert dict(system.noise) == {"ia": 10.0, "va": 2.5, "va_r": 2.5, "n": 0.005}
     assert isinstance(system.functions["active"], ExpressionFunction)
     assert system.parameter_names[0] == "active.r"
 
@@ -149,7 +150,7 @@ def test_arl0_target_and_renamed_columns() -> None:
     assert config.detection().run_length == 1e5
     assert config.columns()[-1] == "ns=2;s=Thruster1.Speed"
     table = pd.DataFrame({"time": [0.0], "ns=2;s=Thruster1.Speed": [1.0]})
-    assert list(config.rename_columns(table).columns) == ["time", "n"]
+    assert list(config.readings(table).columns) == ["time", "n"]
 
 
 # --- every malformed file is refused, naming the file and the field --------------------

@@ -117,7 +117,8 @@ def simulate(
         raise ConfigError(f"the configuration of {config.plant.name!r} declares no simulator "
                           "([system] simulator = 'thruster' or 'pump')")
     instruments = [
-        Instrument(i.name, i.signal or "", i.unit, noise=i.noise or 0.0, quantum=i.quantum)
+        Instrument(i.name, i.signal or "", i.unit, noise=i.noise or 0.0, quantum=i.quantum,
+                   offset=i.offset)
         for i in config.instruments
     ]
     table = measure(run, chosen, instruments=instruments, seed=seed)
@@ -156,7 +157,7 @@ def recording_table(recording: Recording, config: PlantConfig) -> pd.DataFrame:
         table = resample(table, config.plant.sample_rate, form.largest_gap, name, form.time)
     else:
         _check_uniform(table, name, form.time)
-    return config.rename_columns(table)
+    return config.readings(table)
 
 
 def _check_uniform(table: pd.DataFrame, source: str, time_column: str) -> None:

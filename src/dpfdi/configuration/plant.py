@@ -111,8 +111,9 @@ class PlantConfig(Section):
         """The supervised system: functions, groups, twins, noise, variables, notes,
         the parameters' priors and variation.
 
-        Only instruments without a twin pass their declared noise on: identification
-        estimates a twinned instrument's noise from the difference with its twin.
+        Every declared noise is passed on, also a twinned instrument's: identification
+        estimates a twin's noise from the difference with its twin only where none is
+        declared (and reports the estimate beside a declared one).
         Without a ``[variables]`` table, instruments linked by twin relations measure
         one variable, named by the first.
         """
@@ -134,9 +135,7 @@ class PlantConfig(Section):
             },
             groups=tuple(Group(g.name, g.function, dict(g.sensors)) for g in self.groups),
             twins=twins,
-            noise={
-                i.name: i.noise for i in self.instruments if i.twin is None and i.noise is not None
-            },
+            noise={i.name: i.noise for i in self.instruments if i.noise is not None},
             notes={i.name: i.note for i in self.instruments if i.note is not None},
             quanta={i.name: i.quantum for i in self.instruments if i.quantum > 0},
             excitation={name: function.excitation for name, function in self.functions.items()
@@ -222,9 +221,27 @@ class PlantConfig(Section):
         """The columns a recording must have, the time column first."""
         return (self.recording.time, *(instrument.column for instrument in self.instruments))
 
-    def rename_columns(self, table: pd.DataFrame) -> pd.DataFrame:
-        """The recording with its columns renamed to instrument names."""
-        return table.rename(columns={i.column: i.name for i in self.instruments})
+    @property
+    def offsets(self) -> dict[str, float]:
+        """Each instrument's declared known offset, where it has one (instrument name)."""
+        return {i.name: i.offset for i in self.instruments if i.offset != 0.0}
+
+    def readings(self, table: pd.DataFrame) -> pd.DataFrame:
+        """The recording as the instruments' readings: the columns renamed to instrument
+        names, and every declared offset removed (``reading - offset``).
+
+        >>> from dpfdi.configuration import example_text
+        >>> config = PlantConfig.from_toml_text(example_text("pump").replace(
+        ...     'twin = "t1"', 'twin = "t1"\\noffset = 0.5'), "pump.toml")
+        >>> config.readings(pd.DataFrame({"t1": [20.0], "t2": [20.5]})).to_dict("list")
+        {'t1': [20.0], 't2': [20.0]}
+        """
+        renamed = table.rename(columns={i.column: i.name for i in self.instruments})
+        offsets = {name: offset for name, offset in self.offsets.items() if name in renamed}
+        if offsets:
+            renamed = renamed.assign(**{name: renamed[name] - offset
+                                        for name, offset in offsets.items()})
+        return renamed
 
 
 def _variables_from_twins(twins: dict[str, str]) -> dict[str, tuple[str, ...]]:

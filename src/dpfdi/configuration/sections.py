@@ -88,11 +88,16 @@ class SystemSection(Section):
 class InstrumentSection(Section):
     """One ``[[instruments]]`` entry; ``column`` defaults to the name.
 
-    ``noise`` is the standard deviation of the reading's noise in ``unit``; it may be
-    left out when the instrument has a twin, since identification estimates it from
-    the difference of the two. ``signal`` is the simulated plant's signal the
-    instrument reads (with ``[system] simulator``). ``note`` says why no group reads
-    it, for the isolability report.
+    ``noise`` is the standard deviation of the reading's noise in ``unit``. When it is
+    declared it is used, also on an instrument with a twin; a twin may leave it out,
+    and identification then estimates it from the difference of the two (the model
+    reports that estimate beside a declared value). ``offset`` is a twin's known
+    constant offset in ``unit`` (the reading is the variable plus it, say a
+    transmitter mounted lower): it is removed from every reading as it enters, so
+    neither the comparison with the twin nor the model functions see it.
+    ``signal`` is the simulated plant's signal the instrument reads (with
+    ``[system] simulator``; the simulated reading includes the offset). ``note`` says
+    why no group reads it, for the isolability report.
     """
 
     name: Identifier
@@ -103,6 +108,7 @@ class InstrumentSection(Section):
     valid_range: list[float] = Field(min_length=2, max_length=2)
     sample_rate: float | None = Field(default=None, gt=0)
     twin: str | None = None
+    offset: float = 0.0
     signal: Identifier | None = None
     note: str | None = None
 
@@ -118,6 +124,20 @@ class InstrumentSection(Section):
         low, high = self.valid_range
         if not low < high:
             raise Problems((("valid_range",), f"low {low:g} must be below high {high:g}"))
+        return self
+
+    @model_validator(mode="after")
+    def _offset_of_a_twin(self) -> InstrumentSection:
+        if self.offset == 0.0:
+            return self
+        if self.twin is None:
+            raise Problems((("offset",), "a known offset is a twin's, removed before the "
+                            "comparison with its twin: declare twin = '...' too, or correct "
+                            "the reading at its source"))
+        low, high = self.valid_range
+        if abs(self.offset) >= high - low:
+            raise Problems((("offset",), f"{self.offset:g} {self.unit} is not within the "
+                            f"width of valid_range ({high - low:g} {self.unit})"))
         return self
 
     @property

@@ -10,7 +10,7 @@ from dpfdi.errors import InputDataError
 from dpfdi.identify.least_squares import LeastSquaresFit, fit_least_squares
 from dpfdi.redundancy.system import System
 
-__all__ = ["fit_with_priors", "instrument_noise", "integrated_correlation_time"]
+__all__ = ["fit_with_priors", "instrument_noise", "integrated_correlation_time", "twin_noise"]
 
 FloatArray = NDArray[np.float64]
 
@@ -69,8 +69,8 @@ def fit_with_priors(
     raise AssertionError("unreachable")  # pragma: no cover
 
 
-def instrument_noise(table: pd.DataFrame, system: System, source: str) -> dict[str, float]:
-    """Noise of each instrument: half the variance of its difference with its twin, or declared.
+def twin_noise(table: pd.DataFrame, system: System) -> dict[str, float]:
+    """Each twinned instrument's noise: half the variance of its difference with its twin.
 
     Two instruments of one variable cannot tell whose noise is whose, so each
     gets half the variance of their difference.
@@ -81,8 +81,24 @@ def instrument_noise(table: pd.DataFrame, system: System, source: str) -> dict[s
         if twin is not None and twin in table.columns:
             difference = table[device].to_numpy(float) - table[twin].to_numpy(float)
             noise[device] = float(np.std(difference) / np.sqrt(2.0))
-        elif device in system.noise:
+    return noise
+
+
+def instrument_noise(
+    table: pd.DataFrame, system: System, source: str, estimates: dict[str, float] | None = None
+) -> dict[str, float]:
+    """Noise of each instrument: declared, or else estimated from its twin (:func:`twin_noise`).
+
+    A declared value wins over the estimate: the plant engineer's figure, say from
+    the data sheet or a calibration, is what the configuration says to use.
+    """
+    estimated = twin_noise(table, system) if estimates is None else estimates
+    noise: dict[str, float] = {}
+    for device in system.instruments:
+        if device in system.noise:
             noise[device] = float(system.noise[device])
+        elif device in estimated:
+            noise[device] = estimated[device]
         else:
             raise InputDataError(
                 source, f"instrument {device!r} has no twin and no declared noise level"

@@ -1,9 +1,9 @@
 """The identified model: parameters, covariance, noise levels; JSON file I/O.
 
 :func:`identify` fits every model function at once by least squares on
-fault-free data such as a step test (eqs. (8)–(10)), estimates each instrument's
-noise from the difference with its twin, and calibrates each pair of groups'
-residual spread.
+fault-free data such as a step test (eqs. (8)–(10)), takes each instrument's
+noise as declared or else estimates it from the difference with its twin, and
+calibrates each pair of groups' residual spread.
 """
 
 from __future__ import annotations
@@ -27,6 +27,7 @@ from dpfdi.identify.equations import (
     fit_with_priors,
     instrument_noise,
     integrated_correlation_time,
+    twin_noise,
 )
 from dpfdi.identify.virtual import VirtualSensor, fit_virtual_sensors
 from dpfdi.redundancy.residuals import twin_spread
@@ -103,7 +104,10 @@ class IdentifiedModel:
     samples : equations used in the fit.
     sample_rate : of the identification data [Hz].
     smoother_width : Gaussian kernel width [s].
-    noise : standard deviation of each instrument's noise, from the twin differences.
+    noise : standard deviation of each instrument's noise, as declared or else from the
+        twin differences: the value the tests use.
+    twin_noise : each twinned instrument's noise estimated from the twin differences,
+        reported beside a declared value (which wins).
     calibration : per pair of groups (and of twins) ``"A|B"``, its :class:`PairCalibration`.
     system : name of the system the model belongs to.
     repeat_probability : per instrument, how often a live reading repeated the
@@ -123,6 +127,7 @@ class IdentifiedModel:
     system: str = ""
     repeat_probability: dict[str, float] = field(default_factory=dict)
     virtual: dict[str, VirtualSensor] = field(default_factory=dict)
+    twin_noise: dict[str, float] = field(default_factory=dict)
 
     @property
     def smoother(self) -> GaussianSmoother:
@@ -197,6 +202,7 @@ class IdentifiedModel:
             "calibration": {key: value.to_dict() for key, value in self.calibration.items()},
             "repeat_probability": self.repeat_probability,
             "virtual": {name: sensor.to_dict() for name, sensor in self.virtual.items()},
+            "twin_noise": self.twin_noise,
         }
 
     def save(self, path: str | Path) -> None:
@@ -232,6 +238,8 @@ class IdentifiedModel:
             })
             field = "repeat_probability"
             repeats = {str(k): float(v) for k, v in data.get("repeat_probability", {}).items()}
+            field = "twin_noise"
+            twin_noise = {str(k): float(v) for k, v in data.get("twin_noise", {}).items()}
             field = "virtual"
             virtual = {
                 str(k): VirtualSensor.from_dict(str(k), v)
@@ -250,6 +258,7 @@ class IdentifiedModel:
                 system=str(data.get("system", "")),
                 repeat_probability=repeats,
                 virtual=virtual,
+                twin_noise=twin_noise,
             )
         except (KeyError, TypeError, ValueError, AttributeError) as error:
             if isinstance(error, KeyError) and error.args and error.args[0] == field:
@@ -317,6 +326,7 @@ def identify(
         raise InputDataError(source, "identification needs at least two different model functions")
     regressors, target, instruments = _stacked_equations(table, system, first_groups, smoother)
     fit = fit_with_priors(regressors, target, instruments, system, 4 * smoother.margin, source)
+    estimates = twin_noise(table, system)
     model = IdentifiedModel(
         parameter_names=system.parameter_names,
         theta=fit.theta,
@@ -325,8 +335,9 @@ def identify(
         samples=fit.samples,
         sample_rate=sample_rate,
         smoother_width=smoother_width,
-        noise=instrument_noise(table, system, source),
+        noise=instrument_noise(table, system, source, estimates),
         system=system.name,
+        twin_noise=estimates,
     )
     return _calibrated(model, table, system, source)
 

@@ -14,7 +14,7 @@ from typing import Protocol
 import numpy as np
 import pandas as pd
 
-from dpfdi.checks import non_negative
+from dpfdi.checks import finite, non_negative
 from dpfdi.errors import ConfigError
 from dpfdi.sensors.faults import Fault
 
@@ -41,6 +41,8 @@ class Instrument:
         Standard deviation of the Gaussian measurement noise, in ``unit``.
     quantum : float
         Quantisation step (0: none).
+    offset : float
+        Constant offset of the reading, in ``unit`` (a transmitter mounted lower).
     """
 
     name: str
@@ -48,14 +50,18 @@ class Instrument:
     unit: str
     noise: float = 0.0
     quantum: float = 0.0
+    offset: float = 0.0
 
     def __post_init__(self) -> None:
         non_negative("Instrument", "noise", self.noise)
         non_negative("Instrument", "quantum", self.quantum)
+        finite("Instrument", "offset", self.offset)
 
     def read(self, true: np.ndarray, rng: np.random.Generator) -> np.ndarray:
-        """Noisy, quantised reading of the true signal."""
+        """Noisy, offset, quantised reading of the true signal."""
         value = np.asarray(true, dtype=float) + self.noise * rng.standard_normal(len(true))
+        if self.offset != 0.0:
+            value = value + self.offset
         if self.quantum > 0:
             value = np.round(value / self.quantum) * self.quantum
         return value

@@ -18,7 +18,7 @@ from __future__ import annotations
 
 from collections.abc import Iterable
 from pathlib import Path
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, Any
 
 import pandas as pd
 
@@ -31,6 +31,7 @@ from dpfdi.sensors.faults import Fault, parse_fault
 
 if TYPE_CHECKING:
     from dpfdi.plant.inflow import Inflow
+    from dpfdi.plant.response import Response
 
 __all__ = ["Recording", "diagnose", "identify", "load_config", "recording_table", "simulate"]
 
@@ -95,7 +96,7 @@ def simulate(
     names = tuple(i.name for i in config.instruments)
     chosen = [f if isinstance(f, Fault) else parse_fault(f, names) for f in faults]
     simulator = config.plant.simulator
-    run: object
+    run: Response[Any]
     if simulator == "thruster":
         from dpfdi.plant import make_profile
         from dpfdi.plant import simulate as simulate_thruster

@@ -64,7 +64,9 @@ class Section(BaseModel):
     model_config = ConfigDict(extra="forbid", strict=True, frozen=True, allow_inf_nan=False)
 
 
-#: The plants dpfdi can simulate (``[system] simulator``), and the signals each gives.
+#: The plants dpfdi can simulate (``[system] simulator``), and the signals of each one's
+#: response (:class:`~dpfdi.plant.response.Response`) an instrument may read. Written out,
+#: not imported: reading a configuration does not import the simulations.
 SIMULATORS: dict[str, tuple[str, ...]] = {
     "thruster": ("setpoint", "torque", "speed", "surge", "thrust", "propeller_torque",
                  "current", "voltage"),

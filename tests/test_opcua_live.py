@@ -21,6 +21,7 @@ import subprocess
 import sys
 import threading
 import time
+import urllib.request
 from collections.abc import Callable, Iterator
 from pathlib import Path
 from typing import Any
@@ -165,10 +166,10 @@ def sim_server(site: dict[str, Path], processes: list[Process], port: int = 0,
 
 
 def supervise(site: dict[str, Path], processes: list[Process], url: str, config: Path,
-              db: Path) -> tuple[Process, str]:
+              db: Path, *options: str) -> tuple[Process, str]:
     process = Process("run", "--source", f"opcua:{url}", "--config", config, "--model",
                       site["model.json"], "--db", db, "--confirmation", "5",
-                      "--publish", "opc.tcp://127.0.0.1:0")
+                      "--publish", "opc.tcp://127.0.0.1:0", *options)
     processes.append(process)
     return process, process.wait_for(r"publishing on (opc\.tcp://\S+)").group(1)
 
@@ -223,7 +224,10 @@ def test_live_loop_fault_alarm_event_good_twin_and_acknowledgment_in_the_store(
     db = tmp_path / "live.db"
     # Adapted on 600 s of station keeping, as tests/test_station_keeping.py does.
     config = configuration(site, tmp_path / "vessel.toml", adaptation=600.0)
-    run, published = supervise(site, processes, source, config, db)
+    run, published = supervise(site, processes, source, config, db, "--hmi", "127.0.0.1:0")
+    station = _wait(lambda: next((m.group(1) for line in run.errors
+                                  if (m := re.search(r"operator station on (http://\S+)", line))),
+                                 None), STARTUP, "the operator station")
 
     async def scenario() -> dict[str, Any]:
         bridge = await connect(published, site, "dpo", "bridge-secret")
@@ -274,6 +278,10 @@ def test_live_loop_fault_alarm_event_good_twin_and_acknowledgment_in_the_store(
     assert seen["fault"] == "n"
     assert seen["speed"].StatusCode.is_good() and seen["origin"] == "n_r"
     assert seen["acked"].ClientUserId == "dpo"
+    with urllib.request.urlopen(f"{station}/api/alarms", timeout=1200) as answer:
+        shown = json.load(answer)  # the operator station of the live run
+    assert [a["acknowledged_by"] for a in shown if (a["source"], a["sensor"]) == ("T2", "n")] == [
+        "dpo"]
     run.stop()
     assert run.popen.returncode == 0, run.errors
     listed = [json.loads(line) for line in dpfdi("alarms", "--db", db, "--all",

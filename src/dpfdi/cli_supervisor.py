@@ -148,7 +148,7 @@ def register(app: typer.Typer, user_errors: Callable[[Any], Any]) -> None:
             from dpfdi.opcua.cli import run_opcua
 
             line = run_opcua(source, supervisor, plant, names, db, config, publish,
-                             live_duration, json_events)
+                             live_duration, json_events, hmi=hmi, users=users)
             if not json_events:
                 console.print(line, soft_wrap=True, highlight=False)
             return

@@ -9,7 +9,9 @@ Registered on the main application by :func:`register`; ``dpfdi run`` hands an
 from __future__ import annotations
 
 import sys
-from collections.abc import Callable
+import threading
+from collections.abc import Callable, Iterator
+from contextlib import contextmanager
 from pathlib import Path
 from typing import Annotated, Any
 
@@ -94,10 +96,13 @@ def register(app: typer.Typer, user_errors: Callable[[Any], Any]) -> None:
 def run_opcua(
     source: str, supervisor: Any, plant: Any, names: tuple[str, ...], db: Path,
     config: Path | None, publish: str | None, duration: float | None, json_events: bool,
+    *, hmi: str | None = None, users: Path | None = None,
 ) -> str:
     """Supervise ``opcua:URL`` live; return the summary line.
 
-    ``json_events``: print each event as JSON when it is recorded.
+    ``json_events``: print each event as JSON when it is recorded; ``hmi``: serve
+    the operator station at HOST:PORT (``users``: its users file) while supervising,
+    the store committed every second of data.
     """
     import json
 
@@ -117,7 +122,38 @@ def run_opcua(
         sys.stdout.write(line + "\n")
         sys.stdout.flush()
 
-    summary = run_live(url, supervisor, plant, names, db, where=where, publish=publish,
-                       duration=duration, on_event=on_event, on_ready=ready)
+    with _station(db, config, users, hmi) as running:
+        summary = run_live(url, supervisor, plant, names, db, where=where, publish=publish,
+                           duration=duration, on_event=on_event, on_ready=ready,
+                           checkpoint_period=1.0 if hmi else 10.0)
+        running.clear()
     return (f"{summary.samples} live samples, {summary.events} events, "
             f"{summary.connections} connections; store {db}")
+
+
+@contextmanager
+def _station(db: Path, config: Path | None, users: Path | None,
+             bind: str | None) -> Iterator[threading.Event]:
+    """Serve the operator station of ``db`` while the block supervises (``bind``: HOST:PORT).
+
+    Yields the event that says supervision runs; the station stops with the block.
+    """
+    running = threading.Event()
+    running.set()
+    if bind is None:
+        yield running
+        return
+    from dpfdi.cli_hmi import open_station
+    from dpfdi.hmi import BackgroundServer
+    from dpfdi.store.sqlite import Store
+
+    with Store(db):  # the station opens the store: it exists before the first sample
+        pass
+    server = BackgroundServer(open_station(db, config, users, running=running.is_set), bind)
+    server.start()
+    sys.stderr.write(f"operator station on {server.url}\n")
+    sys.stderr.flush()
+    try:
+        yield running
+    finally:
+        server.stop()

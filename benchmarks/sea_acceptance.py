@@ -13,10 +13,10 @@ configuration and the same code as `dpfdi run` / `dpfdi diagnose`:
 3. the time `run` spends without its twin tests after the first adaptation, and the
    re-adaptations.
 
-Goals (FAIL and a non-zero exit otherwise): no sensor alarm and >= 99 % healthy
-segments without fault, none isolated; diagnose >= 29 of 30 right, 0 wrong; run with
-tracking 30 of 30 right with the right type, 0 wrong; < 5 % of the time without twin
-tests after the first adaptation.
+Goals (FAIL and a non-zero exit otherwise): no alarm (sensor or process change) and
+>= 99 % healthy segments without fault, none isolated; diagnose >= 29 of 30 right,
+0 wrong; run with tracking 30 of 30 right with the right type, 0 wrong; < 5 % of the
+time without twin tests after the first adaptation.
 
     python benchmarks/sea_acceptance.py [--hours 10] [--cases 30]
 """
@@ -84,6 +84,7 @@ def main() -> int:
 
     print(f"1. fault-free, {arguments.hours} h at sea (one hour per seed)")
     alarms = {True: 0, False: 0}
+    process_changes = 0
     segments, healthy, isolated_clean, blind_share = 0, 0, 0, []
     readaptations = 0
     for seed in range(1, arguments.hours + 1):
@@ -98,6 +99,7 @@ def main() -> int:
             supervisor, events, blind = run(config, model, table, tracking)
             sensor = [a for a in supervisor.alarms.alarms() if a.kind in SENSOR_ALARMS]
             alarms[tracking] += len(sensor)
+            process_changes += sum(a.kind == "process-change" for a in supervisor.alarms.alarms())
             if tracking:
                 blind_share.append(blind)
                 readaptations += sum(e.data.get("reason") == "model mismatch" for e in events)
@@ -105,13 +107,15 @@ def main() -> int:
     share = 100.0 * healthy / max(segments, 1)
     blind_share = blind_share or [0.0]
     print(f"   run without tracking: {alarms[False]} sensor alarms; with tracking: "
-          f"{alarms[True]}")
+          f"{alarms[True]}, and {process_changes} process-change alarms")
     print(f"   diagnose: {healthy}/{segments} ten-minute segments healthy ({share:.1f} %), "
           f"{isolated_clean} isolated")
     print(f"   time without twin tests after the first adaptation: "
           f"{100 * max(blind_share):.2f} % at most; re-adaptations: {readaptations}")
     if alarms[False] or alarms[True]:
         failures.append(f"fault-free sensor alarms: {alarms[False]} / {alarms[True]}")
+    if process_changes:
+        failures.append(f"fault-free process-change alarms: {process_changes}")
     if segments and (share < 99.0 or isolated_clean):
         failures.append(f"fault-free segments: {share:.1f} % healthy, {isolated_clean} isolated")
     if max(blind_share) >= 0.05:

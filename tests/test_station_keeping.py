@@ -62,14 +62,13 @@ def test_a_fault_free_hour_in_rough_weather_raises_no_alarm(model: IdentifiedMod
     assert diagnose(first, model, CONFIG.system(), settings=quay).status != "healthy"
     assert diagnose(first, model, CONFIG.system(), settings=CONFIG.detection()).status == (
         "healthy")
-    fleet, events = supervise(measure_vessel(vessel, seed=5), model, vessel.layout.names)
-    # No sensor alarm. Low-priority process-change alarms still come (the waves' inflow
-    # moves the tracked armature resistance): a known limit of the tracker at sea, left
-    # out of this check and counted in the closing figures, not hidden.
-    assert [a.message for a in fleet.alarms.alarms() if a.kind != "process-change"] == []
-    assert [e.message for e in events if e.kind == "verdict"] == []
+    fleet, events = supervise(measure_vessel(vessel, seed=5), model, vessel.parameters.layout.names)
+    # No alarm of any kind: no sensor fault, and no process change either (the tracker
+    # learns block means long against the waves' periods, see TrackingOptions.block).
+    assert [a.message for a in fleet.alarms.alarms()] == []
+    assert [e.message for e in events if e.kind in ("verdict", "process-change")] == []
     adapted = [e.source for e in events if e.kind == "identification" and e.time < ADAPTED + 60]
-    assert sorted(adapted) == list(vessel.layout.names)
+    assert sorted(adapted) == list(vessel.parameters.layout.names)
     # Supervision never stops again after the first adaptation: no model mismatch.
     assert [e for e in events if e.data.get("reason") == "model mismatch"] == []
     assert {s.phase.value for s in fleet.supervisors.values()} == {"supervising"}
@@ -78,9 +77,8 @@ def test_a_fault_free_hour_in_rough_weather_raises_no_alarm(model: IdentifiedMod
 def test_a_fault_free_hour_in_moderate_weather_raises_no_alarm_at_all(
     model: IdentifiedModel,
 ) -> None:
-    """Moderate weather: no alarm of any kind, not even a process change (in rough
-    weather the tracker's process-change test is still misled by the waves' inflow).
-    A tunnel and an azimuth thruster are watched (the rough hour watches all four)."""
+    """Moderate weather: no alarm of any kind, not even a process change. A tunnel and
+    an azimuth thruster are watched (the rough hour watches all four)."""
     vessel = simulate_vessel(3600.0, "moderate", seed=3)
     fleet, events = supervise(measure_vessel(vessel, seed=5), model, ["T2", "T3"])
     assert [a.message for a in fleet.alarms.alarms()] == []

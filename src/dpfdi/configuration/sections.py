@@ -336,6 +336,7 @@ class TrackingSection(Section):
     memory: float = Field(default=_TRACKING.memory, gt=0)
     false_alarm: float = Field(default=_TRACKING.false_alarm, gt=0, lt=1)
     persistence: float = Field(default=_TRACKING.persistence, ge=0)
+    block: float | None = Field(default=_TRACKING.block, ge=0)
 
     def options(self) -> TrackingOptions:
         """The supervisor's tracking options."""

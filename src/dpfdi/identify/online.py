@@ -38,6 +38,12 @@ class OnlineIdentifier:
     equations learnt in frames of ``frame`` seconds; a chunk's last samples wait for
     the next, so every sample gives its equations once whatever the chunking, and
     equations whose filter window reaches a missing (NaN) input are skipped.
+    With ``means`` each frame gives the *mean* of its equations instead (one per
+    pair of functions and set, over the samples both sets have; none if fewer than
+    half), and the estimator learns the equation error from the sets' mean residual:
+    frames long against an unmeasured disturbance's periods average it out of the
+    equations, and what is left of it is counted in the covariance (docs/equations.md,
+    "Tracking under an unmeasured load").
     ``options`` go to the :attr:`estimator`, which also freezes and unfreezes.
 
     >>> from dpfdi.identify import identify
@@ -52,7 +58,8 @@ class OnlineIdentifier:
     """
 
     def __init__(
-        self, system: System, model: IdentifiedModel, *, frame: float = 1.0, **options: Any
+        self, system: System, model: IdentifiedModel, *, frame: float = 1.0,
+        means: bool = False, **options: Any,
     ) -> None:
         if model.parameter_names != system.parameter_names:
             raise ConfigError(f"the model does not belong to the system {system.name!r}")
@@ -68,9 +75,19 @@ class OnlineIdentifier:
         devices = {d for g in [*self._groups, *self._twins] for d in g.devices}
         self._columns = ["time", *sorted(devices)]
         self._smoother = model.smoother
-        self.estimator = RecursiveLeastSquares.from_model(
-            model, twins=bool(self._twins), correlation_time=self._correlation_time(), **options
-        )
+        self.means = bool(means)
+        correlation_time = self._correlation_time()
+        if self.means:  # one equation per frame: its mean's variance, independent frames
+            variance = model.residual_variance / (2.0 if self._twins else 1.0)
+            self.estimator = RecursiveLeastSquares(
+                model.theta, model.covariance, common_error=True, correlation_time=1.0,
+                noise_variance=variance * min(correlation_time / self.frame_samples, 1.0),
+                **options,
+            )
+        else:
+            self.estimator = RecursiveLeastSquares.from_model(
+                model, twins=bool(self._twins), correlation_time=correlation_time, **options
+            )
         #: The samples kept for the next chunk, by column (arrays: no table per chunk).
         self._tail: dict[str, FloatArray] = {column: np.zeros(0) for column in self._columns}
         self._time = math.nan
@@ -112,9 +129,12 @@ class OnlineIdentifier:
             sets.append((x.reshape(blocks, used, count), y.reshape(blocks, used)))
         for start in range(0, used, self.frame_samples):
             rows = slice(start, start + self.frame_samples)
-            equations = [
-                part[:, rows].reshape(-1, *part.shape[2:]) for pair in sets for part in pair
-            ]
+            if self.means:
+                equations = _frame_means([part[:, rows] for pair in sets for part in pair])
+            else:
+                equations = [
+                    part[:, rows].reshape(-1, *part.shape[2:]) for pair in sets for part in pair
+                ]
             self.estimator.update(*equations, series=blocks)
         self._time = float(window["time"][margin + used - 1])
         self._tail = {c: values[used:] for c, values in buffer.items()}
@@ -142,3 +162,22 @@ class OnlineIdentifier:
         }
         times = [c.correlation_time for key, c in self.model.calibration.items() if key in pairs]
         return max([1.0, *times] if times else [1.0 / self._smoother.smoothing_gain])
+
+
+def _frame_means(parts: list[FloatArray]) -> list[FloatArray]:
+    """Each set's equations of one frame (``X`` as series × rows × parameters, ``y`` as
+    series × rows, alternating) → their means over the rows every set has finite, one
+    row per series; NaN where fewer than half the rows are."""
+    series, rows = np.shape(parts[1])
+    finite = np.ones((series, rows), dtype=bool)
+    for part in parts:
+        finite &= np.isfinite(part).all(axis=2) if part.ndim == 3 else np.isfinite(part)
+    count = finite.sum(axis=1)
+    enough = count >= rows / 2.0
+    means = []
+    for part in parts:
+        mask = finite[:, :, None] if part.ndim == 3 else finite
+        total = np.where(mask, part, 0.0).sum(axis=1)
+        scale = np.where(enough, 1.0 / np.maximum(count, 1), np.nan)
+        means.append(total * (scale[:, None] if part.ndim == 3 else scale))
+    return means

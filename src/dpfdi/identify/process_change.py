@@ -45,6 +45,9 @@ FloatArray = NDArray[np.float64]
 #: Reason given to the identifier while the caller suspects a sensor fault.
 SENSOR_FAULT = "sensor fault suspected"
 
+#: Upper-tail probability of the level a standing change's statistic must fall below to end.
+CLEAR_LEVEL = 0.05
+
 
 def wald_statistic(difference: ArrayLike, covariance: ArrayLike) -> float:
     """``dᵀ·C⁻¹·d``: chi-square with ``len(d)`` degrees of freedom when ``d ~ N(0, C)``.
@@ -144,7 +147,9 @@ class ProcessChangeDetector:
     quantile at ``false_alarm`` shared equally by the functions. A change
     confirmed over ``persistence`` seconds is returned (the largest relative to
     its threshold when several are) and stays :attr:`change` until the
-    statistic falls back or :meth:`accept` makes the estimate the new reference.
+    statistic falls back inside the chi-square's 95 % region (:attr:`clear_levels`,
+    a deadband: a change near the threshold does not come and go) or :meth:`accept`
+    makes the estimate the new reference.
     ``false_alarm`` is the probability that a healthy function is above its
     threshold at a given time; the persistence time removes short excursions.
     ``frame`` and ``options`` go to the :class:`OnlineIdentifier`.
@@ -193,10 +198,16 @@ class ProcessChangeDetector:
             name: float(chdtri(where.stop - where.start, share))
             for name, where in self._slices.items()
         }
+        #: A standing change ends when its statistic is back below this level.
+        self.clear_levels = {
+            name: min(float(chdtri(where.stop - where.start, CLEAR_LEVEL)), self.thresholds[name])
+            for name, where in self._slices.items()
+        }
         #: Per-parameter critical value of ``|z|``, the budget shared by all parameters.
         self.critical_z = float(ndtri(1.0 - false_alarm / (2.0 * len(system.parameter_names))))
         self._since: dict[str, float | None] = dict.fromkeys(self._slices)
         self._change: ProcessChange | None = None
+        self._standing: tuple[str, float] | None = None  # the change's function and onset
 
     @property
     def statistics(self) -> dict[str, float]:
@@ -223,7 +234,7 @@ class ProcessChangeDetector:
             self.identifier.estimator.freeze(SENSOR_FAULT)
             self.identifier.update(chunk)
             self._since = dict.fromkeys(self._slices)
-            self._change = None
+            self._change = None  # a standing change stays: the suspicion says nothing of the plant
             return None
         if self.identifier.estimator.frozen == SENSOR_FAULT:
             self.identifier.estimator.unfreeze()
@@ -234,6 +245,11 @@ class ProcessChangeDetector:
         confirmed = []
         for name, statistic in self.statistics.items():
             threshold = self.thresholds[name]
+            if self._standing is not None and name == self._standing[0] and (
+                statistic >= self.clear_levels[name]
+            ):
+                confirmed.append((statistic / threshold, name, statistic, self._standing[1]))
+                continue
             if statistic < threshold:
                 self._since[name] = None
                 continue
@@ -243,17 +259,18 @@ class ProcessChangeDetector:
             if time - since >= self.persistence:
                 confirmed.append((statistic / threshold, name, statistic, since))
         if not confirmed:
-            self._change = None
+            self._change = self._standing = None
             return None
         _, name, statistic, since = max(confirmed)
         self._change = self._describe(name, statistic, since, time)
+        self._standing = (name, since)
         return self._change
 
     def accept(self) -> IdentifiedModel:
         """Make the on-line estimate the reference (the plant did change); return it."""
         self.reference = self.identifier.as_model()
         self._since = dict.fromkeys(self._slices)
-        self._change = None
+        self._change = self._standing = None
         return self.reference
 
     def state(self) -> dict[str, Any]:
@@ -261,12 +278,14 @@ class ProcessChangeDetector:
         return {
             "identifier": self.identifier.state(),
             "since": self._since,
+            "standing": None if self._standing is None else list(self._standing),
             "reference_theta": self.reference.theta.tolist(),
             "reference_covariance": self.reference.covariance.tolist(),
         }
 
     def restore(self, state: dict[str, Any]) -> None:
-        """Resume from :meth:`state` (the standing change is found again by the next update)."""
+        """Resume from :meth:`state` (the standing change is described again by the next
+        update)."""
         self.identifier.restore(state["identifier"])
         self._since = {
             name: None if state["since"][name] is None else float(state["since"][name])
@@ -278,6 +297,8 @@ class ProcessChangeDetector:
             covariance=np.array(state["reference_covariance"], dtype=float),
         )
         self._change = None
+        standing = state.get("standing")
+        self._standing = None if standing is None else (str(standing[0]), float(standing[1]))
 
     def _describe(
         self, function: str, statistic: float, since: float, time: float

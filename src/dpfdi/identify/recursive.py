@@ -76,6 +76,10 @@ class RecursiveLeastSquares:
     its eigenvalues below ``covariance_bound²``. Frames whose sets disagree by more
     than ``gate`` standard deviations are not learnt (an unfrozen drifting sensor
     would make the recursion diverge); while frozen nothing is learnt or forgotten.
+    With ``common_error`` the meat's ``s²`` is tracked on the two sets' *mean*
+    residual instead: the equation error a disturbance common to both sets adds
+    (an unmeasured load), which their difference does not see; the gate stays on
+    the difference.
 
     >>> rng = np.random.default_rng(0)
     >>> x = np.column_stack([np.ones(400), rng.uniform(-1.0, 1.0, 400)])
@@ -92,7 +96,7 @@ class RecursiveLeastSquares:
         correlation_time: float = 1.0, forgetting: float = DEFAULT_FORGETTING,
         drift: float | FloatArray = DEFAULT_DRIFT,
         covariance_bound: float | None = DEFAULT_COVARIANCE_BOUND,
-        gate: float | None = DEFAULT_GATE,
+        gate: float | None = DEFAULT_GATE, common_error: bool = False,
     ) -> None:
         theta, covariance = np.array(theta, dtype=float), np.array(covariance, dtype=float)
         if theta.ndim != 1 or covariance.shape != (theta.size, theta.size):
@@ -125,6 +129,8 @@ class RecursiveLeastSquares:
         self._gain, self._error = np.eye(count), np.eye(count)  # (P⁻¹ + B̄)⁻¹ and P
         self._average = np.zeros((count, count))  # B̄
         self._noise = np.array([noise_variance, 1.0]) * 100.0  # squares, rows: prior of 100
+        self.common_error = bool(common_error)
+        self._common = self._noise.copy()  # the same on the sets' mean residual
         self._reason: str | None = None
         self._rows, self._rejected = 0, 0
         self._walk = self._random_walk()
@@ -151,7 +157,14 @@ class RecursiveLeastSquares:
 
     @property
     def noise_variance(self) -> float:
-        """Residual variance of one (averaged) equation, tracked with the forgetting."""
+        """Residual variance of one (averaged) equation, tracked with the forgetting: on the
+        sets' half difference, or with ``common_error`` on their mean residual."""
+        level = self._common if self.common_error else self._noise
+        return float(level[0] / level[1])
+
+    @property
+    def twin_noise_variance(self) -> float:
+        """The same on the sets' half difference alone (what the gate compares with)."""
         return float(self._noise[0] / self._noise[1])
 
     @property
@@ -205,6 +218,8 @@ class RecursiveLeastSquares:
             self._rejected += 1
             return
         x, z, residual, twin_residual = (a[finite] for a in (x, z, residual, twin_residual))
+        common = (residual + twin_residual) / 2.0
+        self._common = self.forgetting * self._common + [np.sum(common**2), len(common)]
         w = self._weight
         x_n, z_n = x @ self._scale, z @ self._scale
         prior = np.linalg.inv(self._bounded(self._gain + self._walk))
@@ -239,7 +254,9 @@ class RecursiveLeastSquares:
         """Resume from :meth:`state`; the constructor's parameters stay this estimator's."""
         if not isinstance(state, dict) or state.get("format") != STATE_FORMAT:
             raise ValueError(f"not a recursive least-squares state (format {STATE_FORMAT!r})")
-        arrays = {name: np.array(state[name], dtype=float) for name in _STATE_ARRAYS}
+        # A state written before the mean residual was tracked starts it from the difference's.
+        arrays = {name: np.array(state.get(name, state["noise"]), dtype=float)
+                  for name in _STATE_ARRAYS}
         for name, value in arrays.items():
             if value.shape != getattr(self, f"_{name}").shape:
                 raise ValueError(f"the state's {name!r} does not fit this estimator")
@@ -260,7 +277,7 @@ class RecursiveLeastSquares:
         """Gate the frame on the sets' disagreement; if it passes, learn the noise level."""
         values = np.where(finite, difference, 0.0).reshape(series, -1)
         rows = np.maximum(finite.reshape(series, -1).sum(axis=1), 1)
-        spread = np.sqrt(self.noise_variance * self.correlation_time / rows)
+        spread = np.sqrt(self.twin_noise_variance * self.correlation_time / rows)
         score = float(np.max(np.abs(values.sum(axis=1) / rows) / spread))
         if self.gate is not None and score > self.gate:
             return False
@@ -285,4 +302,4 @@ class RecursiveLeastSquares:
         return np.asarray((back * values) @ back.T, dtype=float)
 
 
-_STATE_ARRAYS = ("origin", "scale", "estimate", "gain", "error", "average", "noise")
+_STATE_ARRAYS = ("origin", "scale", "estimate", "gain", "error", "average", "noise", "common")

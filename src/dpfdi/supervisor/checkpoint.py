@@ -13,7 +13,6 @@ from dpfdi.supervisor.alarms import AlarmManager
 from dpfdi.supervisor.monitor import Monitor
 from dpfdi.supervisor.packed import pack, unpack
 from dpfdi.supervisor.scheduler import Phase, Supervisor
-from dpfdi.supervisor.tracking import Tracker
 
 __all__ = ["restore_supervisor", "supervisor_state"]
 
@@ -95,7 +94,7 @@ def restore_supervisor(supervisor: Supervisor, state: dict[str, Any]) -> None:
     s.tracker = None
     tracked = state.get("tracker")
     if tracked is not None and s.model is not None and s.options.tracking is not None:
-        s.tracker = Tracker(s.system, s.model, s.options.tracking, adapted=True)
+        s.tracker = s._tracker(adapted=True)
         s.tracker.restore(tracked)
     s.history = _history(state["history"])
     s.pending = []

@@ -428,7 +428,7 @@ class Supervisor:
                   "group and every sensor with its twin")
         self.emit(time, "identification", f"{reason}; adapting the model to this operating "
                   "point", reason="model mismatch")
-        self.tracker = Tracker(self.system, self.model, self.options.tracking)
+        self.tracker = self._tracker()
         assert self.monitor is not None
         # Beside supervision: the tests only a sensor fails go on; the model checks wait.
         self.monitor.pause_model_checks()
@@ -460,7 +460,7 @@ class Supervisor:
                       spare=spare)
             self.monitor = Monitor(self.model, self.system, self.settings, self.options.ranges)  # type: ignore[arg-type]
             if self.options.tracking is not None and self.model is not None:
-                self.tracker = Tracker(self.system, self.model, self.options.tracking, adapted=True)
+                self.tracker = self._tracker(adapted=True)
             self._enter(Phase.SUPERVISING, time, f"reconfigured: {spare} replaces {device}")
             return
         self.fault_device = device
@@ -491,11 +491,20 @@ class Supervisor:
                   parameters=self.model.parameters)
         self._restart(time, "model identified")
 
+    def _under_load(self) -> bool:
+        """Diagnosis under an unmeasured load: only twins tested, the load left free."""
+        return self.settings.unmeasured_load and twin_sets(self.system) is not None
+
+    def _tracker(self, *, adapted: bool = False) -> Tracker:
+        assert self.model is not None and self.options.tracking is not None
+        return Tracker(self.system, self.model, self.options.tracking, adapted=adapted,
+                       unmeasured_load=self._under_load())
+
     def _restart(self, time: float, reason: str) -> None:
         assert self.model is not None
         if self.options.tracking is not None and self.tracker is None:
-            self.tracker = Tracker(self.system, self.model, self.options.tracking)
-            if self.settings.unmeasured_load and twin_sets(self.system) is not None:
+            self.tracker = self._tracker()
+            if self._under_load():
                 # Only twins are tested, with the model they started with: the model is
                 # adapted beside supervision, which never stops for it.
                 reason = f"{reason}; adapting it to the operating condition beside supervision"

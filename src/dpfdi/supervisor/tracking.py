@@ -32,7 +32,11 @@ from dpfdi.identify.process_change import ProcessChange, ProcessChangeDetector
 from dpfdi.identify.recursive import forgetting_for_memory
 from dpfdi.redundancy.system import System
 
-__all__ = ["Tracker", "TrackingOptions", "TrackingUpdate"]
+__all__ = ["LOAD_BLOCK", "Tracker", "TrackingOptions", "TrackingUpdate"]
+
+#: Seconds of each block mean the identification learns under an unmeasured load: longer
+#: than the waves' periods (10 s to 2 min), whose inflow then averages out of the equations.
+LOAD_BLOCK = 60.0
 
 
 @dataclass(frozen=True)
@@ -43,7 +47,10 @@ class TrackingOptions:
     parameter move by ``drift`` (relative) over it; ``adaptation_prior`` and ``drift``
     serve the parameters the system's ``variation`` does not name; ``false_alarm`` and
     ``persistence``: of the process-change test (see
-    :class:`~dpfdi.identify.process_change.ProcessChangeDetector`).
+    :class:`~dpfdi.identify.process_change.ProcessChangeDetector`); ``block``: the
+    identification learns means over blocks of this length, with the equation error
+    learnt from both instrument sets' mean residual (0: every sample, the error from
+    the twins' difference; ``None``: :data:`LOAD_BLOCK` under an unmeasured load, else 0).
     """
 
     adaptation_time: float = 600.0
@@ -53,6 +60,7 @@ class TrackingOptions:
     drift: float = 0.10
     false_alarm: float = 1e-3
     persistence: float = 180.0
+    block: float | None = None
 
     def __post_init__(self) -> None:
         for name in ("adaptation_time", "persistence"):
@@ -64,6 +72,11 @@ class TrackingOptions:
             value = getattr(self, name)
             if not (math.isfinite(value) and value > 0.0):
                 raise ConfigError(f"tracking {name} must be positive, got {value!r}")
+        if self.block is not None and not (
+            math.isfinite(self.block) and 0.0 <= self.block <= self.memory
+        ):
+            raise ConfigError(f"tracking block must be zero or positive seconds up to the memory "
+                              f"({self.memory} s), got {self.block!r}")
         if not 0.0 < self.false_alarm < 1.0:
             raise ConfigError(f"tracking false_alarm must be in (0, 1), got {self.false_alarm!r}")
 
@@ -90,7 +103,7 @@ class Tracker:
 
     def __init__(
         self, system: System, model: IdentifiedModel, options: TrackingOptions, *,
-        adapted: bool = False,
+        adapted: bool = False, unmeasured_load: bool = False,
     ) -> None:
         self.system, self.options = system, options
         default = (options.adaptation_prior, options.drift)
@@ -100,10 +113,12 @@ class Tracker:
         if not adapted:
             vague = np.diag((variation[:, 0] * model.theta) ** 2)
             start = replace(model, covariance=model.covariance + vague)
-        frame = 1.0
+        block = options.block if options.block is not None else (
+            LOAD_BLOCK if unmeasured_load else 0.0)
+        frame = block or 1.0
         self.detector = ProcessChangeDetector(
             start, system, false_alarm=options.false_alarm, persistence=options.persistence,
-            frame=frame, forgetting=forgetting_for_memory(options.memory, frame),
+            frame=frame, means=block > 0.0, forgetting=forgetting_for_memory(options.memory, frame),
             drift=variation[:, 1],
         )
         self.columns = self.detector.identifier.columns

@@ -20,6 +20,7 @@ import os
 import time as clock
 from collections.abc import Callable, Iterator, Mapping
 from dataclasses import dataclass
+from itertools import islice
 from typing import Any
 
 from dpfdi.application.commands import apply_command, expire_shelves
@@ -39,6 +40,9 @@ CHECKPOINT_KEY = "supervisor"
 COMMANDS_KEY = "commands"
 RUNNER_KEY = "runner"
 RUN_KEY = "run"
+
+#: Samples of a replay read ahead of the supervisor (as fast as possible only).
+READ_AHEAD = 600
 
 
 @dataclass(frozen=True)
@@ -116,7 +120,8 @@ def run(
     committed = started
     first_time: float | None = None
     count = 0
-    for count, sample in enumerate(samples(), start=1):
+    stream = samples() if speed is not None else _read_ahead(samples(), supervisor, position)
+    for count, sample in enumerate(stream, start=1):
         if count <= position:
             continue
         if notice is not None:
@@ -157,6 +162,27 @@ def run(
     pending.extend(supervisor.drain())
     written += _commit(store, supervisor, pending, signals, count, last_record, on_event, prefix)
     return RunSummary(count, resumed_from, written, supervisor.rejected, problems, number)
+
+
+def _read_ahead(samples: Iterator[Sample], supervisor: Supervisor | Fleet,
+                skip: int) -> Iterator[Sample]:
+    """The samples in order, read :data:`READ_AHEAD` at a time after the first ``skip``;
+    each chunk is announced to the supervisor's monitor (again to a new one), which
+    evaluates its group functions over the whole chunk at once."""
+    for _ in range(skip):
+        sample = next(samples, None)
+        if sample is None:
+            return
+        yield sample
+    while chunk := list(islice(samples, READ_AHEAD)):
+        informed = None
+        for k, sample in enumerate(chunk):
+            monitor = getattr(supervisor, "monitor", None)  # a vessel's fleet has none
+            if monitor is not None and monitor is not informed:
+                informed = monitor
+                rest = chunk[k:]
+                monitor.expect([s.time for s in rest], [s.reading for s in rest])
+            yield sample
 
 
 def _carry_alarms(store: Store, supervisor: Supervisor | Fleet) -> None:

@@ -12,7 +12,7 @@ from __future__ import annotations
 
 import math
 from collections import deque
-from collections.abc import Mapping
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from itertools import combinations
 from typing import Any
@@ -24,13 +24,11 @@ from dpfdi.detect.range import RangeCheck
 from dpfdi.detect.settings import DetectionSettings
 from dpfdi.enums import EvidenceKind, member
 from dpfdi.identify.model import IdentifiedModel
-from dpfdi.redundancy.groups import evaluate_groups
 from dpfdi.redundancy.residuals import twin_spread
 from dpfdi.redundancy.system import System
 from dpfdi.rules.attribution import Attribution, AttributionSettings, attribute
 from dpfdi.rules.decision import Decision
 from dpfdi.rules.isolate import groups_disagree
-from dpfdi.rules.residuals import normalised_pair
 from dpfdi.rules.sequential import RESIDUAL_TESTS
 from dpfdi.rules.twin_sets import (
     attributed_matrix,
@@ -39,6 +37,7 @@ from dpfdi.rules.twin_sets import (
     sets_with_disagreeing_twins,
     twin_sets,
 )
+from dpfdi.supervisor.lookahead import FrameInputs, Lookahead, frame_inputs
 from dpfdi.supervisor.streams import ResidualStream
 
 __all__ = ["Evidence", "Monitor"]
@@ -133,6 +132,7 @@ class Monitor:
         self._block_base = 0
         self.since: dict[int, tuple[int, int]] = {}
         self._cache: dict[int, tuple[tuple[int, int, int], Attribution]] = {}
+        self._lookahead: Lookahead | None = None
 
     def _twin_whitener(self, a: str, b: str) -> Any:
         try:
@@ -276,8 +276,18 @@ class Monitor:
                     self._block_base += excess
 
     # -- data ------------------------------------------------------------------------------
+    def expect(self, times: Sequence[float], readings: Sequence[Mapping[str, float]]) -> None:
+        """Announce the next samples a replay will push (their reading mappings, the very
+        objects): the group functions are evaluated over all of them at once
+        (:mod:`~dpfdi.supervisor.lookahead`); the tests' numbers do not change."""
+        self._lookahead = Lookahead(self.count, list(self._buffer), times, readings,
+                                    self.model, self.processed, FRAME)
+
     def push(self, time: float, reading: Mapping[str, float]) -> list[Evidence]:
         """Consume one sample (``nan`` or a missing key: no reading of that instrument)."""
+        if self._lookahead is not None and not self._lookahead.announced(self.count, time,
+                                                                          reading):
+            self._lookahead = None  # not the announced sample: frame by frame again
         found: list[Evidence] = []
         values = []
         for device in self.devices:
@@ -338,8 +348,7 @@ class Monitor:
     def _frame(self) -> list[Evidence]:
         first, last = self.processed, self.processed + FRAME - 1
         self.processed += FRAME
-        rows = list(self._buffer)
-        offset = self.count - len(rows)  # global index of rows[0]
+        offset = self.count - len(self._buffer)  # global index of the buffer's first sample
         start = first - self.delay - offset
         if start < 0:
             # Centres within the first half-length of the record: no full window, invalid.
@@ -349,42 +358,40 @@ class Monitor:
             size = len(self.system.groups)
             self._accumulate(np.zeros((size, FRAME)), [invalid] * size, first)
             return []
-        window = rows[start : last + self.delay - offset + 1]
-        times = np.array([t for t, _ in window])
-        data = np.array([v for _, v in window], dtype=float)
-        readings = np.nan_to_num(data)
-        table = {"time": times, **{d: readings[:, k] for k, d in enumerate(self.devices)}}
-        outputs = evaluate_groups(table, self.model, self.system)
-        inner = slice(self.delay, self.delay + FRAME)
-        missing = ~np.isfinite(data)
-        group_ok = []
-        for group in self.system.groups:
-            columns = [self.devices.index(d) for d in group.devices]
-            bad = missing[:, columns].any(axis=1).astype(float)
-            kernel = np.ones(2 * self.delay + 1)
-            group_ok.append(np.convolve(bad, kernel, mode="valid") == 0)
+        tested = [pair for pair in self.pairs if pair not in self._paused]
+        inputs = self._announced_frame(first)
+        if inputs is None:
+            window = list(self._buffer)[start : last + self.delay - offset + 1]
+            inputs = frame_inputs(np.array([t for t, _ in window]),
+                                  np.array([v for _, v in window], dtype=float),
+                                  self.model, self.system, tested, self.delay)
         found = []
-        names = outputs.names
-        for (i, j), stream in self.pairs.items():
-            if (i, j) in self._paused:
-                continue
-            scale = self.model.pair(names[i], names[j]).scale
-            normalised, weights = normalised_pair(outputs, self.model, i, j, scale)
-            z = normalised[inner]
-            ok = group_ok[i] & group_ok[j]
+        names = [g.name for g in self.system.groups]
+        for (i, j) in tested:
+            stream = self.pairs[(i, j)]
+            z, weights = inputs.pairs[(i, j)]
+            ok = inputs.group_ok[i] & inputs.group_ok[j]
             before = stream.index
-            alarm = stream.push(
-                z, ok, None if weights is None else weights.piece(inner.start, inner.stop)
-            )
+            alarm = stream.push(z, ok, weights)
             if alarm is not None:
-                time = float(times[inner][alarm.index - before])
+                time = float(inputs.times[alarm.index - before])
                 change_offset = alarm.change_index - before
                 change = time + (change_offset - (alarm.index - before)) / self.model.sample_rate
                 found.append(Evidence("pair", f"{names[i]}|{names[j]}", time, alarm.test, change))
                 self._parted(set(), {i, j}, alarm.index, alarm.change_index)
         if self.sets is not None:
-            self._accumulate(outputs.values[:, inner], group_ok, first)
+            self._accumulate(inputs.values, inputs.group_ok, first)
         return found
+
+    def _announced_frame(self, first: int) -> FrameInputs | None:
+        """The frame's inputs from the announced samples, if they cover its window."""
+        if self._lookahead is None:
+            return None
+        inputs = self._lookahead.frame(first, self.delay, self.model, self.system,
+                                       self.ranges, list(self.pairs))
+        if inputs is None and self._lookahead.model is not self.model:
+            self._lookahead = None  # a new model: the evaluated functions no longer hold
+        return inputs
 
     # -- checkpoints -----------------------------------------------------------------------
     def get_state(self) -> dict[str, Any]:
@@ -415,6 +422,7 @@ class Monitor:
         """Restore :meth:`get_state` output."""
         self.count = int(state["count"])
         self.processed = int(state["processed"])
+        self._lookahead = None
         self._buffer.clear()
         for t, values in state["buffer"]:
             self._buffer.append((float(t), tuple(math.nan if v is None else v for v in values)))

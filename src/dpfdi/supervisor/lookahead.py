@@ -1,0 +1,162 @@
+"""The samples a replay will push next, and the group functions evaluated over them at once.
+
+A recording is read ahead of the supervisor: :meth:`Monitor.expect
+<dpfdi.supervisor.monitor.Monitor.expect>` receives the next samples, and the group
+functions and normalised pair residuals of all their frames are evaluated in one call
+instead of one call a frame (most of a frame's cost is the calls, not the arithmetic).
+Each frame's window is laid out as it is evaluated alone — its readings between
+``margin`` copies of its first and last — so its numbers are the frame's own, edge
+effects of its window included, to rounding: the filters reach no further than a
+frame's window from its centres. Each frame still reaches the tests when its last
+sample arrives, as on line: the tests, their alarms and the scheduler see the same
+numbers at the same samples. A sample that is not the one announced (a gap the
+scheduler fills, a rejected time) or a new model ends the look-ahead, and frames are
+evaluated one by one again.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass
+
+import numpy as np
+from numpy.typing import NDArray
+
+from dpfdi.detect.block_noise import NoiseWeights
+from dpfdi.detect.range import RangeCheck
+from dpfdi.identify.model import IdentifiedModel
+from dpfdi.redundancy.groups import evaluate_groups
+from dpfdi.redundancy.system import System
+from dpfdi.rules.residuals import normalised_pair
+
+__all__ = ["FrameInputs", "Lookahead", "frame_inputs"]
+
+FloatArray = NDArray[np.float64]
+
+
+@dataclass(frozen=True)
+class FrameInputs:
+    """What the tests need of samples ``start`` to ``stop - 1`` (the centres evaluated)."""
+
+    times: FloatArray
+    #: Each group's function value, shape (groups, samples).
+    values: FloatArray
+    #: Per group: whether no reading is missing within the filter's reach.
+    group_ok: list[NDArray[np.bool_]]
+    #: Per pair: the normalised residual and its noise weights (None without them).
+    pairs: dict[tuple[int, int], tuple[FloatArray, NoiseWeights | None]]
+
+    def piece(self, start: int, stop: int) -> FrameInputs:
+        """Centres ``start`` to ``stop - 1`` of these."""
+        return FrameInputs(
+            self.times[start:stop], self.values[:, start:stop],
+            [ok[start:stop] for ok in self.group_ok],
+            {pair: (z[start:stop], None if w is None else w.piece(start, stop))
+             for pair, (z, w) in self.pairs.items()},
+        )
+
+
+def frame_inputs(
+    times: FloatArray, data: FloatArray, model: IdentifiedModel, system: System,
+    pairs: Sequence[tuple[int, int]], delay: int,
+) -> FrameInputs:
+    """The tests' inputs at every centre of ``data`` (samples × instruments, NaN: no
+    reading) with ``delay`` samples on both sides: ``len(data) - 2·delay`` centres."""
+    devices = system.instruments
+    readings = np.nan_to_num(data)
+    table = {"time": times, **{d: readings[:, k] for k, d in enumerate(devices)}}
+    outputs = evaluate_groups(table, model, system)
+    inner = slice(delay, len(times) - delay)
+    missing = ~np.isfinite(data)
+    kernel = np.ones(2 * delay + 1)
+    group_ok = []
+    for group in system.groups:
+        columns = [devices.index(d) for d in group.devices]
+        bad = missing[:, columns].any(axis=1).astype(float)
+        group_ok.append(np.convolve(bad, kernel, mode="valid") == 0)
+    names = outputs.names
+    evaluated = {}
+    for i, j in pairs:
+        scale = model.pair(names[i], names[j]).scale
+        normalised, weights = normalised_pair(outputs, model, i, j, scale)
+        evaluated[(i, j)] = (normalised[inner], None if weights is None
+                             else weights.piece(inner.start, inner.stop))
+    return FrameInputs(times[inner], outputs.values[:, inner], group_ok, evaluated)
+
+
+class Lookahead:
+    """Announced samples from global sample index ``anchor`` on, after the ``before``
+    samples already pushed (as the monitor keeps them: range failures as NaN); frames of
+    ``size`` centres start at ``processed`` and every ``size`` samples after it."""
+
+    def __init__(
+        self, anchor: int, before: Sequence[tuple[float, tuple[float, ...]]],
+        times: Sequence[float], readings: Sequence[Mapping[str, float]],
+        model: IdentifiedModel, processed: int, size: int,
+    ) -> None:
+        self.anchor = anchor
+        self.model = model
+        self._before = list(before)
+        self._times = list(times)
+        self._readings = list(readings)
+        self._processed = processed
+        self._size = size
+        self._frames: dict[int, FrameInputs] | None = None
+        self._start = anchor - len(self._before)  # global index of the first known sample
+
+    def announced(self, index: int, time: float, reading: Mapping[str, float]) -> bool:
+        """Whether the sample pushed as global ``index`` is the one announced."""
+        k = index - self.anchor
+        return 0 <= k < len(self._times) and self._readings[k] is reading and (
+            self._times[k] == time)
+
+    def frame(
+        self, first: int, delay: int, model: IdentifiedModel, system: System,
+        ranges: Mapping[str, RangeCheck], pairs: Sequence[tuple[int, int]],
+    ) -> FrameInputs | None:
+        """The inputs of the frame whose first centre is ``first``, or None when its
+        window reaches beyond the announced samples (or the model changed)."""
+        if model is not self.model:
+            return None
+        if self._frames is None:
+            self._frames = self._evaluate(system, ranges, pairs, delay)
+        return self._frames.get(first)
+
+    def _evaluate(
+        self, system: System, ranges: Mapping[str, RangeCheck],
+        pairs: Sequence[tuple[int, int]], delay: int,
+    ) -> dict[int, FrameInputs]:
+        devices = system.instruments
+        rows = [values for _, values in self._before]
+        for reading in self._readings:
+            row = []
+            for device in devices:
+                value = float(reading.get(device, math.nan))
+                check = ranges.get(device)
+                if check is not None and math.isfinite(value) and not (
+                        check.low <= value <= check.high):
+                    value = math.nan  # as the monitor takes a reading outside its range
+                row.append(value)
+            rows.append(tuple(row))
+        times = np.array([t for t, _ in self._before] + self._times, dtype=float)
+        data = np.array(rows, dtype=float).reshape(len(times), len(devices))
+        size, margin = self._size, self.model.smoother.margin
+        window = size + 2 * delay
+        starts = [first - delay - self._start
+                  for first in range(self._processed, self._start + len(times), size)]
+        starts = [low for low in starts if low >= 0 and low + window <= len(times)]
+        if not starts:
+            return {}
+        # Each window between copies of its ends, as the filters pad a frame evaluated alone.
+        layout = np.concatenate([
+            np.concatenate([np.full(margin, low), np.arange(low, low + window),
+                            np.full(margin, low + window - 1)]) for low in starts])
+        inputs = frame_inputs(times[layout], data[layout], self.model, system, pairs, delay)
+        stride = window + 2 * margin
+        frames = {}
+        for k, low in enumerate(starts):
+            # Centre c of ``inputs`` is laid-out sample c + delay.
+            offset = k * stride + margin
+            frames[low + delay + self._start] = inputs.piece(offset, offset + size)
+        return frames

@@ -1,0 +1,67 @@
+"""A replay read ahead gives the tests the numbers of the frame-by-frame evaluation."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+import dpfdi.supervisor.monitor as monitor_module
+from dpfdi.configuration import THRUSTER, default_config
+from dpfdi.identify import identify
+from dpfdi.plant import StepTest, simulate
+from dpfdi.scenario import SUPERVISION_PROFILE
+from dpfdi.sensors import measure, parse_fault
+from dpfdi.supervisor.monitor import FRAME, Monitor
+
+
+@pytest.fixture(scope="module")
+def replay() -> tuple[object, list[float], list[dict[str, float]]]:
+    model = identify(measure(simulate(StepTest(), 600.0), seed=1), THRUSTER)
+    table = measure(simulate(SUPERVISION_PROFILE, 200.0), [parse_fault("ia_r:bias=200@150")],
+                    seed=2)
+    columns = list(THRUSTER.instruments)
+    readings = [dict(zip(columns, row, strict=True)) for row in table[columns].to_numpy()]
+    readings[700]["n"] = math.nan  # a missing reading inside an announced chunk
+    return model, table["time"].tolist(), readings
+
+
+def _run(model: object, times: list[float], readings: list[dict[str, float]],
+         chunk: int | None, skip: int | None = None) -> tuple[list[object], list[dict]]:
+    config = default_config()
+    monitor = Monitor(model, config.system(), config.detection(),  # type: ignore[arg-type]
+                      {"ia": (-5000.0, 5000.0)})
+    evidence, ratios = [], []
+    for k, (time, reading) in enumerate(zip(times, readings, strict=True)):
+        if chunk is not None and k % chunk == 0:
+            monitor.expect(times[k : k + chunk], readings[k : k + chunk])
+        pushed = dict(reading) if k == skip else reading  # another mapping: not announced
+        evidence.extend(monitor.push(time, pushed))
+        ratios.append({key: dict(s.ratios) for key, s in monitor.pairs.items()})
+    return evidence, ratios
+
+
+@pytest.mark.parametrize(("chunk", "skip"), [(600, None), (137, None), (600, 905)])
+def test_announced_samples_give_the_frame_by_frame_numbers(
+    replay: tuple[object, list[float], list[dict[str, float]]], chunk: int, skip: int | None,
+    monkeypatch: pytest.MonkeyPatch,
+) -> None:
+    model, times, readings = replay
+    evidence, ratios = _run(model, times, readings, None)
+    alone = []  # frames evaluated one by one
+    original = monitor_module.frame_inputs
+    monkeypatch.setattr(monitor_module, "frame_inputs",
+                        lambda *a, **k: alone.append(1) or original(*a, **k))
+    ahead_evidence, ahead_ratios = _run(model, times, readings, chunk, skip)
+    # Every frame from the announcements, but those from the foreign sample to the next
+    # announcement (then the look-ahead is dropped).
+    expected = 0 if skip is None else (-(-skip // chunk) * chunk - skip) // FRAME
+    assert abs(len(alone) - expected) <= 1
+    assert [e.kind for e in evidence] == ["twins", "pair"]
+    assert ahead_evidence == evidence
+    for held, ahead in zip(ratios, ahead_ratios, strict=True):
+        for key, values in held.items():
+            for name, value in values.items():
+                assert ahead[key][name] == pytest.approx(value, rel=1e-12, abs=1e-12)
+    assert np.isfinite([v for r in ahead_ratios for s in r.values() for v in s.values()]).all()

@@ -20,6 +20,9 @@ from dpfdi.opcua.publisher import Publisher
 from dpfdi.store.sqlite import Store
 from dpfdi.supervisor.alarms import Alarm, AlarmManager, Priority
 
+#: Servers and clients on sockets: left to ``make test``, as every OPC UA test.
+pytestmark = pytest.mark.slow
+
 #: Wall-clock limit of a wait, only reached on a failure.
 LIMIT = 1200.0
 

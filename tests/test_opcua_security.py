@@ -25,6 +25,9 @@ from dpfdi.opcua.security import make_certificate
 from dpfdi.opcua.simserver import SimulatedVessel, serve_vessel
 from dpfdi.opcua.source import OpcUaSource
 
+#: Servers and clients on sockets: left to ``make test``, as every OPC UA test.
+pytestmark = pytest.mark.slow
+
 #: Wall-clock limit of a scenario, only reached on a failure.
 LIMIT = 1200.0
 

@@ -1,7 +1,8 @@
 """Alarms as OPC UA AlarmConditionType conditions, with a real asyncua client.
 
 The publisher serves on 127.0.0.1 (an ephemeral port) in this process; its
-acknowledgments are recorded in a real store as ``dpfdi ack`` records them.
+acknowledgments and comments are recorded in a real store by the live loop of
+``dpfdi run --source opcua:`` (as ``dpfdi ack`` records an acknowledgment).
 """
 
 from __future__ import annotations
@@ -15,10 +16,12 @@ from typing import Any
 import pytest
 from asyncua import Client, ua
 
-from dpfdi.application.acknowledge import acknowledge
+from dpfdi.configuration import default_config
+from dpfdi.opcua.live import LiveLoop
 from dpfdi.opcua.publisher import Publisher
 from dpfdi.store.sqlite import Store
-from dpfdi.supervisor.alarms import Alarm, AlarmManager, Priority
+from dpfdi.supervisor.alarms import AlarmManager, Priority
+from dpfdi.supervisor.fleet import Fleet
 
 #: Servers and clients on sockets: left to ``make test``, as every OPC UA test.
 pytestmark = pytest.mark.slow
@@ -61,77 +64,21 @@ def _standing_sensor_fault(db: Path) -> AlarmManager:
     return alarms
 
 
-def _recorder(db: Path) -> Callable[[int, str, str], Alarm | None]:
-    """Record an acknowledgment as dpfdi ack does; the alarm as the store has it."""
-
-    def record(alarm_id: int, operator: str, comment: str) -> Alarm | None:
-        acknowledge(db, alarm_id, operator, comment)
-        with Store(db) as store:
-            return store.alarm(alarm_id)
-
-    return record
-
-
-def test_a_late_client_gets_the_condition_acknowledges_it_and_the_store_records_it(
+def test_a_late_client_gets_the_condition_acknowledges_and_comments_it_into_the_store(
     tmp_path: Path,
 ) -> None:
     db = tmp_path / "live.db"
     alarms = _standing_sensor_fault(db)
-    publisher = Publisher("opc.tcp://127.0.0.1:0", {"T1": ("shaft_speed",),
-                                                    "T2": ("shaft_speed",)},
-                          ["ia", "n"], _recorder(db), unencrypted=True,
-                          users={"dpo": "bridge-secret"})
-
-    async def scenario() -> dict[str, Any]:
-        url = await publisher.start()
-        client = Client(url, timeout=30)
-        try:
-            # The alarm is raised before the client connects.
-            await publisher.events([], alarms.alarms(), 1.8e9)
-            client.set_user("dpo")
-            client.set_password("bridge-secret")
-            await client.connect()
-            events = Events()
-            subscription = await client.create_subscription(50, events)
-            await subscription.subscribe_events(
-                client.nodes.server, client.get_node(ua.ObjectIds.AlarmConditionType))
-            await client.nodes.server.call_method(
-                ua.NodeId(ua.ObjectIds.ConditionType_ConditionRefresh),
-                ua.Variant(subscription.subscription_id, ua.VariantType.UInt32))
-            raised = await until(lambda: next(
-                (e for e in events.received if getattr(e, "SourceName", None) == "T2.n"), None),
-                "the refreshed condition")
-            condition = client.get_node(raised.NodeId)
-            type_definition = await condition.read_type_definition()
-            acked_before = await client.get_node("ns=2;s=Alarm.1.AckedState.Id").read_value()
-            with pytest.raises(ua.UaStatusCodeError, match="BadEventIdUnknown"):
-                await condition.call_method(ua.NodeId("Alarm.1.Acknowledge", 2),
-                                            ua.Variant(b"not-an-event", ua.VariantType.ByteString),
-                                            ua.LocalizedText("wrong event"))
-            await condition.call_method(ua.NodeId("Alarm.1.Acknowledge", 2),
-                                        ua.Variant(raised.EventId, ua.VariantType.ByteString),
-                                        ua.LocalizedText("speed pick-up replaced"))
-            acked = await until(lambda: next(
-                (e for e in events.received if getattr(e, "AckedState/Id", False)), None),
-                "the acknowledged condition's event")
-            with pytest.raises(ua.UaStatusCodeError, match="BadConditionBranchAlreadyAcked"):
-                await condition.call_method(
-                    ua.NodeId(ua.ObjectIds.AcknowledgeableConditionType_Acknowledge),
-                    ua.Variant(acked.EventId, ua.VariantType.ByteString),
-                    ua.LocalizedText("again"))
-            return {
-                "raised": raised, "acked": acked, "type": type_definition,
-                "acked_before": acked_before,
-                "acked_after": await client.get_node("ns=2;s=Alarm.1.AckedState.Id").read_value(),
-                "active_after": await client.get_node("ns=2;s=Alarm.1.ActiveState.Id").read_value(),
-                "message": await client.get_node("ns=2;s=Alarm.1.Message").read_value(),
-            }
-        finally:
-            await client.disconnect()
-            await publisher.stop()
-
-    seen = asyncio.run(scenario())
-    raised, acked = seen["raised"], seen["acked"]
+    with Store(db) as store:
+        live = LiveLoop(Fleet.from_config(default_config(), {}, ["T1", "T2"]), store,
+                        endpoint="opc.tcp://plc:4840", period=0.1, staleness=0.5,
+                        instruments=["T1.n", "T2.n"])
+        publisher = Publisher("opc.tcp://127.0.0.1:0", {"T1": ("shaft_speed",),
+                                                        "T2": ("shaft_speed",)},
+                              ["ia", "n"], live.acknowledge, comment=live.comment,
+                              unencrypted=True, users={"dpo": "bridge-secret"})
+        seen = asyncio.run(_scenario(publisher, alarms))
+    raised, acked, commented = seen["raised"], seen["acked"], seen["commented"]
     assert seen["type"] == ua.NodeId(ua.ObjectIds.AlarmConditionType)
     assert getattr(raised, "ActiveState/Id") and not getattr(raised, "AckedState/Id")
     assert raised.Severity == 800 and "bias 0.049" in raised.Message.Text
@@ -148,4 +95,62 @@ def test_a_late_client_gets_the_condition_acknowledges_it_and_the_store_records_
                  for e in store.events(kind="alarm")]
     assert alarm is not None and alarm.acknowledged_by == "dpo"
     assert alarm.state.value == "active-acknowledged"
-    assert notes == [("dpo", "speed pick-up replaced")]
+    assert getattr(commented, "AckedState/Id") and commented.ClientUserId == "dpo"
+    assert notes == [("dpo", "speed pick-up replaced"), ("dpo", "spare pick-up fitted")]
+
+
+async def _scenario(publisher: Publisher, alarms: AlarmManager) -> dict[str, Any]:
+    """A client connects after the alarm, refreshes, acknowledges and comments."""
+    url = await publisher.start()
+    client = Client(url, timeout=30)
+    try:
+        # The alarm is raised before the client connects.
+        await publisher.events([], alarms.alarms(), 1.8e9)
+        client.set_user("dpo")
+        client.set_password("bridge-secret")
+        await client.connect()
+        events = Events()
+        subscription = await client.create_subscription(50, events)
+        await subscription.subscribe_events(
+            client.nodes.server, client.get_node(ua.ObjectIds.AlarmConditionType))
+        await client.nodes.server.call_method(
+            ua.NodeId(ua.ObjectIds.ConditionType_ConditionRefresh),
+            ua.Variant(subscription.subscription_id, ua.VariantType.UInt32))
+        raised = await until(lambda: next(
+            (e for e in events.received if getattr(e, "SourceName", None) == "T2.n"), None),
+            "the refreshed condition")
+        condition = client.get_node(raised.NodeId)
+        type_definition = await condition.read_type_definition()
+        acked_before = await client.get_node("ns=2;s=Alarm.1.AckedState.Id").read_value()
+        with pytest.raises(ua.UaStatusCodeError, match="BadEventIdUnknown"):
+            await condition.call_method(ua.NodeId("Alarm.1.Acknowledge", 2),
+                                        ua.Variant(b"not-an-event", ua.VariantType.ByteString),
+                                        ua.LocalizedText("wrong event"))
+        await condition.call_method(ua.NodeId("Alarm.1.Acknowledge", 2),
+                                    ua.Variant(raised.EventId, ua.VariantType.ByteString),
+                                    ua.LocalizedText("speed pick-up replaced"))
+        acked = await until(lambda: next(
+            (e for e in events.received if getattr(e, "AckedState/Id", False)), None),
+            "the acknowledged condition's event")
+        with pytest.raises(ua.UaStatusCodeError, match="BadConditionBranchAlreadyAcked"):
+            await condition.call_method(
+                ua.NodeId(ua.ObjectIds.AcknowledgeableConditionType_Acknowledge),
+                ua.Variant(acked.EventId, ua.VariantType.ByteString),
+                ua.LocalizedText("again"))
+        count = len(events.received)
+        await condition.call_method(ua.NodeId(ua.ObjectIds.ConditionType_AddComment),
+                                    ua.Variant(acked.EventId, ua.VariantType.ByteString),
+                                    ua.LocalizedText("spare pick-up fitted"))
+        commented = await until(lambda: next(
+            (e for e in events.received[count:] if e.Comment.Text == "spare pick-up fitted"),
+            None), "the commented condition's event")
+        return {
+            "raised": raised, "acked": acked, "commented": commented, "type": type_definition,
+            "acked_before": acked_before,
+            "acked_after": await client.get_node("ns=2;s=Alarm.1.AckedState.Id").read_value(),
+            "active_after": await client.get_node("ns=2;s=Alarm.1.ActiveState.Id").read_value(),
+            "message": await client.get_node("ns=2;s=Alarm.1.Message").read_value(),
+        }
+    finally:
+        await client.disconnect()
+        await publisher.stop()

@@ -17,7 +17,9 @@ condition's events and a comment — is recorded by the publisher's
 ``acknowledge(alarm_id, operator, comment)`` with the calling session's user as
 the operator, as ``dpfdi ack`` records it; an EventId the condition never sent is
 BadEventIdUnknown, an alarm that cannot be acknowledged (already acknowledged,
-normal) BadConditionBranchAlreadyAcked.
+normal) BadConditionBranchAlreadyAcked. AddComment (``ns=2;s=Alarm.1.AddComment``
+or ``i=9029``) records the comment through ``comment(alarm_id, operator, text)``
+and shows it on the condition; without that callback it is BadNotSupported.
 """
 
 from __future__ import annotations
@@ -58,8 +60,10 @@ class Conditions:
     the alarm cannot be acknowledged.
     """
 
-    def __init__(self, acknowledge: Callable[[int, str, str], Alarm | None]) -> None:
+    def __init__(self, acknowledge: Callable[[int, str, str], Alarm | None],
+                 comment: Callable[[int, str, str], Alarm | None] | None = None) -> None:
         self._acknowledge = acknowledge
+        self._comment = comment
         self._server: Any = None
         self._folder: Any = None
         self._index = 2
@@ -81,9 +85,16 @@ class Conditions:
         self._server, self._folder, self._index, self._sources = server, folder, index, sources
         server.link_method(server.get_node(ua.ObjectIds.AcknowledgeableConditionType_Acknowledge),
                            self._on_acknowledge)
+        server.link_method(server.get_node(ua.ObjectIds.ConditionType_AddComment),
+                           self._on_add_comment)
 
-    async def publish(self, alarm: Alarm, epoch: float, comment: str = "") -> None:
-        """Show ``alarm`` as it is now, if it changed; ``epoch``: the clock's base."""
+    async def publish(self, alarm: Alarm, epoch: float, comment: str = "",
+                      operator: str | None = None) -> None:
+        """Show ``alarm`` as it is now, if it changed; ``epoch``: the clock's base.
+
+        ``comment`` and its ``operator`` (the acknowledging one if not given): a new
+        comment, shown even if the alarm did not change.
+        """
         from asyncua import ua
 
         self.base = epoch
@@ -114,7 +125,7 @@ class Conditions:
             "SuppressedOrShelved": alarm.state in _HIDDEN,
             "Retain": alarm.state is not AlarmState.NORMAL,
             "Comment": ua.LocalizedText(comment),
-            "ClientUserId": alarm.acknowledged_by or "",
+            "ClientUserId": operator or alarm.acknowledged_by or "",
             "Quality": ua.StatusCode(ua.StatusCodes.Good),
         }
         for name, value in fields.items():
@@ -132,9 +143,10 @@ class Conditions:
         node = await self._folder.add_object(
             ua.NodeId(f"Alarm.{alarm.id}", self._index), f"{self._index}:Alarm{alarm.id}",
             objecttype=ua.ObjectIds.AlarmConditionType, instantiate_optional=False)
-        self._server.link_method(
-            self._server.get_node(ua.NodeId(f"Alarm.{alarm.id}.Acknowledge", self._index)),
-            self._on_acknowledge)
+        for method, callback in (("Acknowledge", self._on_acknowledge),
+                                 ("AddComment", self._on_add_comment)):
+            self._server.link_method(self._server.get_node(
+                ua.NodeId(f"Alarm.{alarm.id}.{method}", self._index)), callback)
         # One generator per condition: ConditionRefresh sends each condition's own last event.
         generator = EventGenerator(self._server.iserver.isession)
         await generator.init(ua.ObjectIds.AlarmConditionType, ua.ObjectIds.Server,
@@ -163,6 +175,19 @@ class Conditions:
                 _log.debug("condition %s has no %s", alarm_id, name)
 
     async def _on_acknowledge(self, parent: Any, event_id: Any, comment: Any) -> Any:
+        return await self._operate(self._acknowledge, "acknowledgment", parent, event_id,
+                                   comment)
+
+    async def _on_add_comment(self, parent: Any, event_id: Any, comment: Any) -> Any:
+        from asyncua import ua
+
+        if self._comment is None:
+            return ua.StatusCode(ua.StatusCodes.BadNotSupported)
+        return await self._operate(self._comment, "comment", parent, event_id, comment)
+
+    async def _operate(self, action: Callable[[int, str, str], Alarm | None], name: str,
+                       parent: Any, event_id: Any, comment: Any) -> Any:
+        """A client's Acknowledge or AddComment on the condition ``parent``."""
         from asyncua import ua
 
         alarm_id = self._alarm_of.get(parent)
@@ -175,12 +200,13 @@ class Conditions:
         note = str(getattr(text, "Text", text) or "")
         operator = _OPERATOR.get() or "OPC UA client"
         try:
-            alarm = self._acknowledge(alarm_id, operator, note)
+            alarm = action(alarm_id, operator, note)
         except DpfdiError as error:
-            _log.info("acknowledgment of alarm %s refused: %s", alarm_id, error)
-            return ua.StatusCode(ua.StatusCodes.BadConditionBranchAlreadyAcked)
+            _log.info("%s of alarm %s refused: %s", name, alarm_id, error)
+            return ua.StatusCode(ua.StatusCodes.BadConditionBranchAlreadyAcked
+                                 if name == "acknowledgment" else ua.StatusCodes.BadInvalidState)
         if alarm is not None:
-            await self.publish(alarm, self.base, note)
+            await self.publish(alarm, self.base, note, operator)
         return []
 
 

@@ -270,6 +270,23 @@ class LiveLoop:
         self.commit_soon = True
         return self.store.alarm(alarm_id)
 
+    def comment(self, alarm_id: int, operator: str, text: str) -> Any:
+        """Record an OPC UA client's comment on an alarm (an event in the journal)."""
+        from dpfdi.application.commands import store_time
+        from dpfdi.supervisor.alarms import AlarmError
+
+        alarm = self.store.alarm(alarm_id)
+        if alarm is None:
+            raise AlarmError(f"no alarm {alarm_id}")
+        last = self.supervisor.last_time
+        with self.store.transaction():
+            self.store.append_event(
+                last if last is not None else store_time(self.store), "alarm", alarm.source,
+                f"{operator} commented alarm {alarm_id}: {text}", sensor=alarm.sensor,
+                data={"action": "comment", "alarm_id": alarm_id, "operator": operator,
+                      "comment": text})
+        return alarm
+
 
 def run_live(
     url: str,
@@ -331,7 +348,7 @@ async def _live(
                 publish,
                 {name: tuple(member.system.variables) for name, member in members.items()},
                 [group.name for group in next(iter(members.values())).system.groups],
-                live.acknowledge,
+                live.acknowledge, comment=live.comment,
                 certificate=section.certificate, private_key=section.private_key,
                 unencrypted=section.security_policy == "None", users=users,
                 trusted_clients=section.publish_trusted_clients)

@@ -46,7 +46,8 @@ class Publisher:
 
     ``acknowledge(alarm_id, operator, comment)`` records an acknowledgment (the
     store's, as ``dpfdi ack``) and returns the alarm as recorded; it raises
-    :class:`~dpfdi.errors.DpfdiError` when the alarm cannot be acknowledged
+    :class:`~dpfdi.errors.DpfdiError` when the alarm cannot be acknowledged;
+    ``comment(alarm_id, operator, text)`` records a comment
     (:class:`~dpfdi.opcua.conditions.Conditions`).
     """
 
@@ -57,6 +58,7 @@ class Publisher:
         groups: Sequence[str],
         acknowledge: Callable[[int, str, str], Alarm | None],
         *,
+        comment: Callable[[int, str, str], Alarm | None] | None = None,
         certificate: str | Path | None = None,
         private_key: str | Path | None = None,
         unencrypted: bool = False,
@@ -66,7 +68,7 @@ class Publisher:
         self.endpoint = endpoint
         self.sources = {name: tuple(variables) for name, variables in sources.items()}
         self.groups = tuple(groups)
-        self.conditions = Conditions(acknowledge)
+        self.conditions = Conditions(acknowledge, comment)
         from dpfdi.opcua.security import trust_list
 
         self._security = (certificate, private_key, unencrypted, users,

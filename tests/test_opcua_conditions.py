@@ -137,6 +137,8 @@ async def _scenario(publisher: Publisher, alarms: AlarmManager) -> dict[str, Any
                 ua.NodeId(ua.ObjectIds.AcknowledgeableConditionType_Acknowledge),
                 ua.Variant(acked.EventId, ua.VariantType.ByteString),
                 ua.LocalizedText("again"))
+        with pytest.raises(ua.UaStatusCodeError, match="BadNotSupported"):
+            await condition.call_method(ua.NodeId("Alarm.1.Disable", 2))
         count = len(events.received)
         await condition.call_method(ua.NodeId(ua.ObjectIds.ConditionType_AddComment),
                                     ua.Variant(acked.EventId, ua.VariantType.ByteString),

@@ -20,6 +20,8 @@ BadEventIdUnknown, an alarm that cannot be acknowledged (already acknowledged,
 normal) BadConditionBranchAlreadyAcked. AddComment (``ns=2;s=Alarm.1.AddComment``
 or ``i=9029``) records the comment through ``comment(alarm_id, operator, text)``
 and shows it on the condition; without that callback it is BadNotSupported.
+Enable and Disable are BadNotSupported: taking an alarm out of service is an
+engineer's action at the operator station, not any OPC UA client's.
 """
 
 from __future__ import annotations
@@ -87,6 +89,8 @@ class Conditions:
                            self._on_acknowledge)
         server.link_method(server.get_node(ua.ObjectIds.ConditionType_AddComment),
                            self._on_add_comment)
+        for method in (ua.ObjectIds.ConditionType_Enable, ua.ObjectIds.ConditionType_Disable):
+            server.link_method(server.get_node(method), _not_supported)
 
     async def publish(self, alarm: Alarm, epoch: float, comment: str = "",
                       operator: str | None = None) -> None:
@@ -144,7 +148,8 @@ class Conditions:
             ua.NodeId(f"Alarm.{alarm.id}", self._index), f"{self._index}:Alarm{alarm.id}",
             objecttype=ua.ObjectIds.AlarmConditionType, instantiate_optional=False)
         for method, callback in (("Acknowledge", self._on_acknowledge),
-                                 ("AddComment", self._on_add_comment)):
+                                 ("AddComment", self._on_add_comment),
+                                 ("Enable", _not_supported), ("Disable", _not_supported)):
             self._server.link_method(self._server.get_node(
                 ua.NodeId(f"Alarm.{alarm.id}.{method}", self._index)), callback)
         # One generator per condition: ConditionRefresh sends each condition's own last event.
@@ -208,6 +213,12 @@ class Conditions:
         if alarm is not None:
             await self.publish(alarm, self.base, note, operator)
         return []
+
+
+async def _not_supported(parent: Any, *arguments: Any) -> Any:
+    from asyncua import ua
+
+    return ua.StatusCode(ua.StatusCodes.BadNotSupported)
 
 
 def _shown(alarm: Alarm) -> tuple[Any, ...]:

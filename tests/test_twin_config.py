@@ -104,6 +104,13 @@ def test_a_known_offset_is_simulated_and_removed_before_the_twin_comparison(
     with Store(tmp_path / "offset.db") as store:
         assert store.events(kind="verdict") == []
         assert store.alarms(standing_only=True) == []
+    # And so does the Python API's supervisor, fed sample by sample (as over OPC UA).
+    for plant, isolated in ((offset, []), (plain, ["t2"])):
+        supervisor = dpfdi.Supervisor.from_config(plant, model)
+        columns = [c for c in later.columns if c != "time"]
+        events = [event for row in later.itertuples(index=False)
+                  for event in supervisor.update(row[0], dict(zip(columns, row[1:], strict=True)))]
+        assert [e.data["faulty_device"] for e in events if e.kind == "verdict"] == isolated
 
 
 @pytest.mark.parametrize(("text", "message"), [

@@ -156,10 +156,8 @@ def register(app: typer.Typer, user_errors: Callable[[Any], Any]) -> None:
                      else _simulated("", duration, seed, fault or [], chosen["inflow"]))
         raw = open_source(source, list(columns), simulated, plant.recording)
 
-        # The readings as the instruments': renamed, each known offset removed.
-        offsets = {name: plant.offsets[name.rpartition(".")[2]] for name in columns.values()
-                   if name.rpartition(".")[2] in plant.offsets}
-        unchanged = not offsets and all(column == name for column, name in columns.items())
+        # The readings by the instruments' names (the supervisor removes the known offsets).
+        unchanged = all(column == name for column, name in columns.items())
 
         def renamed() -> Iterator[Any]:
             if unchanged:  # the recording names the instruments as the configuration does
@@ -167,9 +165,6 @@ def register(app: typer.Typer, user_errors: Callable[[Any], Any]) -> None:
                 return
             for sample in raw():
                 reading = {columns.get(k, k): v for k, v in sample.reading.items()}
-                for name, offset in offsets.items():
-                    if name in reading:
-                        reading[name] -= offset
                 yield replace(sample, reading=reading)
 
         def show(event: Any) -> None:

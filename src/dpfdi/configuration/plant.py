@@ -178,6 +178,7 @@ class PlantConfig(Section):
             ranges={i.name: i.range for i in self.instruments},
             units={i.name: i.unit for i in self.instruments},
             tracking=self._tracking(tracking, vessel),
+            offsets=self.offsets,
         )
 
     def _tracking(

@@ -66,7 +66,8 @@ DEFAULT_PRIORITIES: Mapping[str, Priority] = {
 
 @dataclass(frozen=True)
 class SupervisorOptions:
-    """How the scheduler runs. Times in seconds."""
+    """How the scheduler runs. Times in seconds; ``offsets``: each instrument's known
+    offset, removed from its readings (``reading - offset``) before anything else."""
 
     source: str = "T1"
     confirmation_time: float = 60.0
@@ -78,6 +79,7 @@ class SupervisorOptions:
     ranges: Mapping[str, tuple[float, float]] = field(default_factory=dict)
     units: Mapping[str, str] = field(default_factory=dict)
     tracking: TrackingOptions | None = None
+    offsets: Mapping[str, float] = field(default_factory=dict)
 
     def __post_init__(self) -> None:
         non_negative("SupervisorOptions", "confirmation_time", self.confirmation_time)
@@ -277,6 +279,9 @@ class Supervisor:
             if self.phase in (Phase.SAFE_CHECK, Phase.SUPERVISING, Phase.FAULT_DETECTED):
                 self._restart(time, "communication restored: the tests start afresh")
         self.last_time = time
+        if self.options.offsets:
+            offsets = self.options.offsets
+            reading = {name: value - offsets.get(name, 0.0) for name, value in reading.items()}
         self._sample(time, reading)
 
     def tick(self, now: float) -> None:

@@ -172,10 +172,10 @@ def test_invalid_operator_actions_are_refused_and_change_nothing(
     start: AlarmState, active: bool, operation: str, problem: str
 ) -> None:
     manager = reach(start, active)
-    before = manager.snapshot()
+    before = manager.get_state()
     with pytest.raises(AlarmError, match=f"^alarm 1 \\({KEY}\\) {problem}"):
         OPERATIONS[operation][0](manager)
-    assert manager.snapshot() == before
+    assert manager.get_state() == before
 
 
 def test_unknown_alarms_empty_names_and_bad_values_are_refused() -> None:
@@ -280,10 +280,10 @@ def test_restore_resumes_exactly_where_the_snapshot_was_taken() -> None:
     manager.acknowledge(1, operator=OPERATOR, time=4.0)
     manager.shelve(2, operator=OPERATOR, time=4.0, until=30.0)
     manager.clear("T2/comms", time=5.0, reason="data again")
-    snapshot = json.loads(json.dumps(manager.snapshot()))
-    restored = AlarmManager.restore(snapshot)
+    snapshot = json.loads(json.dumps(manager.get_state()))
+    restored = AlarmManager.from_state(snapshot)
     assert restored.alarms() == manager.alarms()
-    assert restored.snapshot() == manager.snapshot()
+    assert restored.get_state() == manager.get_state()
     (new,) = raise_alarm(restored, 6.0, key="T3/comms")
     assert new.alarm_id == 4
     assert [t.to_state for t in restored.tick(30.0)] == [UNACKNOWLEDGED]
@@ -292,7 +292,7 @@ def test_restore_resumes_exactly_where_the_snapshot_was_taken() -> None:
 
 def test_restore_refuses_a_damaged_snapshot() -> None:
     manager = reach(ACKNOWLEDGED, True)
-    good = manager.snapshot()
+    good = manager.get_state()
     alarm = good["alarms"][0]
     damaged = [
         ({**good, "version": 2}, "version 2; expected 1"),
@@ -303,7 +303,7 @@ def test_restore_refuses_a_damaged_snapshot() -> None:
     ]
     for snapshot, problem in damaged:
         with pytest.raises(AlarmError, match=problem):
-            AlarmManager.restore(snapshot)
+            AlarmManager.from_state(snapshot)
 
 
 def test_records_convert_to_json_ready_dictionaries_and_back() -> None:

@@ -207,7 +207,7 @@ def test_state_round_trips_through_json(
     original.update(first)
     original.identifier.estimator.freeze("test")
     resumed = ProcessChangeDetector(model, THRUSTER)
-    resumed.restore(json.loads(json.dumps(original.state())))
+    resumed.set_state(json.loads(json.dumps(original.get_state())))
     assert resumed.identifier.estimator.frozen == "test"
     for detector in (original, resumed):
         detector.identifier.estimator.unfreeze()
@@ -218,7 +218,7 @@ def test_state_round_trips_through_json(
     np.testing.assert_array_equal(resumed.identifier.estimator.covariance,
                                   original.identifier.estimator.covariance)
     with pytest.raises(ValueError, match="not a recursive least-squares state"):
-        resumed.identifier.estimator.restore({"format": "other"})
+        resumed.identifier.estimator.set_state({"format": "other"})
 
 
 def test_as_model_copies_the_base_with_the_current_estimate(

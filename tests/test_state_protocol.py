@@ -46,3 +46,59 @@ def test_a_test_resumed_from_its_json_state_continues_bit_for_bit(name: str) -> 
     assert np.array_equal(resumed.run(samples[400:]), after)
     if name != "range":  # the others remember the samples before the cut
         assert not np.array_equal(TESTS[name]().run(samples[400:]), after)
+
+
+def product_classes() -> list[type]:
+    """Every class defined in a module of the product."""
+    import importlib
+    import inspect
+    import pkgutil
+
+    import dpfdi
+
+    found = []
+    for info in pkgutil.walk_packages(dpfdi.__path__, "dpfdi."):
+        if info.name.endswith("__main__"):  # runs the command line
+            continue
+        module = importlib.import_module(info.name)
+        found += [c for _, c in inspect.getmembers(module, inspect.isclass)
+                  if c.__module__ == info.name]
+    return found
+
+
+def test_every_object_with_a_memory_saves_it_through_the_one_protocol() -> None:
+    from dpfdi.state import Stateful
+
+    classes = product_classes()
+    stateful = {c.__name__ for c in classes if isinstance(c, type) and (
+        hasattr(c, "get_state") or hasattr(c, "set_state"))}
+    # None keeps its memory through another pair of names.
+    others = [c.__qualname__ for c in classes if any(
+        callable(getattr(c, name, None)) for name in ("snapshot", "restore"))
+        or callable(getattr(c, "state", None)) and not isinstance(getattr(c, "state"), property)]
+    assert others == []
+    for c in classes:
+        if c.__name__ in stateful and c.__name__ != "Stateful":
+            assert callable(getattr(c, "get_state", None)) and callable(
+                getattr(c, "set_state", None)), c.__qualname__
+    expected = {"MeanCusum", "VarianceCusum", "DriftGlr", "FreezeTest", "RangeCheck",
+                "ResidualStream", "Monitor", "RecursiveLeastSquares", "OnlineIdentifier",
+                "ProcessChangeDetector", "Tracker", "AlarmManager", "Supervisor", "Fleet"}
+    assert expected <= stateful
+    assert Stateful.__name__ in stateful
+
+
+def test_the_supervisor_and_the_fleet_are_stateful_objects(model: object) -> None:
+    from dpfdi.api import load_config
+    from dpfdi.state import Stateful
+    from dpfdi.supervisor.fleet import Fleet
+    from dpfdi.supervisor.scheduler import Supervisor
+
+    config = load_config()
+    supervisor = Supervisor.from_config(config, model)  # type: ignore[arg-type]
+    fleet = Fleet.from_config(config, {"": model}, ["T1", "T2"])  # type: ignore[dict-item]
+    for thing in (supervisor, fleet, supervisor.alarms):
+        assert isinstance(thing, Stateful)
+        again = json.loads(json.dumps(thing.get_state()))
+        thing.set_state(again)
+        assert thing.get_state() == again

@@ -78,7 +78,7 @@ def test_reopening_keeps_every_kind_of_record(tmp_path: Path) -> None:
         store.record_verdict(2.0, "T1", "isolated", faulty_group="armature",
                              faulty_device="ia_r", fault_type="bias", data={"detected_at": 1.5})
         store.record_signals([(1.0, "T1", "ia", 10.5, "good", "measured")])
-        store.save_state("supervisor", {"alarms": manager.snapshot()}, time=9.0)
+        store.save_state("supervisor", {"alarms": manager.get_state()}, time=9.0)
     with Store(path) as store:
         (event,) = store.events()
         recorded = event.to_dict()
@@ -95,7 +95,7 @@ def test_reopening_keeps_every_kind_of_record(tmp_path: Path) -> None:
         assert (verdict.fault_type, verdict.data) == ("bias", {"detected_at": 1.5})
         assert json.loads(json.dumps(verdict.to_dict())) == verdict.to_dict()
         assert store.signals() == [(1.0, "T1", "ia", 10.5, "good", "measured")]
-        restored = AlarmManager.restore(store.load_state("supervisor")["alarms"])
+        restored = AlarmManager.from_state(store.load_state("supervisor")["alarms"])
         assert restored.alarms() == manager.alarms()
 
 

@@ -15,7 +15,6 @@ from dpfdi.identify import IdentifiedModel, identify
 from dpfdi.plant import Response, StepTest, simulate
 from dpfdi.sensors import DEFAULT_INSTRUMENTS, Instrument, measure, parse_fault
 from dpfdi.supervisor.alarms import AlarmState, Priority
-from dpfdi.supervisor.checkpoint import restore_supervisor, supervisor_state
 from dpfdi.supervisor.events import Event
 from dpfdi.supervisor.scheduler import Phase, Supervisor, SupervisorOptions
 from dpfdi.supervisor.validated import validate
@@ -206,9 +205,9 @@ def test_checkpoint_and_restore_continue_exactly(
     expected = feed(whole, table)
     first = Supervisor(THRUSTER, model, options=OPTIONS)
     before = feed(first, table, until=105.0)
-    state = supervisor_state(first)
+    state = first.get_state()
     second = Supervisor(THRUSTER, model, options=OPTIONS)
-    restore_supervisor(second, state)
+    second.set_state(state)
     after = feed(second, table[table["time"] > 105.0])
     assert [(e.time, e.message) for e in before + after] == [
         (e.time, e.message) for e in expected]

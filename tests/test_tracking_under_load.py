@@ -59,10 +59,10 @@ def test_the_common_error_is_learnt_from_the_mean_residual_and_widens_the_covari
 def test_an_old_state_without_the_common_level_still_restores() -> None:
     rls = RecursiveLeastSquares(np.zeros(2), np.eye(2), noise_variance=0.01, common_error=True)
     rls.update(*twin_equations(np.random.default_rng(1), common=0.0))
-    state = json.loads(json.dumps(rls.state()))
+    state = json.loads(json.dumps(rls.get_state()))
     del state["common"]
     again = RecursiveLeastSquares(np.zeros(2), np.eye(2), noise_variance=0.01, common_error=True)
-    again.restore(state)
+    again.set_state(state)
     assert again.noise_variance == pytest.approx(again.twin_noise_variance)
     np.testing.assert_allclose(again.theta, rls.theta)
 
@@ -133,5 +133,5 @@ def test_a_standing_change_ends_only_inside_the_deadband(
     assert detector.update(chunks[7], sensor_fault_suspected=True) is None
     assert detector.update(chunks[8]) is not None  # still standing after the suspicion
     assert detector.update(chunks[9]) is None
-    state = detector.state()
+    state = detector.get_state()
     assert state["standing"] is None

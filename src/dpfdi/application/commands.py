@@ -102,7 +102,7 @@ def record_action(
         if unknown:
             known = ", ".join(str(i) for i in alarms) or "none"
             raise AlarmError(f"no alarm {', '.join(map(str, unknown))} (alarms: {known})")
-        manager = AlarmManager.restore(snapshot(store))
+        manager = AlarmManager.from_state(snapshot(store))
         now = store_time(store)
         queue = list(store.load_state(COMMANDS_KEY, []) or [])
         idle = dict(store.load_state(IDLE_SHELVES_KEY, {}) or {})
@@ -153,7 +153,7 @@ def expire_idle_shelves(store: Store, wall_now: float | None = None) -> list[Ala
     with store.transaction():
         idle = dict(store.load_state(IDLE_SHELVES_KEY, {}) or {})
         due = {int(i) for i, end in idle.items() if float(end) <= wall_now}
-        manager = AlarmManager.restore(snapshot(store))
+        manager = AlarmManager.from_state(snapshot(store))
         for alarm_id in sorted(due):
             idle.pop(str(alarm_id), None)
             alarm = store.alarm(alarm_id)

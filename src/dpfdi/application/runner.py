@@ -28,7 +28,6 @@ from dpfdi.application.provenance import check_continuation
 from dpfdi.errors import DpfdiError
 from dpfdi.sources.stream import Sample
 from dpfdi.store.sqlite import Store, StoreError
-from dpfdi.supervisor.checkpoint import restore_supervisor, supervisor_state
 from dpfdi.supervisor.events import Event
 from dpfdi.supervisor.fleet import Fleet
 from dpfdi.supervisor.historian import historian_rows
@@ -104,10 +103,7 @@ def run(
             held = "a vessel's thrusters" if "thrusters" in saved["supervisor"] else "one system"
             raise StoreError(f"{store.path} holds the run of {held}, a store of another kind "
                              "than this run's: give another --db")
-        if isinstance(supervisor, Fleet):
-            supervisor.restore(saved["supervisor"])
-        else:
-            restore_supervisor(supervisor, saved["supervisor"])
+        supervisor.set_state(saved["supervisor"])
         position = int(saved["position"])
     store.save_state(RUNNER_KEY, {"pid": os.getpid()})
     resumed_from = position
@@ -190,7 +186,7 @@ def _carry_alarms(store: Store, supervisor: Supervisor | Fleet) -> None:
     from dpfdi.supervisor.alarms import SNAPSHOT_VERSION, AlarmManager
 
     alarms = store.alarms()
-    manager = AlarmManager.restore({
+    manager = AlarmManager.from_state({
         "version": SNAPSHOT_VERSION, "next_id": max((a.id for a in alarms), default=0) + 1,
         "alarms": [a.to_dict() for a in alarms],
     })
@@ -236,10 +232,7 @@ def _commit(
         store.save_state(CHECKPOINT_KEY, {
             "position": position,
             "last_record": last_record if math.isfinite(last_record) else None,
-            "supervisor": (
-                supervisor.state() if isinstance(supervisor, Fleet)
-                else supervisor_state(supervisor)
-            ),
+            "supervisor": supervisor.get_state(),
         }, time=supervisor.last_time)
     return written
 

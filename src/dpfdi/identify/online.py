@@ -139,15 +139,15 @@ class OnlineIdentifier:
         self._time = float(window["time"][margin + used - 1])
         self._tail = {c: values[used:] for c, values in buffer.items()}
 
-    def state(self) -> dict[str, Any]:
+    def get_state(self) -> dict[str, Any]:
         """The estimator's memory and the samples kept for the next chunk, JSON-ready."""
         tail = {c: [None if math.isnan(v) else v for v in self._tail[c]] for c in self._columns}
         time = None if math.isnan(self._time) else self._time
-        return {"estimator": self.estimator.state(), "tail": tail, "time": time}
+        return {"estimator": self.estimator.get_state(), "tail": tail, "time": time}
 
-    def restore(self, state: dict[str, Any]) -> None:
-        """Resume from :meth:`state`."""
-        self.estimator.restore(state["estimator"])
+    def set_state(self, state: dict[str, Any]) -> None:
+        """Resume from :meth:`get_state`."""
+        self.estimator.set_state(state["estimator"])
         self._tail = {
             c: np.array([math.nan if v is None else v for v in state["tail"][c]], dtype=float)
             for c in self._columns

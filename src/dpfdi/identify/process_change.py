@@ -273,20 +273,20 @@ class ProcessChangeDetector:
         self._change = self._standing = None
         return self.reference
 
-    def state(self) -> dict[str, Any]:
+    def get_state(self) -> dict[str, Any]:
         """The detector's memory, JSON-ready (the reference's parameters included)."""
         return {
-            "identifier": self.identifier.state(),
+            "identifier": self.identifier.get_state(),
             "since": self._since,
             "standing": None if self._standing is None else list(self._standing),
             "reference_theta": self.reference.theta.tolist(),
             "reference_covariance": self.reference.covariance.tolist(),
         }
 
-    def restore(self, state: dict[str, Any]) -> None:
-        """Resume from :meth:`state` (the standing change is described again by the next
+    def set_state(self, state: dict[str, Any]) -> None:
+        """Resume from :meth:`get_state` (the standing change is described again by the next
         update)."""
-        self.identifier.restore(state["identifier"])
+        self.identifier.set_state(state["identifier"])
         self._since = {
             name: None if state["since"][name] is None else float(state["since"][name])
             for name in self._slices

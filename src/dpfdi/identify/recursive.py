@@ -26,7 +26,7 @@ __all__ = ["DEFAULT_COVARIANCE_BOUND", "DEFAULT_DRIFT", "DEFAULT_FORGETTING", "D
            "RecursiveLeastSquares", "forgetting_for_memory"]
 
 FloatArray = NDArray[np.float64]
-STATE_FORMAT = "dpfdi-rls/1"  #: identifier and version of RecursiveLeastSquares.state()
+STATE_FORMAT = "dpfdi-rls/1"  #: identifier and version of RecursiveLeastSquares.get_state()
 
 
 def forgetting_for_memory(memory: float, frame: float = 1.0) -> float:
@@ -244,14 +244,14 @@ class RecursiveLeastSquares:
             raise ValueError(f"the model has {len(base.theta)} parameters, not {self._origin.size}")
         return replace(base, theta=self.theta, covariance=self.covariance)
 
-    def state(self) -> dict[str, Any]:
-        """The estimator's memory, JSON-ready, for checkpoints (see :meth:`restore`)."""
+    def get_state(self) -> dict[str, Any]:
+        """The estimator's memory, JSON-ready, for checkpoints (see :meth:`set_state`)."""
         arrays = {name: getattr(self, f"_{name}").tolist() for name in _STATE_ARRAYS}
         counts = {"rows": self._rows, "rejected": self._rejected}
         return {"format": STATE_FORMAT, **arrays, **counts, "frozen": self._reason}
 
-    def restore(self, state: dict[str, Any]) -> None:
-        """Resume from :meth:`state`; the constructor's parameters stay this estimator's."""
+    def set_state(self, state: dict[str, Any]) -> None:
+        """Resume from :meth:`get_state`; the constructor's parameters stay this estimator's."""
         if not isinstance(state, dict) or state.get("format") != STATE_FORMAT:
             raise ValueError(f"not a recursive least-squares state (format {STATE_FORMAT!r})")
         # A state written before the mean residual was tracked starts it from the difference's.

@@ -50,8 +50,8 @@ class LinkAlarms(AlarmManager):
     @classmethod
     def adopt(cls, alarms: AlarmManager, endpoint: str, sequence: int = 0) -> LinkAlarms:
         """The alarms of ``alarms`` (a restored checkpoint's) on ``endpoint``'s link."""
-        adopted = cls.restore(alarms.snapshot())
-        assert isinstance(adopted, cls)  # restore builds its own class
+        adopted = cls.from_state(alarms.get_state())
+        assert isinstance(adopted, cls)  # from_state builds its own class
         adopted.endpoint = endpoint
         adopted.sequence = sequence
         return adopted

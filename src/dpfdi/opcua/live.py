@@ -135,7 +135,6 @@ class LiveLoop:
 
     def _restore(self) -> None:
         from dpfdi.application.runner import CHECKPOINT_KEY
-        from dpfdi.supervisor.checkpoint import restore_supervisor
 
         saved = self.store.load_state(CHECKPOINT_KEY)
         live = self.store.load_state(LIVE_KEY)
@@ -148,10 +147,7 @@ class LiveLoop:
         if fleet != ("thrusters" in saved["supervisor"]):
             raise StoreError(f"{self.store.path} holds the run of another kind of plant than "
                              "this one (a vessel's thrusters or one system): give another --db")
-        if fleet:
-            self.supervisor.restore(saved["supervisor"])
-        else:
-            restore_supervisor(self.supervisor, saved["supervisor"])
+        self.supervisor.set_state(saved["supervisor"])
         self.members = _members(self.supervisor)
         self.base = float(live["base"])
         self.alarms = LinkAlarms.adopt(self.supervisor.alarms, self.endpoint,

@@ -193,7 +193,7 @@ class AlarmManager:
     <AlarmState.NORMAL: 'normal'>
     >>> manager.standing()
     []
-    >>> AlarmManager.restore(manager.snapshot()).alarms() == manager.alarms()
+    >>> AlarmManager.from_state(manager.get_state()).alarms() == manager.alarms()
     True
     """
 
@@ -362,28 +362,35 @@ class AlarmManager:
         alarm, name = self._require(alarm_id, operator, AlarmState.OUT_OF_SERVICE)
         return self._return(alarm, time, "returned to service", name)
 
-    def snapshot(self) -> dict[str, Any]:
-        """JSON-ready state of the whole list, for :meth:`restore` after a restart."""
+    def get_state(self) -> dict[str, Any]:
+        """JSON-ready state of the whole list, for :meth:`set_state` after a restart."""
         alarms = [alarm.to_dict() for alarm in self.alarms()]
         return {"version": SNAPSHOT_VERSION, "next_id": self._next_id, "alarms": alarms}
 
-    @classmethod
-    def restore(cls, snapshot: Mapping[str, Any]) -> AlarmManager:
-        """Alarm list exactly as :meth:`snapshot` saw it, id counter included."""
-        if snapshot.get("version") != SNAPSHOT_VERSION:
-            version = snapshot.get("version")
+    def set_state(self, state: Mapping[str, Any]) -> None:
+        """The alarm list exactly as :meth:`get_state` saw it, id counter included (the
+        list is left as it was when the state is refused)."""
+        if state.get("version") != SNAPSHOT_VERSION:
+            version = state.get("version")
             raise AlarmError(f"alarm snapshot version {version!r}; expected {SNAPSHOT_VERSION}")
-        manager = cls()
-        for record in snapshot.get("alarms", []):
+        alarms: dict[str, Alarm] = {}
+        keys: dict[int, str] = {}
+        for record in state.get("alarms", []):
             alarm = Alarm.from_dict(record)
-            if alarm.id in manager._keys or alarm.key in manager._alarms:
+            if alarm.id in keys or alarm.key in alarms:
                 raise AlarmError(f"alarm snapshot holds alarm {alarm.id} ({alarm.key}) twice")
-            manager._alarms[alarm.key] = alarm
-            manager._keys[alarm.id] = alarm.key
-        next_id = snapshot.get("next_id")
-        if not isinstance(next_id, int) or next_id <= max(manager._keys, default=0):
+            alarms[alarm.key] = alarm
+            keys[alarm.id] = alarm.key
+        next_id = state.get("next_id")
+        if not isinstance(next_id, int) or next_id <= max(keys, default=0):
             raise AlarmError(f"alarm snapshot next_id {next_id!r} is not above every alarm id")
-        manager._next_id = next_id
+        self._alarms, self._keys, self._next_id = alarms, keys, next_id
+
+    @classmethod
+    def from_state(cls, state: Mapping[str, Any]) -> AlarmManager:
+        """A new alarm list in the state :meth:`get_state` gave."""
+        manager = cls()
+        manager.set_state(state)
         return manager
 
     def _operated(self, alarm_id: int, operator: str) -> tuple[Alarm, str]:

@@ -1,18 +1,25 @@
-"""Save and restore the whole supervisor, so a restart after ``kill -9`` resumes exactly."""
+"""Save and restore the whole supervisor, so a restart after ``kill -9`` resumes exactly.
+
+:meth:`Supervisor.get_state <dpfdi.supervisor.scheduler.Supervisor.get_state>` and
+``set_state`` call these; they read and write the scheduler's own fields.
+"""
 
 from __future__ import annotations
 
 import math
 from collections import deque
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
 from dpfdi.identify.model import IdentifiedModel
 from dpfdi.supervisor.alarms import AlarmManager
 from dpfdi.supervisor.monitor import Monitor
+from dpfdi.supervisor.options import Phase
 from dpfdi.supervisor.packed import pack, unpack
-from dpfdi.supervisor.scheduler import Phase, Supervisor
+
+if TYPE_CHECKING:  # the scheduler imports this module
+    from typing import Any as Supervisor
 
 __all__ = ["restore_supervisor", "supervisor_state"]
 
@@ -38,9 +45,9 @@ def supervisor_state(supervisor: Supervisor) -> dict[str, Any]:
         "communication_lost": s.communication_lost,
         "sequence": s.sequence,
         "started": s._started,
-        "alarms": s.alarms.snapshot(),
+        "alarms": s.alarms.get_state(),
         "monitor": None if s.monitor is None else s.monitor.get_state(),
-        "tracker": None if s.tracker is None else s.tracker.state(),
+        "tracker": None if s.tracker is None else s.tracker.get_state(),
         "history": _packed_history(s.history),
     }
 
@@ -86,7 +93,7 @@ def restore_supervisor(supervisor: Supervisor, state: dict[str, Any]) -> None:
     s.communication_lost = bool(state["communication_lost"])
     s.sequence = int(state["sequence"])
     s._started = bool(state["started"])
-    s.alarms = AlarmManager.restore(state["alarms"])
+    s.alarms = AlarmManager.from_state(state["alarms"])
     s.monitor = None
     if state["monitor"] is not None and s.model is not None:
         s.monitor = Monitor(s.model, s.system, s.settings, s.options.ranges)
@@ -95,6 +102,6 @@ def restore_supervisor(supervisor: Supervisor, state: dict[str, Any]) -> None:
     tracked = state.get("tracker")
     if tracked is not None and s.model is not None and s.options.tracking is not None:
         s.tracker = s._tracker(adapted=True)
-        s.tracker.restore(tracked)
+        s.tracker.set_state(tracked)
     s.history = _history(state["history"])
     s.pending = []

@@ -126,22 +126,18 @@ class Fleet:
         owner.acknowledge(alarm_id, operator=operator, time=time, comment=comment,
                           recorded=recorded)
 
-    def state(self) -> dict[str, Any]:
+    def get_state(self) -> dict[str, Any]:
         """JSON-ready state of every supervisor and of the shared alarm list."""
-        from dpfdi.supervisor.checkpoint import supervisor_state
-
         return {
-            "alarms": self.alarms.snapshot(),
+            "alarms": self.alarms.get_state(),
             "sequence": self.sequence,
-            "thrusters": {name: supervisor_state(s) for name, s in self.supervisors.items()},
+            "thrusters": {name: s.get_state() for name, s in self.supervisors.items()},
         }
 
-    def restore(self, state: dict[str, Any]) -> None:
-        """Inverse of :meth:`state`."""
-        from dpfdi.supervisor.checkpoint import restore_supervisor
-
-        self.alarms = AlarmManager.restore(state["alarms"])
+    def set_state(self, state: dict[str, Any]) -> None:
+        """Resume from :meth:`get_state`."""
+        self.alarms = AlarmManager.from_state(state["alarms"])
         self.sequence = int(state["sequence"])
         for name, saved in state["thrusters"].items():
-            restore_supervisor(self.supervisors[name], saved)
+            self.supervisors[name].set_state(saved)
             self.supervisors[name].alarms = self.alarms

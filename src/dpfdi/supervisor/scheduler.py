@@ -17,13 +17,11 @@ from __future__ import annotations
 import math
 from collections import deque
 from collections.abc import Mapping
-from dataclasses import dataclass, field, replace
-from enum import StrEnum
-from typing import Any, Protocol
+from dataclasses import replace
+from typing import Any
 
 import pandas as pd
 
-from dpfdi.checks import non_negative, positive
 from dpfdi.detect.settings import DetectionSettings
 from dpfdi.errors import DpfdiError
 from dpfdi.identify.model import IdentifiedModel, identify
@@ -31,80 +29,24 @@ from dpfdi.redundancy.system import System
 from dpfdi.rules.decision import decide
 from dpfdi.rules.twin_sets import twin_sets
 from dpfdi.supervisor.alarms import AlarmManager, Priority
+from dpfdi.supervisor.checkpoint import restore_supervisor, supervisor_state
 from dpfdi.supervisor.estimate import estimate_fault
 from dpfdi.supervisor.events import Event
 from dpfdi.supervisor.monitor import Evidence, Monitor
+from dpfdi.supervisor.options import (
+    DEFAULT_PRIORITIES,
+    Phase,
+    PlantDescription,
+    SupervisorOptions,
+)
 from dpfdi.supervisor.tracking import Tracker, TrackingOptions, TrackingUpdate
 from dpfdi.supervisor.validated import ValidatedSignal, validate
 
 __all__ = ["DEFAULT_PRIORITIES", "Phase", "PlantDescription", "Supervisor", "SupervisorOptions"]
 
 
-class Phase(StrEnum):
-    """States of the scheduler."""
-
-    IDENTIFYING = "identifying"
-    ADAPTING = "adapting"
-    SAFE_CHECK = "safe-check"
-    SUPERVISING = "supervising"
-    FAULT_DETECTED = "fault-detected"
-    AWAITING_REPAIR = "awaiting-repair"
-
-
 #: After an isolation, the fault's type and size are estimated again on this much more data [s].
 REFINEMENT_DELAY = 60.0
-
-#: Alarm priority of each alarm kind.
-DEFAULT_PRIORITIES: Mapping[str, Priority] = {
-    "sensor-fault": Priority.HIGH,
-    "communication-loss": Priority.HIGH,
-    "range": Priority.MEDIUM,
-    "reconfigured": Priority.LOW,
-    "process-change": Priority.LOW,
-}
-
-
-@dataclass(frozen=True)
-class SupervisorOptions:
-    """How the scheduler runs. Times in seconds; ``offsets``: each instrument's known
-    offset, removed from its readings (``reading - offset``) before anything else."""
-
-    source: str = "T1"
-    confirmation_time: float = 60.0
-    identification_time: float = 600.0
-    smoother_width: float = 0.3
-    communication_timeout: float = 2.0
-    history: float = 240.0
-    priorities: Mapping[str, Priority] = field(default_factory=lambda: dict(DEFAULT_PRIORITIES))
-    ranges: Mapping[str, tuple[float, float]] = field(default_factory=dict)
-    units: Mapping[str, str] = field(default_factory=dict)
-    tracking: TrackingOptions | None = None
-    offsets: Mapping[str, float] = field(default_factory=dict)
-
-    def __post_init__(self) -> None:
-        non_negative("SupervisorOptions", "confirmation_time", self.confirmation_time)
-        for name in ("identification_time", "smoother_width", "communication_timeout",
-                     "history"):
-            positive("SupervisorOptions", name, getattr(self, name))
-
-
-class PlantDescription(Protocol):
-    """What a supervisor is built from: a configuration (``PlantConfig``)."""
-
-    def system(self) -> System:
-        """The supervised system."""
-        ...
-
-    def detection(self) -> DetectionSettings:
-        """The false-alarm target and the horizon."""
-        ...
-
-    def supervisor_options(
-        self, *, source: str | None = None, confirmation_time: float = 60.0,
-        tracking: bool | TrackingOptions | None = None, vessel: bool = False,
-    ) -> SupervisorOptions:
-        """How the supervisor runs."""
-        ...
 
 
 class Supervisor:
@@ -206,6 +148,15 @@ class Supervisor:
         """
         self.step(time, reading)
         return self.drain()
+
+    def get_state(self) -> dict[str, Any]:
+        """JSON-ready state of the supervisor, its tests and its alarm list (a checkpoint)."""
+        return supervisor_state(self)
+
+    def set_state(self, state: dict[str, Any]) -> None:
+        """Resume from :meth:`get_state` (a supervisor built with the same system and
+        options): after ``kill -9`` and a restart, exactly where it stopped."""
+        restore_supervisor(self, state)
 
     def _enter(self, phase: Phase, time: float, reason: str) -> None:
         self.emit(time, "state", f"{self.phase} → {phase}: {reason}",

@@ -178,10 +178,10 @@ class Tracker:
         self.detector.accept()
         self._standing, self._quiet_since = False, None
 
-    def state(self) -> dict[str, Any]:
+    def get_state(self) -> dict[str, Any]:
         """JSON-ready memory, for checkpoints."""
         return {
-            "detector": self.detector.state(),
+            "detector": self.detector.get_state(),
             "adapting": self.adapting,
             "started": self.started,
             "rows": [[t, [v if math.isfinite(v) else None for v in values]]
@@ -191,9 +191,9 @@ class Tracker:
             "quiet_since": self._quiet_since,
         }
 
-    def restore(self, state: dict[str, Any]) -> None:
-        """Resume from :meth:`state`."""
-        self.detector.restore(state["detector"])
+    def set_state(self, state: dict[str, Any]) -> None:
+        """Resume from :meth:`get_state`."""
+        self.detector.set_state(state["detector"])
         self.adapting = bool(state["adapting"])
         self.started = state["started"]
         self._rows = [

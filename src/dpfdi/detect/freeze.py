@@ -16,6 +16,7 @@ from numpy.typing import NDArray
 
 from dpfdi.checks import count, non_negative
 from dpfdi.detect.base import SequentialTest
+from dpfdi.errors import ParameterError
 
 __all__ = ["MINIMUM_REPEATS", "FreezeTest", "freeze_repeats", "repeat_probability"]
 
@@ -86,7 +87,7 @@ class FreezeTest(SequentialTest):
         """The test whose false-alarm average run length is at least ``run_length``."""
         p = repeat_probability(noise, quantum)
         if p >= 1.0:
-            raise ValueError(
+            raise ParameterError(
                 "a sensor whose noise is below its quantisation step cannot be tested for freezing"
             )
         return cls(freeze_repeats(run_length, p), resolution=quantum / 2.0 if quantum > 0 else 0.0)

@@ -25,6 +25,8 @@ import math
 from collections.abc import Iterable, Sequence
 from dataclasses import dataclass
 
+from dpfdi.checks import positive
+
 __all__ = ["Aligner", "Reading"]
 
 
@@ -53,8 +55,8 @@ class Aligner:
     """
 
     def __init__(self, instruments: Sequence[str], period: float, staleness: float) -> None:
-        if not period > 0 or not staleness > 0:
-            raise ValueError(f"period and staleness must be positive, got {period}, {staleness}")
+        positive("Aligner", "period", period)
+        positive("Aligner", "staleness", staleness)
         self.instruments = tuple(instruments)
         self.period = period
         self.staleness = staleness

@@ -13,6 +13,8 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import NDArray
 
+from dpfdi.errors import ParameterError
+
 __all__ = ["PROFILES", "Profile", "Ramp", "StationKeeping", "StepTest", "make_profile"]
 
 FloatArray = NDArray[np.float64]
@@ -113,4 +115,4 @@ def make_profile(name: str, seed: int = 0) -> Profile:
         return Ramp()
     if name == "station":
         return StationKeeping(seed=seed)
-    raise ValueError(f"unknown profile {name!r}; expected one of {', '.join(PROFILES)}")
+    raise ParameterError(f"unknown profile {name!r}; expected one of {', '.join(PROFILES)}")

@@ -22,6 +22,7 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import NDArray
 
+from dpfdi.checks import positive
 from dpfdi.plant.response import Response
 
 __all__ = ["PumpParameters", "PumpProfile", "outputs", "simulate_pump", "state_derivative"]
@@ -201,8 +202,8 @@ def simulate_pump(
     """
     p = parameters or PumpParameters()
     chosen = profile or PumpProfile()
-    if duration <= 0 or sample_rate <= 0:
-        raise ValueError("duration and sample_rate must be positive")
+    positive("simulate_pump", "duration", duration)
+    positive("simulate_pump", "sample_rate", sample_rate)
     time = np.arange(int(round(duration * sample_rate))) / sample_rate
     inputs = chosen.setpoints(time)
     state = (_lag(inputs[0], p.speed_time_constant, sample_rate),

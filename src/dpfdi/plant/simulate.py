@@ -11,6 +11,7 @@ from __future__ import annotations
 import numpy as np
 from numpy.typing import NDArray
 
+from dpfdi.checks import positive
 from dpfdi.plant.inflow import Inflow
 from dpfdi.plant.integrate import rk4_step
 from dpfdi.plant.parameters import ThrusterParameters
@@ -49,8 +50,8 @@ def simulate(
     (['torque', 'speed', 'surge'], ['setpoint', 'inflow'])
     """
     p = parameters or ThrusterParameters()
-    if duration <= 0 or sample_rate <= 0:
-        raise ValueError("duration and sample_rate must be positive")
+    positive("simulate", "duration", duration)
+    positive("simulate", "sample_rate", sample_rate)
     count = int(round(duration * sample_rate))
     time = np.arange(count) / sample_rate
     setpoint = profile.setpoint(time, p.rated_torque)

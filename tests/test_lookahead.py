@@ -1,4 +1,5 @@
-"""A replay read ahead gives the tests the numbers of the frame-by-frame evaluation."""
+"""A replay read ahead gives the tests the numbers of the frame-by-frame evaluation
+(the group functions of many frames at once, the pairs' stage 1 of many blocks at once)."""
 
 from __future__ import annotations
 
@@ -8,6 +9,7 @@ import numpy as np
 import pytest
 
 import dpfdi.supervisor.monitor as monitor_module
+import dpfdi.supervisor.streams as streams_module
 from dpfdi.configuration import THRUSTER, default_config
 from dpfdi.identify import identify
 from dpfdi.plant import StepTest, simulate
@@ -53,11 +55,19 @@ def test_announced_samples_give_the_frame_by_frame_numbers(
     original = monitor_module.frame_inputs
     monkeypatch.setattr(monitor_module, "frame_inputs",
                         lambda *a, **k: alone.append(1) or original(*a, **k))
+    prepared = []  # blocks whose stage 1 was computed with others
+    prepare = streams_module.prepare_blocks
+    monkeypatch.setattr(streams_module, "prepare_blocks",
+                        lambda *a: prepared.append(len(blocks := prepare(*a))) or blocks)
     ahead_evidence, ahead_ratios = _run(model, times, readings, chunk, skip)
     # Every frame from the announcements, but those from the foreign sample to the next
     # announcement (then the look-ahead is dropped).
     expected = 0 if skip is None else (-(-skip // chunk) * chunk - skip) // FRAME
     assert abs(len(alone) - expected) <= 1
+    # Both pairs' stage 1 (blocks of 8 and 16 samples) for their blocks after the first
+    # announcement (at the start a stream has no history to continue).
+    blocks = (len(times) - chunk) * (1 / 8 + 1 / 16)
+    assert sum(prepared) >= (0.9 if skip is None else 0.5) * blocks
     assert [e.kind for e in evidence] == ["twins", "pair"]
     assert ahead_evidence == evidence
     for held, ahead in zip(ratios, ahead_ratios, strict=True):

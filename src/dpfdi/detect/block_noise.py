@@ -171,12 +171,10 @@ def _last_row(weights: NoiseWeights, inside: int, block: int, lags: int) -> Floa
     po = spread[2 * size : 2 * size + size * (lags + 1)].reshape(size, lags + 1)
     qo = spread[2 * size + size * (lags + 1) :].reshape(size, lags + 1)
 
-    def held(series: FloatArray) -> FloatArray:
-        # The sensitivities from ``first`` on, those beyond the end held at its last sample.
-        values = _finite(np.asarray(series[first:inside], dtype=float))
-        return np.concatenate([values, np.full(margin, values[-1])])
-
-    a, c, d = held(weights.smooth), held(weights.cross), held(weights.derivative)
+    # The sensitivities from ``first`` on, those beyond the end held at its last sample.
+    series = _finite(np.array([weights.smooth[first:inside], weights.cross[first:inside],
+                               weights.derivative[first:inside]], dtype=float))
+    a, c, d = np.concatenate([series, np.repeat(series[:, -1:], margin, axis=1)], axis=1)
     return np.asarray((a * pm + c * qm) @ po + (c * pm + d * qm) @ qo)
 
 
@@ -393,18 +391,29 @@ def _predict_last(
     """:func:`predict` of the last block when exactly ``order + 1`` blocks are given."""
     source, lag = _symmetric_plan(order)
     sigma = np.asarray(rows, dtype=float)[source, lag]
-    series = np.asarray(means, dtype=float)[::-1, None]  # newest first
-    if extra is not None:
-        series = np.column_stack([series, np.asarray(extra, dtype=float)[::-1]])
+    newest = np.asarray(means, dtype=float)[::-1]
+    if extra is None:
+        series = newest[:, None]
+    else:
+        series = np.empty((order + 1, 1 + np.shape(extra)[1]))
+        series[:, 0] = newest
+        series[:, 1:] = np.asarray(extra, dtype=float)[::-1]
     width = series.shape[1]
     nothing = np.full(1, np.nan), None if extra is None else np.full((1, width - 1), np.nan)
-    if not (np.isfinite(series[:, 0]).all() and np.isfinite(sigma).all() and sigma[0, 0] > 0.0):
+    if not (np.isfinite(newest).all() and np.isfinite(sigma).all() and sigma[0, 0] > 0.0):
         return nothing
     past, cross = sigma[1:, 1:], sigma[1:, 0]
-    ridge = 1e-12 * np.trace(past) * np.eye(order)
-    phi = np.linalg.solve(past + ridge, cross)
+    ridged = past + 1e-12 * np.trace(past) * _identity(order)
+    phi = np.linalg.solve(ridged, cross)
     variance = sigma[0, 0] - phi @ cross
     if not variance > 1e-12 * sigma[0, 0]:
         return nothing
-    out = (series[0] - phi @ series[1:]) / np.sqrt(variance)
+    out = (series[0] - phi @ series[1:]) / math.sqrt(variance)
     return out[:1], None if extra is None else out[None, 1:]
+
+
+@lru_cache(maxsize=16)
+def _identity(size: int) -> FloatArray:
+    identity = np.eye(size)
+    identity.setflags(write=False)
+    return identity

@@ -44,16 +44,17 @@ class FrameInputs:
     values: FloatArray
     #: Per group: whether no reading is missing within the filter's reach.
     group_ok: list[NDArray[np.bool_]]
-    #: Per pair: the normalised residual and its noise weights (None without them).
-    pairs: dict[tuple[int, int], tuple[FloatArray, NoiseWeights | None]]
+    #: Per pair: the normalised residual, whether both groups are valid, and its noise
+    #: weights (None without them).
+    pairs: dict[tuple[int, int], tuple[FloatArray, NDArray[np.bool_], NoiseWeights | None]]
 
     def piece(self, start: int, stop: int) -> FrameInputs:
         """Centres ``start`` to ``stop - 1`` of these."""
         return FrameInputs(
             self.times[start:stop], self.values[:, start:stop],
             [ok[start:stop] for ok in self.group_ok],
-            {pair: (z[start:stop], None if w is None else w.piece(start, stop))
-             for pair, (z, w) in self.pairs.items()},
+            {pair: (z[start:stop], ok[start:stop], None if w is None else w.piece(start, stop))
+             for pair, (z, ok, w) in self.pairs.items()},
         )
 
 
@@ -80,7 +81,7 @@ def frame_inputs(
     for i, j in pairs:
         scale = model.pair(names[i], names[j]).scale
         normalised, weights = normalised_pair(outputs, model, i, j, scale)
-        evaluated[(i, j)] = (normalised[inner], None if weights is None
+        evaluated[(i, j)] = (normalised[inner], group_ok[i] & group_ok[j], None if weights is None
                              else weights.piece(inner.start, inner.stop))
     return FrameInputs(times[inner], outputs.values[:, inner], group_ok, evaluated)
 
@@ -105,6 +106,11 @@ class Lookahead:
         self._frames: dict[int, FrameInputs] | None = None
         self._start = anchor - len(self._before)  # global index of the first known sample
 
+    @property
+    def evaluated(self) -> bool:
+        """Whether the frames are evaluated (at the first one asked for)."""
+        return self._frames is not None
+
     def announced(self, index: int, time: float, reading: Mapping[str, float]) -> bool:
         """Whether the sample pushed as global ``index`` is the one announced."""
         k = index - self.anchor
@@ -122,6 +128,11 @@ class Lookahead:
         if self._frames is None:
             self._frames = self._evaluate(system, ranges, pairs, delay)
         return self._frames.get(first)
+
+    def following(self, first: int) -> list[FrameInputs]:
+        """The evaluated frames from the one of first centre ``first`` on, in order."""
+        frames = self._frames or {}
+        return [frames[k] for k in sorted(frames) if k >= first]
 
     def _evaluate(
         self, system: System, ranges: Mapping[str, RangeCheck],

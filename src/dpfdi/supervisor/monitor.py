@@ -369,8 +369,7 @@ class Monitor:
         names = [g.name for g in self.system.groups]
         for (i, j) in tested:
             stream = self.pairs[(i, j)]
-            z, weights = inputs.pairs[(i, j)]
-            ok = inputs.group_ok[i] & inputs.group_ok[j]
+            z, ok, weights = inputs.pairs[(i, j)]
             before = stream.index
             alarm = stream.push(z, ok, weights)
             if alarm is not None:
@@ -387,10 +386,16 @@ class Monitor:
         """The frame's inputs from the announced samples, if they cover its window."""
         if self._lookahead is None:
             return None
+        fresh = not self._lookahead.evaluated
         inputs = self._lookahead.frame(first, self.delay, self.model, self.system,
                                        self.ranges, list(self.pairs))
         if inputs is None and self._lookahead.model is not self.model:
             self._lookahead = None  # a new model: the evaluated functions no longer hold
+        elif inputs is not None and fresh:
+            # Each pair's stream prepares its stage 1 for the frames it will receive.
+            frames = self._lookahead.following(first)
+            for pair, stream in self.pairs.items():
+                stream.announce([frame.pairs[pair] for frame in frames])
         return inputs
 
     # -- checkpoints -----------------------------------------------------------------------

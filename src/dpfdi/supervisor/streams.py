@@ -28,6 +28,7 @@ from dpfdi.detect.decorrelate import NOISE_ORDER, Whitener
 from dpfdi.filters import GaussianSmoother
 from dpfdi.rules.sequential import residual_tests
 from dpfdi.supervisor.packed import pack, unpack
+from dpfdi.supervisor.prepared import Piece, PreparedBlock, StreamMemory, prepare_blocks
 
 __all__ = ["ResidualAlarm", "ResidualStream"]
 
@@ -76,12 +77,43 @@ class ResidualStream:
         self._since_zero = {"mean": 0, "variance": 0}
         self.alarm: ResidualAlarm | None = None
         self.ratios = {name: 0.0 for name in self.tests}
+        #: Announced pushes (:meth:`announce`) and the stage 1 prepared for their blocks.
+        self._announced: deque[Piece] = deque()
+        self._prepared: dict[int, PreparedBlock] | None = None
+
+    def announce(self, pieces: list[Piece]) -> None:
+        """The next pushes, the very arrays (a replay read ahead): stage 1 of the blocks
+        they complete is computed for all of them at the first
+        (:mod:`~dpfdi.supervisor.prepared`); another push drops them."""
+        self._announced = deque(pieces)
+        self._prepared = None
+
+    def _take_announced(self, values: Any, valid: Any, weights: NoiseWeights | None) -> None:
+        """Check a push against the announced one; prepare at the first."""
+        expected = self._announced.popleft()
+        if values is not expected[0] or valid is not expected[1] or weights is not expected[2]:
+            self._announced.clear()
+            self._prepared = {}
+            return
+        if self._prepared is None:
+            self._prepared = prepare_blocks(self._memory(), [expected, *self._announced])
+
+    def _memory(self) -> StreamMemory:
+        return StreamMemory(
+            self.whitener.block, self.index, self._sum, self._valid, self._weights,
+            self._gradient, self._size, self._smoother, self._covariance, self._root,
+            list(self._rows), list(self._means), list(self._gradients), self._information,
+            self._vector)
 
     def push(
         self, values: FloatArray, valid: NDArray[np.bool_], weights: NoiseWeights | None = None
     ) -> ResidualAlarm | None:
         """Consume samples (with their noise ``weights`` when the whitener's stage 1 needs
         them); return the alarm if it happens in them (it latches)."""
+        if self._announced:
+            self._take_announced(values, valid, weights)
+        elif self._prepared:
+            self._prepared = {}
         values = np.asarray(values, dtype=float)
         valid = np.asarray(valid, dtype=bool)
         kernels = self.whitener.noise == "kernels"
@@ -158,6 +190,18 @@ class ResidualStream:
             return mean * math.sqrt(self.whitener.block)
         if noise != "kernels":
             return mean
+        prepared = self._prepared.pop(self.index, None) if self._prepared else None
+        if prepared is not None and (prepared.mean == mean or (
+                math.isnan(prepared.mean) and math.isnan(mean))):
+            self._rows.append(prepared.row)
+            self._means.append(mean)
+            self._gradients.append(prepared.gradient)
+            if self._root is None and self._covariance is not None:
+                self._root = covariance_root(self._covariance)
+            self._information, self._vector = prepared.information, prepared.vector
+            return prepared.stage
+        if prepared is not None:
+            self._prepared = {}  # not the block announced: block by block again
         if self._smoother is None:
             if math.isfinite(mean):
                 raise ValueError("this residual's whitener needs its noise weights")
@@ -267,6 +311,8 @@ class ResidualStream:
 
     def set_state(self, state: dict[str, Any]) -> None:
         """Restore :meth:`get_state` output."""
+        self._announced.clear()
+        self._prepared = None
         self.index = int(state["index"])
         self._sum = float(state["sum"])
         self._weights = _array(state["weights"]).reshape(4, -1)

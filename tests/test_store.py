@@ -54,14 +54,15 @@ def test_a_new_store_is_in_wal_mode_at_the_current_schema_version(tmp_path: Path
     connection = sqlite3.connect(path)
     try:
         assert connection.execute("PRAGMA journal_mode").fetchone()[0] == "wal"
-        assert connection.execute("PRAGMA user_version").fetchone()[0] == SCHEMA_VERSION == 2
+        assert connection.execute("PRAGMA user_version").fetchone()[0] == SCHEMA_VERSION == 3
         tables = {row[0] for row in connection.execute(
             "SELECT name FROM sqlite_master WHERE type = 'table'")}
         indexes = {row[0] for row in connection.execute(
             "SELECT name FROM sqlite_master WHERE type = 'index' AND sql IS NOT NULL")}
     finally:
         connection.close()
-    assert tables == {"events", "alarms", "alarm_transitions", "verdicts", "signals", "state"}
+    assert tables == {"events", "alarms", "alarm_transitions", "alarm_comments", "verdicts",
+                      "signals", "state"}
     assert {"events_by_time", "alarms_by_state", "signals_by_time"} <= indexes
 
 
@@ -119,6 +120,67 @@ def test_alarms_and_transitions_round_trip(tmp_path: Path) -> None:
         store.save_alarm(manager.get(2))
         assert store.alarm(2) == manager.get(2)
         assert len(store.alarms()) == 3
+
+
+def test_comments_are_kept_per_alarm_once_each_and_only_for_a_saved_alarm(
+    tmp_path: Path,
+) -> None:
+    manager, _ = alarm_history()
+    with Store(tmp_path / "vessel.db") as store:
+        for alarm in manager.alarms():
+            store.save_alarm(alarm)
+        store.record_comment(2, 6.5, "dpo", "pick-up loose", dedupe_key="c/2/1")
+        assert store.record_comment(2, 6.5, "dpo", "pick-up loose", dedupe_key="c/2/1") is None
+        store.record_comment(1, 7.0, "chief", "checking", action="acknowledge",
+                             wall_time="2026-12-15T09:00:00.000Z")
+        store.record_comment(2, 9.0, "chief", "pick-up tightened")
+        with pytest.raises(StoreError, match="FOREIGN KEY"):
+            store.record_comment(99, 9.0, "dpo", "no such alarm")
+        assert [(c.alarm_id, c.operator, c.text) for c in store.comments(alarm_id=2)] == [
+            (2, "dpo", "pick-up loose"), (2, "chief", "pick-up tightened")]
+        first = store.comments()[1]
+    assert (first.action, first.time, first.wall_time) == (
+        "acknowledge", 7.0, "2026-12-15T09:00:00.000Z")
+    with Store(tmp_path / "vessel.db") as reopened:
+        assert [c.text for c in reopened.comments()] == [
+            "pick-up loose", "checking", "pick-up tightened"]
+
+
+def test_a_store_of_the_second_schema_gains_the_comments_of_its_journal(tmp_path: Path) -> None:
+    from dpfdi.store.sqlite import APPLICATION_ID, MIGRATIONS
+
+    manager, _ = alarm_history()
+    path = tmp_path / "old.db"
+    connection = sqlite3.connect(path)
+    for statement in (*MIGRATIONS[0], *MIGRATIONS[1]):
+        connection.execute(statement)
+    for alarm in manager.alarms():
+        record = alarm.to_dict()
+        connection.execute(f"INSERT INTO alarms ({', '.join(record)}) VALUES "
+                           f"({', '.join('?' * len(record))})", tuple(record.values()))
+    journal = [  # as the second schema's dpfdi wrote them: a comment, an acknowledgment
+        {"action": "comment", "alarm_id": 2, "operator": "dpo", "comment": "pick-up loose"},
+        {"action": "acknowledge", "operator": "chief", "comment": " checking ",
+         "transition": {"alarm_id": 1}},
+        {"action": "acknowledge", "operator": "chief", "comment": "",
+         "transition": {"alarm_id": 3}},
+        {"action": "comment", "alarm_id": 99, "operator": "dpo", "comment": "unknown alarm"},
+    ]
+    for number, data in enumerate(journal):
+        connection.execute("INSERT INTO events (time, kind, source, message, data, wall_time) "
+                           "VALUES (?, 'alarm', 'T1', 'note', ?, ?)",
+                           (float(number), json.dumps(data), f"2026-12-15T09:0{number}:00Z"))
+    connection.execute("PRAGMA user_version = 2")
+    connection.execute(f"PRAGMA application_id = {APPLICATION_ID}")
+    connection.commit()
+    connection.close()
+    with Store(path) as store:
+        comments = [(c.alarm_id, c.time, c.wall_time, c.operator, c.text, c.action)
+                    for c in store.comments()]
+    assert comments == [
+        (2, 0.0, "2026-12-15T09:00:00Z", "dpo", "pick-up loose", "comment"),
+        (1, 1.0, "2026-12-15T09:01:00Z", "chief", "checking", "acknowledge"),
+    ]
 
 
 def test_a_transition_of_an_alarm_never_saved_is_refused(tmp_path: Path) -> None:

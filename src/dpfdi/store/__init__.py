@@ -4,6 +4,7 @@ from __future__ import annotations
 
 from dpfdi.store.sqlite import (
     SCHEMA_VERSION,
+    CommentRecord,
     EventRecord,
     SignalSample,
     Store,
@@ -11,4 +12,7 @@ from dpfdi.store.sqlite import (
     VerdictRecord,
 )
 
-__all__ = ["SCHEMA_VERSION", "EventRecord", "SignalSample", "Store", "StoreError", "VerdictRecord"]
+__all__ = [
+    "SCHEMA_VERSION", "CommentRecord", "EventRecord", "SignalSample", "Store", "StoreError",
+    "VerdictRecord",
+]

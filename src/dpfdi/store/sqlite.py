@@ -24,8 +24,8 @@ from dpfdi.errors import ConfigError, StoreError
 from dpfdi.supervisor.alarms import STANDING_STATES, Alarm, AlarmTransition
 
 __all__ = [
-    "SCHEMA_VERSION", "EventRecord", "SignalSample", "Store", "StoreError", "VerdictRecord",
-    "utc_now",
+    "SCHEMA_VERSION", "CommentRecord", "EventRecord", "SignalSample", "Store", "StoreError",
+    "VerdictRecord", "utc_now",
 ]
 
 #: ``PRAGMA application_id`` of a dpfdi store ("DPFD" in ASCII).
@@ -73,6 +73,24 @@ MIGRATIONS: tuple[tuple[str, ...], ...] = (
         "ALTER TABLE alarm_transitions ADD COLUMN wall_time TEXT",
         "ALTER TABLE alarms ADD COLUMN acknowledged_wall_time TEXT",
     ),
+    (  # the operators' comments on each alarm, those already in the journal included
+        """CREATE TABLE alarm_comments (
+            id INTEGER PRIMARY KEY,
+            alarm_id INTEGER NOT NULL REFERENCES alarms (id) DEFERRABLE INITIALLY DEFERRED,
+            time REAL NOT NULL, wall_time TEXT NOT NULL, operator TEXT NOT NULL,
+            text TEXT NOT NULL, action TEXT NOT NULL, dedupe_key TEXT UNIQUE)""",
+        "CREATE INDEX alarm_comments_by_alarm ON alarm_comments (alarm_id, id)",
+        """INSERT INTO alarm_comments (alarm_id, time, wall_time, operator, text, action)
+            SELECT alarm_id, time, wall_time, operator, text, action FROM (SELECT
+                coalesce(json_extract(data, '$.alarm_id'),
+                         json_extract(data, '$.transition.alarm_id')) AS alarm_id, time,
+                coalesce(wall_time, json_extract(data, '$.wall_time'), '') AS wall_time,
+                coalesce(json_extract(data, '$.operator'), '') AS operator,
+                trim(coalesce(json_extract(data, '$.comment'), '')) AS text,
+                coalesce(json_extract(data, '$.action'), 'comment') AS action, id
+                FROM events WHERE kind = 'alarm')
+            WHERE text != '' AND alarm_id IN (SELECT id FROM alarms) ORDER BY id""",
+    ),
 )
 
 #: Schema version this dpfdi writes and reads.
@@ -112,6 +130,24 @@ class VerdictRecord:
     faulty_device: str | None
     fault_type: str | None
     data: dict[str, Any]
+    dedupe_key: str | None
+
+    def to_dict(self) -> dict[str, Any]:
+        """JSON-ready dictionary."""
+        return asdict(self)
+
+
+@dataclass(frozen=True)
+class CommentRecord:
+    """An operator's comment on an alarm (``action``: comment, or the action it came with)."""
+
+    id: int
+    alarm_id: int
+    time: float
+    wall_time: str
+    operator: str
+    text: str
+    action: str
     dedupe_key: str | None
 
     def to_dict(self) -> dict[str, Any]:
@@ -285,6 +321,23 @@ class Store:
         """Alarm transitions (of one alarm, or of all), by time then id."""
         rows = self._select("alarm_transitions", [("alarm_id = ?", alarm_id)], "time, id", None)
         return [AlarmTransition.from_dict(dict(row)) for row in rows]
+
+    def record_comment(
+        self, alarm_id: int, time: float, operator: str, text: str, *, action: str = "comment",
+        wall_time: str | None = None, dedupe_key: str | None = None,
+    ) -> int | None:
+        """Keep a comment on an alarm; its id, or ``None`` if ``dedupe_key`` was already written.
+
+        ``time`` is the stream's; ``wall_time`` the UTC wall clock (ISO 8601), now if not given.
+        """
+        return self._insert_once("alarm_comments", {
+            "alarm_id": alarm_id, "time": time, "wall_time": wall_time or utc_now(),
+            "operator": operator, "text": text, "action": action, "dedupe_key": dedupe_key})
+
+    def comments(self, alarm_id: int | None = None) -> list[CommentRecord]:
+        """Comments on alarms (on one, or on all), in the order they were made."""
+        rows = self._select("alarm_comments", [("alarm_id = ?", alarm_id)], "id", None)
+        return [CommentRecord(**dict(row)) for row in rows]
 
     def record_verdict(
         self, time: float, source: str, status: str, *, faulty_group: str | None = None,

@@ -26,27 +26,22 @@ from dpfdi.enums import EvidenceKind, member
 from dpfdi.identify.model import IdentifiedModel
 from dpfdi.redundancy.residuals import twin_spread
 from dpfdi.redundancy.system import System
-from dpfdi.rules.attribution import Attribution, AttributionSettings, attribute
 from dpfdi.rules.decision import Decision
 from dpfdi.rules.isolate import groups_disagree
 from dpfdi.rules.sequential import RESIDUAL_TESTS
 from dpfdi.rules.twin_sets import (
     attributed_matrix,
-    attribution_block,
-    references,
     sets_with_disagreeing_twins,
     twin_sets,
 )
 from dpfdi.supervisor.lookahead import FrameInputs, Lookahead, frame_inputs
+from dpfdi.supervisor.set_blocks import TwinSetBlocks
 from dpfdi.supervisor.streams import ResidualStream
 
 __all__ = ["Evidence", "Monitor"]
 
 #: Samples evaluated together by the group functions.
 FRAME = 10
-
-#: Attribution blocks kept: the fit's history, the horizon and a margin.
-_KEPT_BLOCKS = AttributionSettings().history + 600
 
 
 @dataclass(frozen=True)
@@ -108,6 +103,8 @@ class Monitor:
         self.freeze = {d: FreezeTest(self._repeats(d, run_length)) for d in self.devices}
         self.ranges = {d: RangeCheck(*span) for d, span in (ranges or {}).items()
                        if d in self.devices}
+        #: Each instrument with its range check (None without one) and freeze test.
+        self._device_tests = [(d, self.ranges.get(d), self.freeze[d]) for d in self.devices]
         self.frozen: dict[str, float] = {}
         self.out_of_range: dict[str, float] = {}
         self.first_pair_time: float | None = None
@@ -121,17 +118,8 @@ class Monitor:
         self._twin_steps: list[tuple[str, int, int, float, ResidualStream]] = []
         self._run_length = run_length
         self._paused: set[tuple[int, int]] = set()
-        self.block = attribution_block(model.sample_rate)
-        self._references = references(system, self.sets) if self.sets else {}
-        #: Per twin set: block means of each twin group minus the other function, from
-        #: global block ``_block_base`` on; the running block; the first alarm and onset.
-        self._blocks: dict[int, tuple[list[float], list[float]]] = {
-            s: ([], []) for s, _ in self.sets or []
-        }
-        self._running: dict[int, list[float]] = {s: [0.0, 0.0, 0.0] for s, _ in self.sets or []}
-        self._block_base = 0
-        self.since: dict[int, tuple[int, int]] = {}
-        self._cache: dict[int, tuple[tuple[int, int, int], Attribution]] = {}
+        #: The twin sets' block means, first alarms and attributions.
+        self.set_blocks = TwinSetBlocks(system, self.sets, model.sample_rate)
         self._lookahead: Lookahead | None = None
 
     def _twin_whitener(self, a: str, b: str) -> Any:
@@ -149,7 +137,8 @@ class Monitor:
         attribution: :func:`~dpfdi.rules.attribution.attributed_matrix`)."""
         size = len(self.system.groups)
         if self.sets is not None:
-            return attributed_matrix(size, self.sets, set(self.since), self.attributions())
+            return attributed_matrix(size, self.sets, set(self.set_blocks.since),
+                                     self.set_blocks.attributions())
         m = np.ones((size, size), dtype=np.int8)
         for (i, j), stream in self.pairs.items():
             if stream.alarm is not None:
@@ -210,25 +199,6 @@ class Monitor:
         """Devices whose freeze test alarmed."""
         return set(self.frozen)
 
-    def attributions(self) -> dict[int, Attribution]:
-        """Each parted twin set's attribution with the blocks known now (by first group)."""
-        out = {}
-        settings = AttributionSettings()
-        for s, (_, change) in self.since.items():
-            first, second = self._blocks[s]
-            onset = change // self.block - self._block_base
-            key = (len(first), onset, self._block_base)
-            cached = self._cache.get(s)
-            if cached is not None and cached[0] == key:
-                out[s] = cached[1]
-                continue
-            if onset < 0 or len(first) <= onset:
-                continue
-            verdict = attribute(np.array(first), np.array(second), onset, settings)[-1]
-            self._cache[s] = (key, verdict)
-            out[s] = verdict
-        return out
-
     def several_faults(self) -> Decision | None:
         """An ambiguous decision when devices of both functions disagree with their twins
         under an unmeasured load (the load never parts twins: two faults), else None."""
@@ -241,39 +211,6 @@ class Monitor:
         return Decision("ambiguous", None, None, moved,
                         f"devices of both functions disagree with their twins "
                         f"({', '.join(moved)}): more than one sensor is at fault")
-
-    def _parted(self, devices: set[str], groups: set[int], alarm: int, change: int) -> None:
-        """Record a twin set's first alarm (by sample index) and its onset."""
-        for first, second in self.sets or []:
-            members = set(self.system.groups[first].devices) | set(
-                self.system.groups[second].devices)
-            if members & devices or {first, second} & groups:
-                self.since[first] = min(self.since.get(first, (alarm, change)), (alarm, change))
-
-    def _accumulate(self, values: np.ndarray, ok: list[np.ndarray], start: int) -> None:
-        """Add a frame's group values (global sample index ``start`` on) to the blocks."""
-        for s, (a, b) in self._references.items():
-            second = next(t for f, t in self.sets or [] if f == s)
-            reference = (values[a] + values[b]) / 2.0
-            u, v = values[s] - reference, values[second] - reference
-            good = ok[s] & ok[second] & ok[a] & ok[b]
-            running = self._running[s]
-            firsts, seconds = self._blocks[s]
-            for k in range(len(u)):
-                if good[k]:
-                    running[0] += u[k]
-                    running[1] += v[k]
-                    running[2] += 1.0
-                if (start + k + 1) % self.block == 0:
-                    complete = running[2] == self.block
-                    firsts.append(running[0] / self.block if complete else math.nan)
-                    seconds.append(running[1] / self.block if complete else math.nan)
-                    running[:] = [0.0, 0.0, 0.0]
-            excess = len(firsts) - _KEPT_BLOCKS
-            if excess > 0:
-                del firsts[:excess], seconds[:excess]
-                if s == next(iter(self._references)):
-                    self._block_base += excess
 
     # -- data ------------------------------------------------------------------------------
     def expect(self, times: Sequence[float], readings: Sequence[Mapping[str, float]]) -> None:
@@ -290,20 +227,20 @@ class Monitor:
             self._lookahead = None  # not the announced sample: frame by frame again
         found: list[Evidence] = []
         values = []
-        for device in self.devices:
+        for device, check, freeze in self._device_tests:
             value = float(reading.get(device, math.nan))
-            check = self.ranges.get(device)
-            if check is not None and math.isfinite(value) and check.update(value):
+            if not math.isfinite(value):
+                pass  # no reading: neither test sees it
+            elif check is not None and check.update(value):
                 if device not in self.out_of_range:
                     self.out_of_range[device] = time
                     found.append(Evidence("range", device, time, "range", time))
                 value = math.nan
-            if math.isfinite(value) and self.freeze[device].update(value):
-                if device not in self.frozen:
-                    self.frozen[device] = time
-                    self._parted({device}, set(), self.count, self.count)
-                    since = time - self.freeze[device].repeats / self.model.sample_rate
-                    found.append(Evidence("frozen", device, time, "freeze", since))
+            elif freeze.update(value) and device not in self.frozen:
+                self.frozen[device] = time
+                self.set_blocks.parted({device}, set(), self.count, self.count)
+                since = time - freeze.repeats / self.model.sample_rate
+                found.append(Evidence("frozen", device, time, "freeze", since))
             values.append(value)
         index = self.count
         for key, first, second, spread, stream in self._twin_plan():
@@ -311,7 +248,7 @@ class Monitor:
             ok = math.isfinite(x) and math.isfinite(y)
             alarm = stream.push_one((x - y) / spread if ok else 0.0, ok)
             if alarm is not None:
-                self._parted(set(key.split("|")), set(), alarm.index, alarm.change_index)
+                self.set_blocks.parted(set(key.split("|")), set(), alarm.index, alarm.change_index)
                 found.append(self._evidence("twins", key, alarm, time, index))
         self._buffer.append((time, tuple(values)))
         self.count += 1
@@ -356,7 +293,7 @@ class Monitor:
             for stream in self.pairs.values():
                 stream.push(np.zeros(FRAME), invalid)
             size = len(self.system.groups)
-            self._accumulate(np.zeros((size, FRAME)), [invalid] * size, first)
+            self.set_blocks.accumulate(np.zeros((size, FRAME)), [invalid] * size, first)
             return []
         tested = [pair for pair in self.pairs if pair not in self._paused]
         inputs = self._announced_frame(first)
@@ -377,9 +314,9 @@ class Monitor:
                 change_offset = alarm.change_index - before
                 change = time + (change_offset - (alarm.index - before)) / self.model.sample_rate
                 found.append(Evidence("pair", f"{names[i]}|{names[j]}", time, alarm.test, change))
-                self._parted(set(), {i, j}, alarm.index, alarm.change_index)
+                self.set_blocks.parted(set(), {i, j}, alarm.index, alarm.change_index)
         if self.sets is not None:
-            self._accumulate(inputs.values, inputs.group_ok, first)
+            self.set_blocks.accumulate(inputs.values, inputs.group_ok, first)
         return found
 
     def _announced_frame(self, first: int) -> FrameInputs | None:
@@ -414,13 +351,7 @@ class Monitor:
             "first_pair_time": self.first_pair_time,
             "device_since": self.device_since,
             "paused": [list(pair) for pair in sorted(self._paused)],
-            "attribution": {
-                "base": self._block_base,
-                "blocks": {str(k): [[v if math.isfinite(v) else None for v in series]
-                                    for series in pair] for k, pair in self._blocks.items()},
-                "running": {str(k): v for k, v in self._running.items()},
-                "since": {str(k): list(v) for k, v in self.since.items()},
-            },
+            "attribution": self.set_blocks.get_state(),
         }
 
     def set_state(self, state: dict[str, Any]) -> None:
@@ -445,11 +376,4 @@ class Monitor:
         self._paused = {(int(i), int(j)) for i, j in state.get("paused", [])}
         attribution = state.get("attribution")
         if attribution is not None:
-            self._block_base = int(attribution["base"])
-            for key, pair in attribution["blocks"].items():
-                self._blocks[int(key)] = tuple(  # type: ignore[assignment]
-                    [math.nan if v is None else float(v) for v in series] for series in pair)
-            self._running = {int(k): [float(x) for x in v]
-                             for k, v in attribution["running"].items()}
-            self.since = {int(k): (int(v[0]), int(v[1])) for k, v in attribution["since"].items()}
-            self._cache.clear()
+            self.set_blocks.set_state(attribution)

@@ -65,6 +65,7 @@ class DriftGlr(SequentialTest):
         #: ``x`` gives ``N'_l = l·x + N_(l-1)``, so an update costs no sum over the window.
         self._numerators = np.zeros(self.window)
         self._steps = np.arange(1.0, self.window + 1.0)
+        self._longest = int(self._lengths[-1])
         self._statistic = 0.0
         self.rate = 0.0
         self.length = 0
@@ -95,17 +96,17 @@ class DriftGlr(SequentialTest):
             self._statistic = 0.0
             return False
         # For a start m samples back, the weights of e_T, e_(T-1), ... are m, m-1, ..., 1.
-        if count >= self._lengths[-1]:
+        if count >= self._longest:
             numerator = numerators[self._positions]
             ratio = numerator * numerator / self._twice
         else:
             usable = int(np.searchsorted(self._lengths, count, side="right"))
             numerator = numerators[self._positions[:usable]]
             ratio = numerator * numerator / self._twice[:usable]
-        best = int(np.argmax(ratio))
-        self._statistic = float(ratio[best])
-        self.rate = float(numerator[best] / self._denominators[best])
-        self.length = int(self._lengths[best])
+        best = int(ratio.argmax())  # the methods: np.argmax's wrapper costs as much
+        self._statistic = ratio.item(best)
+        self.rate = numerator.item(best) / self._denominators.item(best)
+        self.length = self._lengths.item(best)
         return self._statistic >= self._threshold
 
     def _recount(self) -> None:

@@ -55,6 +55,8 @@ class ResidualStream:
         self.whitener = whitener
         self.tests = residual_tests(whitener, run_length)
         self._thresholds = {name: test.threshold for name, test in self.tests.items()}
+        #: The tests in order with their thresholds, as every block runs them.
+        self._plan = [(name, test, self._thresholds[name]) for name, test in self.tests.items()]
         self.index = 0
         self._sum = 0.0
         self._valid = True
@@ -262,12 +264,13 @@ class ResidualStream:
             return None
         end = self.index - 1
         raised = None
-        for name, test in self.tests.items():
+        ratios, since_zero = self.ratios, self._since_zero
+        for name, test, threshold in self._plan:
             alarmed = test.update(innovation)
             statistic = test.statistic
-            self.ratios[name] = statistic / self._thresholds[name]
-            if name in self._since_zero:
-                self._since_zero[name] = 0 if statistic <= 0 else self._since_zero[name] + 1
+            ratios[name] = statistic / threshold
+            if name in since_zero:
+                since_zero[name] = 0 if statistic <= 0 else since_zero[name] + 1
             if alarmed and self.alarm is None and raised is None:
                 raised = ResidualAlarm(end, name, self._change_index(name, end))
         if raised is not None:

@@ -93,10 +93,13 @@ def test_a_late_client_gets_the_condition_acknowledges_and_comments_it_into_the_
         alarm = store.alarm(1)
         notes = [(e.data.get("operator"), e.data.get("comment"))
                  for e in store.events(kind="alarm")]
+        comments = [(c.operator, c.text, c.action) for c in store.comments(1)]
     assert alarm is not None and alarm.acknowledged_by == "dpo"
     assert alarm.state.value == "active-acknowledged"
     assert getattr(commented, "AckedState/Id") and commented.ClientUserId == "dpo"
     assert notes == [("dpo", "speed pick-up replaced"), ("dpo", "spare pick-up fitted")]
+    assert comments == [("dpo", "speed pick-up replaced", "acknowledge"),
+                        ("dpo", "spare pick-up fitted", "comment")]
 
 
 async def _scenario(publisher: Publisher, alarms: AlarmManager) -> dict[str, Any]:

@@ -16,6 +16,7 @@ from typing import TYPE_CHECKING, Annotated, Any, TypeVar
 import typer
 from rich.console import Console
 
+from dpfdi.cli_alarms import register as register_alarms
 from dpfdi.cli_config import config_app
 from dpfdi.cli_hmi import register as register_hmi
 from dpfdi.cli_plot import register as register_plot
@@ -325,6 +326,7 @@ def isolability(
 
 
 register_supervisor(app, _user_errors)
+register_alarms(app, _user_errors)
 register_plot(app, _user_errors)
 register_opcua(app, _user_errors)
 register_hmi(app, _user_errors)

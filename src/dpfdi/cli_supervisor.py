@@ -1,4 +1,4 @@
-"""Command-line commands of the supervisor: run, events, alarms, ack.
+"""Command-line commands of the supervisor: run, events (the alarms: :mod:`dpfdi.cli_alarms`).
 
 Kept apart from :mod:`dpfdi.cli` so each module stays one concept; registered on
 the main application by :func:`register`.
@@ -232,44 +232,6 @@ def register(app: typer.Typer, user_errors: Callable[[Any], Any]) -> None:
 
         suffix, headers, rows = event_rows(records, wide, several)
         print_rows(console, f"Events in {db}{suffix}", headers, rows)
-
-    @app.command("alarms")
-    @user_errors
-    def alarms_command(
-        db: Annotated[Path, typer.Option(help="SQLite store.")],
-        all_alarms: Annotated[bool, typer.Option("--all", help="Include normal ones.")] = False,
-        as_json: Annotated[bool, typer.Option("--json", help="One JSON object per line.")] = False,
-        wide: Annotated[bool, typer.Option(
-            help="Full state names, wall-clock times and every column.")] = False,
-    ) -> None:
-        """List the alarms that need the operator (all of them with --all)."""
-        from dpfdi.store.sqlite import Store
-
-        with Store(_existing(db)) as store:
-            alarms = store.alarms(standing_only=not all_alarms)
-            several = len(store.sources()) > 1
-        if as_json:
-            for alarm in alarms:
-                sys.stdout.write(json.dumps(alarm.to_dict()) + "\n")
-            return
-        from dpfdi.tables import alarm_rows, print_rows
-
-        suffix, headers, rows, notes = alarm_rows(alarms, wide, several)
-        print_rows(console, f"Alarms in {db}{suffix}", headers, rows, notes, below=not wide)
-
-    @app.command("ack")
-    @user_errors
-    def ack_command(
-        alarm_id: Annotated[int, typer.Argument(help="Alarm id (see dpfdi alarms).")],
-        operator: Annotated[str, typer.Option(help="Your name.")],
-        db: Annotated[Path, typer.Option(help="SQLite store.")],
-        comment: Annotated[str, typer.Option(help="Note kept with the acknowledgment.")] = "",
-    ) -> None:
-        """Acknowledge an alarm (after repair, for a sensor fault)."""
-        from dpfdi.application.acknowledge import acknowledge
-
-        message = acknowledge(_existing(db), alarm_id, operator, comment)
-        console.print(message, soft_wrap=True)
 
 
 class _SignalWriter:

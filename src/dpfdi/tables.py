@@ -12,7 +12,7 @@ out when it is the same on every row (a single system); ``wide`` shows full ISO
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
 from typing import Any
 
 from rich.console import Console
@@ -38,7 +38,8 @@ def print_rows(
 ) -> None:
     """A title, the header and the rows in columns, then the notes.
 
-    ``below``: the last column goes on a line of its own under each row, indented.
+    ``below``: the last column goes on a line of its own under each row, indented; the
+    further lines of a last cell (an alarm's comments) always do.
 
     >>> console = Console(width=40, color_system=None)
     >>> print_rows(console, "Alarms", ["id", "message"], [["1", "ia_r: bias +200 A"]])
@@ -57,9 +58,10 @@ def print_rows(
     console.print(Text(title, style="bold"), soft_wrap=True)
     console.print(Text(line(headers).rstrip(), style="bold"), soft_wrap=True)
     for row in rows:
-        console.print(Text(line(row).rstrip()), soft_wrap=True)
-        if below:
-            console.print(Text(f"    {row[-1]}"), soft_wrap=True)
+        last, *further = row[-1].split("\n")
+        console.print(Text(line([*row[:-1], last]).rstrip()), soft_wrap=True)
+        for text in [last, *further] if below else further:
+            console.print(Text(f"    {text}"), soft_wrap=True)
     for note in notes:
         console.print(Text(note, style="dim"), soft_wrap=True)
 
@@ -107,9 +109,13 @@ def event_rows(
 
 
 def alarm_rows(
-    alarms: Sequence[Any], wide: bool, several: bool | None = None
+    alarms: Sequence[Any], wide: bool, several: bool | None = None,
+    comments: Mapping[int, Sequence[Any]] | None = None,
 ) -> tuple[str, list[str], list[list[str]], list[str]]:
-    """Title suffix, headers, rows and the legend of the short state names."""
+    """Title suffix, headers, rows and the legend of the short state names.
+
+    ``comments``: each alarm's comments (by alarm id), a line each under its message.
+    """
     headers = ["id", "priority", "state", "source", "sensor", "raised [s]", "acknowledged",
                "message"]
     rows = []
@@ -121,8 +127,10 @@ def alarm_rows(
             if wide and a.acknowledged_at is not None:
                 acknowledged += f" (t = {a.acknowledged_at:.1f} s)"
         raised = "" if a.raised_at is None else f"{a.raised_at:.1f}"
+        remarks = [f"comment {_clock(c.wall_time, wide)} {c.operator}: {c.text}"
+                 for c in (comments or {}).get(a.id, ())]
         rows.append([str(a.id), a.priority.value, state, a.source, a.sensor or "", raised,
-                     acknowledged, a.message])
+                     acknowledged, "\n".join([a.message, *remarks])])
     headers, rows = _fold_source(headers, rows, wide, several)
     legend = []
     if not wide:
@@ -130,5 +138,6 @@ def alarm_rows(
         legend = [f"{short} = {full}" for full, short in SHORT_STATES.items()
                   if full in used and short != full]
     notes = [f"states: {', '.join(legend)}"] if legend else []
-    suffix = "" if wide else _dates([a.acknowledged_wall_time for a in alarms])
+    stamps = [c.wall_time for a in alarms for c in (comments or {}).get(a.id, ())]
+    suffix = "" if wide else _dates([*(a.acknowledged_wall_time for a in alarms), *stamps])
     return suffix, headers, rows, notes

@@ -11,22 +11,29 @@ the store. Several alarms are acted on together or not at all.
 A shelf lasts ``duration`` seconds of the supervisor's clock (the stream's time, the wall
 clock for a live source at real time); the supervisor returns expired shelves at each
 commit (:func:`expire_shelves`). With no supervisor running, the stream's clock has
-stopped, and :func:`expire_idle_shelves` ends shelves by the wall clock instead.
+stopped, and :func:`expire_idle_shelves` ends shelves by the wall clock instead. A shelf
+lasts at most :data:`LONGEST_SHELF`: a shelved alarm must come back within a watch.
+
+A comment — on its own (:func:`record_comment`) or with an action — is kept in the
+store's comments of the alarm and in the journal.
 """
 
 from __future__ import annotations
 
 import dataclasses
+import math
+import os
 import time as clock
 from collections.abc import Sequence
 from typing import Any
 
-from dpfdi.store.sqlite import Store, utc_now
+from dpfdi.store.sqlite import CommentRecord, Store, utc_now
 from dpfdi.supervisor.alarms import AlarmError, AlarmManager, AlarmState, AlarmTransition
 
 __all__ = [
-    "ACTIONS", "COMMANDS_KEY", "IDLE_SHELVES_KEY", "apply_command", "expire_idle_shelves",
-    "expire_shelves", "record_action", "store_time",
+    "ACTIONS", "COMMANDS_KEY", "IDLE_SHELVES_KEY", "LONGEST_SHELF", "apply_command",
+    "expire_idle_shelves", "expire_shelves", "record_action", "record_comment", "store_time",
+    "supervisor_running",
 ]
 
 #: The store's queue of operator commands (read by :mod:`dpfdi.application.runner`).
@@ -37,6 +44,12 @@ CHECKPOINT_KEY = "supervisor"
 
 #: Wall-clock ends of shelves made while no supervisor runs: ``{alarm id: epoch seconds}``.
 IDLE_SHELVES_KEY = "idle-shelves"
+
+#: Key of the running supervisor's process id (written by :mod:`dpfdi.application.runner`).
+RUNNER_KEY = "runner"
+
+#: The longest shelf [s]: a shelved alarm must come back within a watch.
+LONGEST_SHELF = 12 * 3600.0
 
 #: Operator actions and what each needs: (a shelf duration, the engineer role).
 ACTIONS: dict[str, tuple[bool, bool]] = {
@@ -57,9 +70,9 @@ def _apply(
         return manager.acknowledge(alarm_id, operator=operator, time=time, comment=comment,
                                    wall_time=wall_time)
     if action == "shelve":
-        if duration is None or not duration > 0:
-            raise AlarmError(f"alarm {alarm_id}: a shelf needs a positive duration in seconds, "
-                             f"got {duration!r}")
+        if duration is None or not (math.isfinite(duration) and 0 < duration <= LONGEST_SHELF):
+            raise AlarmError(f"alarm {alarm_id}: a shelf lasts more than 0 and at most "
+                             f"{LONGEST_SHELF:g} s, got {duration!r}")
         return manager.shelve(alarm_id, operator=operator, time=time, until=time + duration)
     if action == "unshelve":
         return manager.unshelve(alarm_id, operator=operator, time=time)
@@ -127,6 +140,9 @@ def record_action(
             key = f"{action}/{alarm_id}/{len(store.transitions(alarm_id))}"
             for transition in changed:
                 store.record_transition(transition, dedupe_key=key)
+            if comment.strip():
+                store.record_comment(alarm_id, now, operator, comment.strip(), action=action,
+                                     wall_time=wall, dedupe_key=key)
             store.append_event(
                 now, "alarm", alarm.source, f"{operator} {_past(action)} alarm {alarm_id}",
                 sensor=alarm.sensor, dedupe_key=key, wall_time=wall,
@@ -137,6 +153,49 @@ def record_action(
         store.save_state(COMMANDS_KEY, queue)
         store.save_state(IDLE_SHELVES_KEY, idle)
     return transitions
+
+
+def record_comment(
+    store: Store, alarm_id: int, operator: str, text: str, *, time: float | None = None,
+) -> CommentRecord:
+    """Keep an operator's comment on alarm ``alarm_id``, with a journal event.
+
+    ``time``: the stream's, the store's clock (:func:`store_time`) if not given. Raises
+    :class:`AlarmError` (nothing written) for an unknown alarm, an empty comment or name.
+    """
+    name, note = operator.strip(), text.strip()
+    if not name:
+        raise AlarmError("a comment needs the operator's name; got an empty name")
+    if not note:
+        raise AlarmError(f"alarm {alarm_id}: the comment is empty")
+    wall = utc_now()
+    with store.transaction():
+        alarm = store.alarm(alarm_id)
+        if alarm is None:
+            known = ", ".join(str(a.id) for a in store.alarms()) or "none"
+            raise AlarmError(f"no alarm {alarm_id} (alarms: {known})")
+        now = store_time(store) if time is None else time
+        key = f"comment/{alarm_id}/{len(store.comments(alarm_id))}"
+        store.record_comment(alarm_id, now, name, note, wall_time=wall, dedupe_key=key)
+        store.append_event(now, "alarm", alarm.source, f"{name} commented alarm {alarm_id}: {note}",
+                           sensor=alarm.sensor, dedupe_key=key, wall_time=wall,
+                           data={"action": "comment", "alarm_id": alarm_id, "operator": name,
+                                 "comment": note, "wall_time": wall})
+        return store.comments(alarm_id)[-1]
+
+
+def supervisor_running(store: Store) -> bool:
+    """Whether a supervisor of another process runs on the store (its process is alive)."""
+    pid = (store.load_state(RUNNER_KEY) or {}).get("pid")
+    if not isinstance(pid, int) or pid == os.getpid():
+        return False
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    except PermissionError:
+        return True
+    return True
 
 
 def expire_idle_shelves(store: Store, wall_now: float | None = None) -> list[AlarmTransition]:

@@ -267,21 +267,11 @@ class LiveLoop:
         return self.store.alarm(alarm_id)
 
     def comment(self, alarm_id: int, operator: str, text: str) -> Any:
-        """Record an OPC UA client's comment on an alarm (an event in the journal)."""
-        from dpfdi.application.commands import store_time
-        from dpfdi.supervisor.alarms import AlarmError
+        """Record an OPC UA client's comment in the alarm's record, as ``dpfdi comment``."""
+        from dpfdi.application.commands import record_comment
 
-        alarm = self.store.alarm(alarm_id)
-        if alarm is None:
-            raise AlarmError(f"no alarm {alarm_id}")
-        last = self.supervisor.last_time
-        with self.store.transaction():
-            self.store.append_event(
-                last if last is not None else store_time(self.store), "alarm", alarm.source,
-                f"{operator} commented alarm {alarm_id}: {text}", sensor=alarm.sensor,
-                data={"action": "comment", "alarm_id": alarm_id, "operator": operator,
-                      "comment": text})
-        return alarm
+        record_comment(self.store, alarm_id, operator, text, time=self.supervisor.last_time)
+        return self.store.alarm(alarm_id)
 
 
 def run_live(

@@ -1,0 +1,122 @@
+"""The alarm list's commands through the command line: comments, shelves and their record."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import pytest
+from typer.testing import CliRunner
+
+from dpfdi.cli import app
+from dpfdi.store import Store
+from dpfdi.supervisor import AlarmManager, Priority
+
+runner = CliRunner()
+
+
+@pytest.fixture
+def db(tmp_path: Path) -> Path:
+    """A store whose alarm 1 (T2.n) stands unacknowledged and alarm 2 (T1.ia) is normal."""
+    alarms = AlarmManager()
+    alarms.activate("T2/n/sensor-fault", time=812.3, source="T2", sensor="n",
+                    kind="sensor-fault", priority=Priority.HIGH, message="n: bias 0.049")
+    alarms.activate("T1/ia/range", time=813.0, source="T1", sensor="ia", kind="range",
+                    priority=Priority.LOW, message="ia out of range")
+    alarms.acknowledge(2, operator="dpo", time=814.0)
+    alarms.clear("T1/ia/range", time=815.0, reason="back in range")
+    path = tmp_path / "vessel.db"
+    with Store(path) as store:
+        for alarm in alarms.alarms():
+            store.save_alarm(alarm)
+    return path
+
+
+def invoke(*args: str | Path) -> tuple[int, str]:
+    result = runner.invoke(app, [str(a) for a in args])
+    return result.exit_code, result.output
+
+
+def listed(db: Path) -> dict[int, dict[str, object]]:
+    code, output = invoke("alarms", "--db", db, "--all", "--json")
+    assert code == 0, output
+    return {record["id"]: record for record in map(json.loads, output.splitlines())}
+
+
+def test_comments_and_an_acknowledgment_note_are_shown_with_their_alarm(db: Path) -> None:
+    code, output = invoke("comment", "1", "--text", "pick-up loose", "--operator", "dpo",
+                          "--db", db)
+    assert code == 0 and "alarm 1: comment by dpo at" in output
+    assert invoke("ack", "1", "--operator", "chief", "--comment", "pick-up replaced",
+                  "--db", db)[0] == 0
+    comments = listed(db)[1]["comments"]
+    assert [(c["operator"], c["text"], c["action"]) for c in comments] == [  # type: ignore[union-attr]
+        ("dpo", "pick-up loose", "comment"), ("chief", "pick-up replaced", "acknowledge")]
+    assert listed(db)[2]["comments"] == []
+    code, table = invoke("alarms", "--db", db)
+    assert code == 0
+    lines = table.splitlines()
+    message = next(k for k, line in enumerate(lines) if "n: bias 0.049" in line)
+    assert "dpo: pick-up loose" in lines[message + 1]
+    assert "chief: pick-up replaced" in lines[message + 2]
+    wide = invoke("alarms", "--db", db, "--wide")[1]
+    assert "dpo: pick-up loose" in wide and "Z dpo: pick-up loose" in wide
+    with Store(db) as store:
+        journal = [e.message for e in store.events(kind="alarm")]
+    assert journal == ["dpo commented alarm 1: pick-up loose", "chief acknowledged alarm 1"]
+
+
+def test_a_bad_comment_is_one_line_and_exit_2(db: Path) -> None:
+    for args, problem in ((["7", "--text", "x"], "no alarm 7 (alarms: 1, 2)"),
+                          (["1", "--text", "  "], "the comment is empty")):
+        code, output = invoke("comment", *args, "--operator", "dpo", "--db", db)
+        assert code == 2 and problem in output and "Traceback" not in output
+        assert len(output.strip().splitlines()) == 1
+    with Store(db) as store:
+        assert store.comments() == []
+
+
+def test_shelve_hides_the_alarm_in_the_record_and_unshelve_brings_it_back(db: Path) -> None:
+    code, output = invoke("shelve", "1", "--minutes", "30", "--operator", "chief",
+                          "--comment", "pick-up being replaced", "--db", db)
+    assert code == 0 and "until t = 2615.0 s" in output
+    shelved = listed(db)[1]
+    # the store's clock is its last change, at 815 s
+    assert (shelved["state"], shelved["shelved_until"]) == ("shelved", 815.0 + 1800.0)
+    assert [a for a in listed(db).values() if a["state"] == "shelved"] == [shelved]
+    assert "shelved" not in invoke("alarms", "--db", db)[1]  # not standing: not listed
+    with Store(db) as store:
+        queued = store.load_state("commands")
+        shelf = store.transitions(1)[-1]
+        (note,) = store.comments(1)
+    assert [(c["action"], c["duration"]) for c in queued] == [("shelve", 1800.0)]
+    assert (shelf.to_state.value, shelf.operator) == ("shelved", "chief")
+    assert shelf.reason == "shelved until 2615 s: pick-up being replaced"
+    assert (note.action, note.text) == ("shelve", "pick-up being replaced")
+    code, output = invoke("unshelve", "1", "--operator", "chief", "--db", db)
+    assert code == 0 and "active-unacknowledged" in output
+    assert listed(db)[1]["state"] == "active-unacknowledged"
+
+
+def test_a_shelf_refused_is_one_line_exit_2_and_nothing_written(db: Path) -> None:
+    cases = ((["1", "--minutes", "0"], "--minutes 0: expected more than 0 and at most 720"),
+             (["1", "--minutes", "721"], "at most 720"),
+             (["9", "--minutes", "5"], "no alarm 9"))
+    for args, problem in cases:
+        code, output = invoke("shelve", *args, "--operator", "chief", "--db", db)
+        assert code == 2 and problem in output and "Traceback" not in output
+    code, output = invoke("unshelve", "1", "--operator", "chief", "--db", db)
+    assert code == 2 and "is not shelved" in output
+    with Store(db) as store:
+        assert store.load_state("commands") is None and store.alarm(1).state.value == (  # type: ignore[union-attr]
+            "active-unacknowledged")
+
+
+def test_a_shelf_made_with_no_supervisor_running_ends_by_the_wall_clock(db: Path) -> None:
+    assert invoke("shelve", "1", "--minutes", "1", "--operator", "chief", "--db", db)[0] == 0
+    with Store(db) as store:
+        idle = store.load_state("idle-shelves")
+        store.save_state("idle-shelves", {"1": idle["1"] - 61.0})  # a minute and more ago
+    assert listed(db)[1]["state"] == "active-unacknowledged"
+    with Store(db) as store:
+        assert store.transitions(1)[-1].reason == "shelf expired at 875 s"

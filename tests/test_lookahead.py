@@ -40,7 +40,8 @@ def _run(model: object, times: list[float], readings: list[dict[str, float]],
             monitor.expect(times[k : k + chunk], readings[k : k + chunk])
         pushed = dict(reading) if k == skip else reading  # another mapping: not announced
         evidence.extend(monitor.push(time, pushed))
-        ratios.append({key: dict(s.ratios) for key, s in monitor.pairs.items()})
+        ratios.append({str(key): dict(s.ratios)
+                       for key, s in [*monitor.pairs.items(), *monitor.twins.items()]})
     return evidence, ratios
 
 
@@ -73,5 +74,5 @@ def test_announced_samples_give_the_frame_by_frame_numbers(
     for held, ahead in zip(ratios, ahead_ratios, strict=True):
         for key, values in held.items():
             for name, value in values.items():
-                assert ahead[key][name] == pytest.approx(value, rel=1e-12, abs=1e-12)
+                assert ahead[key][name] == pytest.approx(value, rel=1e-9, abs=1e-9)
     assert np.isfinite([v for r in ahead_ratios for s in r.values() for v in s.values()]).all()

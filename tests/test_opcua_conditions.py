@@ -8,6 +8,7 @@ acknowledgments and comments are recorded in a real store by the live loop of
 from __future__ import annotations
 
 import asyncio
+import math
 import time
 from collections.abc import Callable
 from pathlib import Path
@@ -156,6 +157,122 @@ async def _scenario(publisher: Publisher, alarms: AlarmManager) -> dict[str, Any
             "active_after": await client.get_node("ns=2;s=Alarm.1.ActiveState.Id").read_value(),
             "message": await client.get_node("ns=2;s=Alarm.1.Message").read_value(),
         }
+    finally:
+        await client.disconnect()
+        await publisher.stop()
+
+
+def test_a_client_shelves_and_unshelves_an_alarm_and_a_shelf_ends_by_the_clock(
+    tmp_path: Path,
+) -> None:
+    db = tmp_path / "live.db"
+    alarms = _standing_sensor_fault(db)
+    fleet = Fleet.from_config(default_config(), {}, ["T1", "T2"])
+    fleet.alarms.set_state(alarms.get_state())
+    with Store(db) as store:
+        live = LiveLoop(fleet, store, endpoint="opc.tcp://plc:4840", period=0.1, staleness=0.5,
+                        instruments=["T1.n", "T2.n"])
+        live.publisher = Publisher(
+            "opc.tcp://127.0.0.1:0", {"T1": ("shaft_speed",), "T2": ("shaft_speed",)},
+            ["ia", "n"], live.acknowledge, comment=live.comment, shelve=live.shelve,
+            unshelve=live.unshelve, unencrypted=True, users={"chief": "engine-secret"})
+        seen = asyncio.run(_shelving(live))
+        transitions = [(t.to_state.value, t.operator, t.reason) for t in store.transitions(1)]
+        after = store.alarm(1)
+    unshelved_state = ua.NodeId(ua.ObjectIds.ShelvedStateMachineType_Unshelved)
+    timed_state = ua.NodeId(ua.ObjectIds.ShelvedStateMachineType_TimedShelved)
+    assert seen["before"] == ("Unshelved", unshelved_state)
+    assert seen["shelved"] == ("TimedShelved", timed_state)
+    assert 0 < seen["unshelve_time"] <= 600_000.0 and seen["max_time"] == 12 * 3600 * 1000.0
+    # SuppressedOrShelved, Retain, ShelvingState/CurrentState/Id
+    assert seen["shelved_event"] == (True, True, timed_state)
+    assert (seen["stored"].state.value, seen["stored"].shelved_until) == ("shelved", 5.0 + 600.0)
+    assert seen["refusals"] == ["BadShelvingTimeOutOfRange", "BadConditionAlreadyShelved",
+                                "BadNotSupported", "BadConditionNotShelved"]
+    assert seen["unshelved"] == ("Unshelved", "active-unacknowledged", False)
+    assert seen["reappeared"] == ("Unshelved", True, False, unshelved_state)
+    assert after is not None and after.state.value == "active-unacknowledged"
+    assert transitions == [
+        ("shelved", "chief", "shelved until 605 s"),
+        ("active-unacknowledged", "chief", "unshelved"),
+        ("shelved", "chief", "shelved until 7.2 s"),
+        ("active-unacknowledged", None, "shelf expired at 7.3 s")]
+
+
+async def _shelving(live: LiveLoop) -> dict[str, Any]:
+    """TimedShelve for 10 min, refusals, Unshelve; a shelf of 2 s that the clock ends."""
+    publisher = live.publisher
+    url = await publisher.start()
+    # The supervisor's time t is base + t on the readings' clock, which the wall clock
+    # has passed: UnshelveTime counts down on the wall clock.
+    base = float(math.floor(time.time()) - 10)
+
+    async def feed(*times: float) -> None:
+        for t in times:
+            await live.sample(base + t, {"T1.n": 1.5, "T2.n": 1.5})
+
+    client = Client(url, timeout=30)
+    try:
+        await feed(0.0, 5.0)
+        await live.commit([])
+        client.set_user("chief")
+        client.set_password("engine-secret")
+        await client.connect()
+        events = Events()
+        subscription = await client.create_subscription(50, events)
+        await subscription.subscribe_events(
+            client.nodes.server, client.get_node(ua.ObjectIds.AlarmConditionType))
+        shelving = client.get_node("ns=2;s=Alarm.1.ShelvingState")
+        state = client.get_node("ns=2;s=Alarm.1.ShelvingState.CurrentState")
+        state_id = client.get_node("ns=2;s=Alarm.1.ShelvingState.CurrentState.Id")
+
+        async def shown() -> tuple[str, Any]:
+            return (await state.read_value()).Text, await state_id.read_value()
+
+        before = await shown()
+        refusals = []
+
+        async def refused(method: Any, *arguments: Any) -> None:
+            with pytest.raises(ua.UaStatusCodeError) as error:
+                await shelving.call_method(method, *arguments)
+            refusals.append(type(error.value).__name__)
+
+        timed = ua.NodeId("Alarm.1.ShelvingState.TimedShelve", 2)
+        await refused(timed, ua.Variant(13 * 3600 * 1000.0, ua.VariantType.Double))
+        await shelving.call_method(timed, ua.Variant(600_000.0, ua.VariantType.Double))
+        shelved_event = await until(lambda: next(
+            (e for e in events.received if e.SuppressedOrShelved), None), "the shelved event")
+        shelved = await shown()
+        unshelve_time = await client.get_node(
+            "ns=2;s=Alarm.1.ShelvingState.UnshelveTime").read_value()
+        max_time = await client.get_node("ns=2;s=Alarm.1.MaxTimeShelved").read_value()
+        with Store(live.store.path) as store:
+            stored = store.alarm(1)
+        await feed(5.1)  # the supervisor applies the shelf
+        await refused(ua.NodeId(ua.ObjectIds.ShelvedStateMachineType_TimedShelve),
+                      ua.Variant(60_000.0, ua.VariantType.Double))
+        await refused(ua.NodeId("Alarm.1.ShelvingState.OneShotShelve", 2))
+        await shelving.call_method(ua.NodeId(ua.ObjectIds.ShelvedStateMachineType_Unshelve))
+        await refused(ua.NodeId("Alarm.1.ShelvingState.Unshelve", 2))
+        await feed(5.2)  # the supervisor applies the unshelve
+        unshelved_alarm = live.supervisor.alarms.get(1)
+        unshelved = ((await shown())[0], unshelved_alarm.state.value,
+                     await client.get_node("ns=2;s=Alarm.1.SuppressedOrShelved").read_value())
+        # A shelf of 2 s, recorded at the last sample's time (5.2 s, until 7.2 s) and applied
+        # by the supervisor at its next one (5.3 s, until 7.3 s), ends at the sample of 7.5 s.
+        await shelving.call_method(timed, ua.Variant(2000.0, ua.VariantType.Double))
+        count = len(events.received)
+        await feed(5.3, 6.0, 7.5)
+        back = await until(lambda: next(
+            (e for e in events.received[count:] if not e.SuppressedOrShelved), None),
+            "the condition after the shelf's end")
+        reappeared = ((await shown())[0], back.Retain, back.SuppressedOrShelved,
+                      getattr(back, "ShelvingState/CurrentState/Id"))
+        return {"before": before, "shelved": shelved, "unshelve_time": unshelve_time,
+                "max_time": max_time, "stored": stored, "refusals": refusals,
+                "shelved_event": (shelved_event.SuppressedOrShelved, shelved_event.Retain,
+                                  getattr(shelved_event, "ShelvingState/CurrentState/Id")),
+                "unshelved": unshelved, "reappeared": reappeared}
     finally:
         await client.disconnect()
         await publisher.stop()

@@ -96,11 +96,13 @@ def store_time(store: Store) -> float:
 def record_action(
     store: Store, action: str, alarm_ids: Sequence[int], operator: str, *, comment: str = "",
     duration: float | None = None, role: str | None = None, live: bool = True,
+    time: float | None = None,
 ) -> list[AlarmTransition]:
     """Apply ``action`` to every alarm of ``alarm_ids`` in the store, all or none.
 
     ``live``: a supervisor is running and will expire the shelves; if not, a shelf's
-    wall-clock end is kept for :func:`expire_idle_shelves`. Raises :class:`AlarmError`
+    wall-clock end is kept for :func:`expire_idle_shelves`. ``time``: the supervisor's
+    clock, the store's (:func:`store_time`) if not given. Raises :class:`AlarmError`
     (nothing written) when an alarm is unknown or its state does not allow the action.
     """
     if action not in ACTIONS:
@@ -116,7 +118,7 @@ def record_action(
             known = ", ".join(str(i) for i in alarms) or "none"
             raise AlarmError(f"no alarm {', '.join(map(str, unknown))} (alarms: {known})")
         manager = AlarmManager.from_state(snapshot(store))
-        now = store_time(store)
+        now = store_time(store) if time is None else time
         queue = list(store.load_state(COMMANDS_KEY, []) or [])
         idle = dict(store.load_state(IDLE_SHELVES_KEY, {}) or {})
         for alarm_id in dict.fromkeys(alarm_ids):

@@ -22,16 +22,35 @@ or ``i=9029``) records the comment through ``comment(alarm_id, operator, text)``
 and shows it on the condition; without that callback it is BadNotSupported.
 Enable and Disable are BadNotSupported: taking an alarm out of service is an
 engineer's action at the operator station, not any OPC UA client's.
+
+Shelving: each condition has its ShelvingState, a ShelvedStateMachineType
+(``ns=2;s=Alarm.1.ShelvingState``): CurrentState (Unshelved or TimedShelved, its Id
+the state's NodeId), UnshelveTime (the milliseconds left, refreshed at every
+commit), and the condition's MaxTimeShelved (12 h, as at the operator station).
+TimedShelve(ShelvingTime, ms) on the ShelvingState (``ns=2;s=Alarm.1.ShelvingState.
+TimedShelve`` or the type's ``i=2949``) records the shelf through ``shelve(alarm_id,
+operator, seconds)`` as ``dpfdi shelve`` does, Unshelve (``i=2947``) through
+``unshelve(alarm_id, operator)``; the alarm's shelf ends by the supervisor's clock and
+the condition shows it again. A shelf hides the alarm from every station, so it needs a
+named user: an anonymous session gets BadUserAccessDenied. A shelving time out of
+(0, MaxTimeShelved] is BadShelvingTimeOutOfRange, a shelved alarm BadConditionAlreadyShelved,
+Unshelve of one not shelved BadConditionNotShelved. OneShotShelve (shelved until the
+condition clears, however long that takes) is BadNotSupported, and its method is not
+Executable: the alarm list's shelves all end by a time, so a shelved alarm comes back
+within a watch.
 """
 
 from __future__ import annotations
 
 import contextvars
 import logging
+import math
+import time as clock
 from collections.abc import Callable, Mapping
 from datetime import UTC, datetime
 from typing import Any
 
+from dpfdi.application.commands import LONGEST_SHELF
 from dpfdi.errors import DpfdiError
 from dpfdi.supervisor.alarms import Alarm, AlarmState, Priority
 
@@ -53,6 +72,17 @@ _HIDDEN = (AlarmState.SHELVED, AlarmState.SUPPRESSED, AlarmState.OUT_OF_SERVICE)
 #: The user of the session calling a method (set around each Call request).
 _OPERATOR: contextvars.ContextVar[str | None] = contextvars.ContextVar("operator", default=None)
 
+#: Whether that user is a named one (not an anonymous session).
+_NAMED: contextvars.ContextVar[bool] = contextvars.ContextVar("named", default=False)
+
+#: ShelvedStateMachineType: the methods (on the type, on AlarmConditionType's instance
+#: declaration) and the states Unshelved and TimedShelved (their NodeIds).
+_TIMED_SHELVE, _UNSHELVE, _ONE_SHOT_SHELVE = (2949, 9213), (2947, 9211), (2948, 9212)
+_UNSHELVED, _TIMED_SHELVED = 2930, 2932
+
+#: A callback that records an operator's action on an alarm and returns it as recorded.
+Action = Callable[..., Alarm | None]
+
 
 class Conditions:
     """The alarm conditions of one server.
@@ -63,9 +93,13 @@ class Conditions:
     """
 
     def __init__(self, acknowledge: Callable[[int, str, str], Alarm | None],
-                 comment: Callable[[int, str, str], Alarm | None] | None = None) -> None:
+                 comment: Callable[[int, str, str], Alarm | None] | None = None,
+                 shelve: Callable[[int, str, float], Alarm | None] | None = None,
+                 unshelve: Callable[[int, str], Alarm | None] | None = None) -> None:
         self._acknowledge = acknowledge
         self._comment = comment
+        self._shelve = shelve
+        self._unshelve = unshelve
         self._server: Any = None
         self._folder: Any = None
         self._index = 2
@@ -89,8 +123,13 @@ class Conditions:
                            self._on_acknowledge)
         server.link_method(server.get_node(ua.ObjectIds.ConditionType_AddComment),
                            self._on_add_comment)
-        for method in (ua.ObjectIds.ConditionType_Enable, ua.ObjectIds.ConditionType_Disable):
+        for method in (ua.ObjectIds.ConditionType_Enable, ua.ObjectIds.ConditionType_Disable,
+                       *_ONE_SHOT_SHELVE):
             server.link_method(server.get_node(method), _not_supported)
+        for methods, callback in ((_TIMED_SHELVE, self._on_timed_shelve),
+                                  (_UNSHELVE, self._on_unshelve)):
+            for method in methods:
+                server.link_method(server.get_node(ua.NodeId(method)), callback)
 
     async def publish(self, alarm: Alarm, epoch: float, comment: str = "",
                       operator: str | None = None) -> None:
@@ -103,7 +142,11 @@ class Conditions:
 
         self.base = epoch
         shown = _shown(alarm)
+        shelved = alarm.state is AlarmState.SHELVED
         if self._shown.get(alarm.id) == shown and not comment:
+            if shelved:  # the time left
+                await self._write_state(alarm.id, {
+                    "ShelvingState/UnshelveTime": self._unshelve_time(alarm)})
             return
         self._shown[alarm.id] = shown
         generator = self._generators.get(alarm.id) or await self._add(alarm)
@@ -127,13 +170,22 @@ class Conditions:
                                            else "Unacknowledged"),
             "AckedState/Id": acknowledged,
             "SuppressedOrShelved": alarm.state in _HIDDEN,
+            "ShelvingState/CurrentState": ua.LocalizedText(
+                "TimedShelved" if shelved else "Unshelved"),
+            "ShelvingState/CurrentState/Id": ua.NodeId(_TIMED_SHELVED if shelved else _UNSHELVED),
+            "ShelvingState/UnshelveTime": self._unshelve_time(alarm),
+            "MaxTimeShelved": LONGEST_SHELF * 1000.0,
             "Retain": alarm.state is not AlarmState.NORMAL,
             "Comment": ua.LocalizedText(comment),
             "ClientUserId": operator or alarm.acknowledged_by or "",
             "Quality": ua.StatusCode(ua.StatusCodes.Good),
         }
         for name, value in fields.items():
-            setattr(event, name, value)
+            if name.startswith(("ShelvingState/", "MaxTimeShelved")):
+                # not a field of the type's events, or one typed Duration (a NodeId)
+                event.add_property(name, value, _variant_type(value))
+            else:
+                setattr(event, name, value)
         when = datetime.fromtimestamp(epoch + alarm.updated_at, UTC)
         await generator.trigger(time_attr=when)
         self._event_ids.setdefault(alarm.id, set()).add(bytes(event.EventId.Value))
@@ -147,33 +199,48 @@ class Conditions:
         node = await self._folder.add_object(
             ua.NodeId(f"Alarm.{alarm.id}", self._index), f"{self._index}:Alarm{alarm.id}",
             objecttype=ua.ObjectIds.AlarmConditionType, instantiate_optional=False)
+        shelving = await node.add_object(
+            ua.NodeId(f"Alarm.{alarm.id}.ShelvingState", self._index), "ShelvingState",
+            objecttype=ua.ObjectIds.ShelvedStateMachineType, instantiate_optional=False)
+        await node.add_property(ua.NodeId(f"Alarm.{alarm.id}.MaxTimeShelved", self._index),
+                                "MaxTimeShelved", LONGEST_SHELF * 1000.0,
+                                datatype=ua.NodeId(ua.ObjectIds.Duration))
         for method, callback in (("Acknowledge", self._on_acknowledge),
                                  ("AddComment", self._on_add_comment),
-                                 ("Enable", _not_supported), ("Disable", _not_supported)):
+                                 ("Enable", _not_supported), ("Disable", _not_supported),
+                                 ("ShelvingState.TimedShelve", self._on_timed_shelve),
+                                 ("ShelvingState.Unshelve", self._on_unshelve),
+                                 ("ShelvingState.OneShotShelve", _not_supported)):
             self._server.link_method(self._server.get_node(
                 ua.NodeId(f"Alarm.{alarm.id}.{method}", self._index)), callback)
+        for attribute in (ua.AttributeIds.Executable, ua.AttributeIds.UserExecutable):
+            await self._server.write_attribute_value(
+                ua.NodeId(f"Alarm.{alarm.id}.ShelvingState.OneShotShelve", self._index),
+                ua.DataValue(ua.Variant(False, ua.VariantType.Boolean)), attribute)
         # One generator per condition: ConditionRefresh sends each condition's own last event.
         generator = EventGenerator(self._server.iserver.isession)
         await generator.init(ua.ObjectIds.AlarmConditionType, ua.ObjectIds.Server,
                              add_generates_event=not self._generators)
         generator.event.NodeId = node.nodeid
         self._generators[alarm.id] = generator
-        self._alarm_of[node.nodeid] = alarm.id
+        self._alarm_of[node.nodeid] = self._alarm_of[shelving.nodeid] = alarm.id
         return generator
+
+    def _unshelve_time(self, alarm: Alarm) -> float:
+        """Milliseconds left of the alarm's shelf (0 when it is not shelved)."""
+        if alarm.state is not AlarmState.SHELVED or alarm.shelved_until is None:
+            return 0.0
+        return max(0.0, (self.base + alarm.shelved_until - clock.time()) * 1000.0)
 
     async def _write_state(self, alarm_id: int, fields: Mapping[str, Any]) -> None:
         """Write the condition's variables (``ActiveState/Id``: ``Alarm.1.ActiveState.Id``)."""
         from asyncua import ua
 
-        types = {bool: ua.VariantType.Boolean, str: ua.VariantType.String,
-                 int: ua.VariantType.UInt16, datetime: ua.VariantType.DateTime,
-                 ua.LocalizedText: ua.VariantType.LocalizedText,
-                 ua.StatusCode: ua.VariantType.StatusCode, ua.NodeId: ua.VariantType.NodeId}
         write = self._server.write_attribute_value
         for name, value in fields.items():
             node = ua.NodeId(f"Alarm.{alarm_id}.{name.replace('/', '.')}", self._index)
             variant = value if isinstance(value, ua.Variant) else ua.Variant(
-                value, types[type(value)])
+                value, _variant_type(value))
             try:
                 await write(node, ua.DataValue(variant))
             except Exception:  # a variable the condition does not have (none expected)
@@ -189,6 +256,55 @@ class Conditions:
         if self._comment is None:
             return ua.StatusCode(ua.StatusCodes.BadNotSupported)
         return await self._operate(self._comment, "comment", parent, event_id, comment)
+
+    async def _on_timed_shelve(self, parent: Any, shelving_time: Any) -> Any:
+        from asyncua import ua
+
+        milliseconds = shelving_time.Value if isinstance(shelving_time, ua.Variant) else (
+            shelving_time)
+        try:
+            seconds = float(milliseconds) / 1000.0
+        except (TypeError, ValueError):
+            return ua.StatusCode(ua.StatusCodes.BadTypeMismatch)
+        if not (math.isfinite(seconds) and 0 < seconds <= LONGEST_SHELF):
+            return ua.StatusCode(ua.StatusCodes.BadShelvingTimeOutOfRange)
+        return await self._shelving(self._shelve, parent, AlarmState.SHELVED,
+                                    ua.StatusCodes.BadConditionAlreadyShelved, seconds)
+
+    async def _on_unshelve(self, parent: Any) -> Any:
+        from asyncua import ua
+
+        return await self._shelving(self._unshelve, parent, None,
+                                    ua.StatusCodes.BadConditionNotShelved)
+
+    async def _shelving(self, action: Action | None, parent: Any, refused: AlarmState | None,
+                        problem: int, *arguments: Any) -> Any:
+        """A client's TimedShelve or Unshelve on the ShelvingState ``parent``.
+
+        ``refused``: the state in which the action is ``problem`` (``None``: any other
+        than shelved).
+        """
+        from asyncua import ua
+
+        alarm_id = self._alarm_of.get(parent)
+        if action is None:
+            return ua.StatusCode(ua.StatusCodes.BadNotSupported)
+        if alarm_id is None:
+            return ua.StatusCode(ua.StatusCodes.BadNodeIdInvalid)
+        if not _NAMED.get():
+            return ua.StatusCode(ua.StatusCodes.BadUserAccessDenied)
+        state = self._shown[alarm_id][0]
+        if state is refused or (refused is None and state is not AlarmState.SHELVED):
+            return ua.StatusCode(problem)
+        operator = _OPERATOR.get() or "OPC UA client"
+        try:
+            alarm = action(alarm_id, operator, *arguments)
+        except DpfdiError as error:
+            _log.info("shelving of alarm %s refused: %s", alarm_id, error)
+            return ua.StatusCode(ua.StatusCodes.BadInvalidState)
+        if alarm is not None:
+            await self.publish(alarm, self.base)
+        return []
 
     async def _operate(self, action: Callable[[int, str, str], Alarm | None], name: str,
                        parent: Any, event_id: Any, comment: Any) -> Any:
@@ -223,7 +339,19 @@ async def _not_supported(parent: Any, *arguments: Any) -> Any:
 
 def _shown(alarm: Alarm) -> tuple[Any, ...]:
     """What an event shows of an alarm; a change is a new event."""
-    return (alarm.state, alarm.active, alarm.message, alarm.priority, alarm.acknowledged_by)
+    return (alarm.state, alarm.active, alarm.message, alarm.priority, alarm.acknowledged_by,
+            alarm.shelved_until)
+
+
+def _variant_type(value: Any) -> Any:
+    """The OPC UA type of a condition's field."""
+    from asyncua import ua
+
+    types = {bool: ua.VariantType.Boolean, str: ua.VariantType.String,
+             int: ua.VariantType.UInt16, float: ua.VariantType.Double,
+             datetime: ua.VariantType.DateTime, ua.LocalizedText: ua.VariantType.LocalizedText,
+             ua.StatusCode: ua.VariantType.StatusCode, ua.NodeId: ua.VariantType.NodeId}
+    return types[type(value)]
 
 
 def trace_operators(server: Any) -> None:
@@ -236,12 +364,13 @@ def trace_operators(server: Any) -> None:
         call = session.call
 
         async def traced(parameters: Any) -> Any:
-            user = getattr(session, "user", None)
-            operator = getattr(user, "name", None) or f"anonymous OPC UA session {session.name}"
-            token = _OPERATOR.set(operator)
+            name = getattr(getattr(session, "user", None), "name", None)
+            token = _OPERATOR.set(name or f"anonymous OPC UA session {session.name}")
+            named = _NAMED.set(bool(name))
             try:
                 return await call(parameters)
             finally:
+                _NAMED.reset(named)
                 _OPERATOR.reset(token)
 
         session.call = traced

@@ -26,6 +26,7 @@ from __future__ import annotations
 import asyncio
 import logging
 import math
+import os
 import signal
 import time as clock
 from collections.abc import Callable, Mapping
@@ -33,6 +34,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
+from dpfdi.application.commands import RUNNER_KEY
 from dpfdi.errors import ConfigError
 from dpfdi.opcua.align import Aligner, Reading
 from dpfdi.opcua.link import LinkAlarms
@@ -214,7 +216,8 @@ class LiveLoop:
         if self.publisher is not None:
             await self._publish(self.publisher.sample(stamp, self.members))
             self.latencies.append(clock.time() - stamp)
-        if events or self.commit_soon or time - self.last_commit >= self.checkpoint_period:
+        if (events or self.commit_soon or time - self.last_commit >= self.checkpoint_period
+                or self._shelf_due(time)):
             await self.commit(events)
 
     async def _silence(self) -> None:
@@ -273,6 +276,27 @@ class LiveLoop:
         record_comment(self.store, alarm_id, operator, text, time=self.supervisor.last_time)
         return self.store.alarm(alarm_id)
 
+    def shelve(self, alarm_id: int, operator: str, seconds: float) -> Any:
+        """Record an OPC UA client's TimedShelve as ``dpfdi shelve`` does."""
+        return self._act("shelve", alarm_id, operator, seconds)
+
+    def unshelve(self, alarm_id: int, operator: str) -> Any:
+        """Record an OPC UA client's Unshelve as ``dpfdi unshelve`` does."""
+        return self._act("unshelve", alarm_id, operator, None)
+
+    def _act(self, action: str, alarm_id: int, operator: str, duration: float | None) -> Any:
+        from dpfdi.application.commands import record_action
+
+        record_action(self.store, action, [alarm_id], operator, duration=duration,
+                      time=self.supervisor.last_time)
+        self.commit_soon = True
+        return self.store.alarm(alarm_id)
+
+    def _shelf_due(self, time: float) -> bool:
+        """Whether a shelf of the supervisor's alarm list ends by ``time``."""
+        return any(a.shelved_until is not None and a.shelved_until <= time
+                   for a in self.supervisor.alarms.alarms())
+
 
 def run_live(
     url: str,
@@ -324,6 +348,7 @@ async def _live(
     for number in (signal.SIGTERM, signal.SIGINT):
         loop.add_signal_handler(number, stop.set)
     with Store(db) as store:
+        store.save_state(RUNNER_KEY, {"pid": os.getpid()})  # shelves end by its clock
         live = LiveLoop(supervisor, store, endpoint=url, period=period,
                         staleness=section.staleness, instruments=list(nodes), on_event=on_event,
                         checkpoint_period=checkpoint_period)
@@ -334,8 +359,9 @@ async def _live(
                 publish,
                 {name: tuple(member.system.variables) for name, member in members.items()},
                 [group.name for group in next(iter(members.values())).system.groups],
-                live.acknowledge, comment=live.comment,
-                certificate=section.certificate, private_key=section.private_key,
+                live.acknowledge, comment=live.comment, shelve=live.shelve,
+                unshelve=live.unshelve, certificate=section.certificate,
+                private_key=section.private_key,
                 unencrypted=section.security_policy == "None", users=users,
                 trusted_clients=section.publish_trusted_clients)
             live.publisher = publisher

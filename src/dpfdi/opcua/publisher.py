@@ -15,9 +15,10 @@ Address space (namespace ``urn:dpfdi:supervisor:signals``, index 2), per source
 A validated value carries the reading's SourceTimestamp and the StatusCode of
 its quality: Good (two or more healthy instruments), Uncertain (one, a fault
 pending, or the virtual sensor: ``UncertainSubstituteValue``), Bad (no value).
-Each alarm is an AlarmConditionType condition (OPC UA Part 9) with its events and
-its Acknowledge method (:mod:`~dpfdi.opcua.conditions`); the running supervisor
-applies an acknowledgment at its next commit.
+Each alarm is an AlarmConditionType condition (OPC UA Part 9) with its events, its
+Acknowledge and AddComment methods and its ShelvingState (TimedShelve, Unshelve;
+:mod:`~dpfdi.opcua.conditions`); the running supervisor applies an acknowledgment or
+a shelf at its next commit.
 """
 
 from __future__ import annotations
@@ -47,7 +48,8 @@ class Publisher:
     ``acknowledge(alarm_id, operator, comment)`` records an acknowledgment (the
     store's, as ``dpfdi ack``) and returns the alarm as recorded; it raises
     :class:`~dpfdi.errors.DpfdiError` when the alarm cannot be acknowledged;
-    ``comment(alarm_id, operator, text)`` records a comment
+    ``comment(alarm_id, operator, text)`` records a comment, ``shelve(alarm_id,
+    operator, seconds)`` and ``unshelve(alarm_id, operator)`` a shelf and its end
     (:class:`~dpfdi.opcua.conditions.Conditions`).
     """
 
@@ -59,6 +61,8 @@ class Publisher:
         acknowledge: Callable[[int, str, str], Alarm | None],
         *,
         comment: Callable[[int, str, str], Alarm | None] | None = None,
+        shelve: Callable[[int, str, float], Alarm | None] | None = None,
+        unshelve: Callable[[int, str], Alarm | None] | None = None,
         certificate: str | Path | None = None,
         private_key: str | Path | None = None,
         unencrypted: bool = False,
@@ -68,7 +72,7 @@ class Publisher:
         self.endpoint = endpoint
         self.sources = {name: tuple(variables) for name, variables in sources.items()}
         self.groups = tuple(groups)
-        self.conditions = Conditions(acknowledge, comment)
+        self.conditions = Conditions(acknowledge, comment, shelve, unshelve)
         from dpfdi.opcua.security import trust_list
 
         self._security = (certificate, private_key, unencrypted, users,

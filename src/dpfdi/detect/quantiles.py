@@ -17,6 +17,9 @@ __all__ = ["chi_square_upper_quantile", "normal_cdf"]
 
 _EPSILON = 1e-16
 _ITERATIONS = 200
+#: Relative step at which Newton's method stops: the tail's own rounding (its prefactor
+#: ``exp(a·ln x - x - ln Γ(a))`` cancels digits for large ``a``) moves it by more.
+_TOLERANCE = 1e-13
 #: Terms of the series or the continued fraction at most (about 6·sqrt(a) are needed).
 _TERMS = 1_000_000
 
@@ -66,7 +69,7 @@ def chi_square_upper_quantile(degrees: float, probability: float) -> float:
         proposal = x + step
         if not low < proposal < high:
             proposal = (low + high) / 2.0 if math.isfinite(high) else 2.0 * x
-        if abs(proposal - x) <= 4 * _EPSILON * x:
+        if abs(proposal - x) <= _TOLERANCE * x:
             return proposal
         x = proposal
     return x

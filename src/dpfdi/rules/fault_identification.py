@@ -167,14 +167,16 @@ def identify_fault(
                 continue
             start = int(starts[position])
             # The winner's figures come from the direct fit, as each start's once did.
-            total, parameters = _fit_at(start)[kind]
+            total, parameters = _fit_at(start, (kind,))[kind]
             if kind not in best or total > best[kind][0]:
                 best[kind] = (total, start, parameters)
 
-    def _fit_at(start: int) -> dict[str, tuple[float, dict[str, tuple[float, float, float]]]]:
+    def _fit_at(
+        start: int, only: Collection[str] | None = None
+    ) -> dict[str, tuple[float, dict[str, tuple[float, float, float]]]]:
         before = y[low:start]
         quiet = _gaussian(before, variance) if before.size else 0.0
-        fits = _fits(t[start:], y[start:], reference[start:], noise_faulty, noise_twin)
+        fits = _fits(t[start:], y[start:], reference[start:], noise_faulty, noise_twin, only)
         return {kind: (quiet + value, parameters) for kind, (value, parameters) in fits.items()}
 
     def _scan_each(starts: Iterable[int], kinds: Collection[str] | None) -> None:
@@ -251,11 +253,17 @@ def _gaussian(residual: FloatArray, variance: float) -> float:
 
 
 def _fits(
-    t: FloatArray, y: FloatArray, reference: FloatArray, noise_faulty: float, noise_twin: float
+    t: FloatArray, y: FloatArray, reference: FloatArray, noise_faulty: float, noise_twin: float,
+    only: Collection[str] | None = None,
 ) -> dict[str, tuple[float, dict[str, tuple[float, float, float]]]]:
-    """Log-likelihood and parameters (value, 95 % low, high) of each type after the start.
+    """Log-likelihood and parameters (value, 95 % low, high) of each type after the start
+    (of the types ``only`` names; the bias always: the others' likelihoods need its mean).
 
     Gain: ``y - (c - 1)·x̄_twin ≈ c·e_f - e_t``, variance ``c²·s_f² + s_t²``."""
+
+    def wanted(kind: str) -> bool:
+        return only is None or kind in only
+
     variance = noise_faulty**2 + noise_twin**2
     n = len(y)
     fits: dict[str, tuple[float, dict[str, tuple[float, float, float]]]] = {}
@@ -263,7 +271,7 @@ def _fits(
     half = _Z95 * math.sqrt(variance / n)
     fits["bias"] = (_gaussian(y - bias, variance), {"size": (bias, bias - half, bias + half)})
     elapsed = t - t[0]
-    if n > 2 and np.ptp(elapsed) > 0:
+    if wanted("drift") and n > 2 and np.ptp(elapsed) > 0:
         # y = alpha + a·(t - t0): the free intercept carries the uncertainty of the start.
         design = np.column_stack([np.ones(n), elapsed])
         information = np.linalg.inv(design.T @ design)
@@ -273,7 +281,7 @@ def _fits(
             _gaussian(y - alpha - rate * elapsed, variance),
             {"rate": (float(rate), float(rate - half), float(rate + half))},
         )
-    if reference @ reference > 0:
+    if wanted("gain") and reference @ reference > 0:
         slope = float(reference @ y / (reference @ reference))
         half = _Z95 * math.sqrt(variance / (reference @ reference))
         factor = 1.0 + slope
@@ -281,7 +289,7 @@ def _fits(
             _gaussian(y - slope * reference, (factor * noise_faulty) ** 2 + noise_twin**2),
             {"factor": (factor, factor - half, factor + half)},
         )
-    if n > 2:
+    if wanted("precision") and n > 2:
         spread = float(np.mean((y - bias) ** 2))
         total = max(spread, variance)
         low_total = (n - 1) * spread / chi_square_upper_quantile(n - 1, 0.025)

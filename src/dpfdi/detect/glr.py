@@ -146,17 +146,19 @@ class DriftGlr(SequentialTest):
         out = np.zeros(len(x))
         c0 = np.concatenate([[0.0], np.cumsum(history)])
         c1 = np.concatenate([[0.0], np.cumsum(np.arange(count) * history)])
-        ends = np.arange(offset, count)
         for length in self._lengths.tolist():
-            starts = ends + 1 - length
-            ok = starts >= 0
-            if not ok.any():
+            # The ends e = offset + first ... count - 1 with a start s = e + 1 - length >= 0:
+            # contiguous, so slices of the sums rather than their gathering.
+            first = max(0, length - 1 - offset)
+            if first >= len(x):
                 break
-            e, s = ends[ok], starts[ok]
+            low, high = offset + first + 1, count + 1
+            s_minus_one = np.arange(low - length, high - length) - 1
             # sum over t in [s, e] of (t - s + 1)·x_t
-            numerator = (c1[e + 1] - c1[s]) - (s - 1) * (c0[e + 1] - c0[s])
+            numerator = (c1[low:high] - c1[low - length : high - length]) - s_minus_one * (
+                c0[low:high] - c0[low - length : high - length])
             denominator = length * (length + 1) * (2 * length + 1) / 6.0
-            out[ok] = np.maximum(out[ok], numerator**2 / (2.0 * denominator))
+            out[first:] = np.maximum(out[first:], numerator**2 / (2.0 * denominator))
         for value in x[-self.window :]:
             self._history.append(float(value))
         self._recount()

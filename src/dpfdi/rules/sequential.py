@@ -85,11 +85,12 @@ def test_residual(
         index = first_alarm(statistic, test.threshold)
         if index is not None and (alarm_block is None or index < alarm_block):
             alarm_block, alarm_test = index, name
+    grid = _grid(ends, samples)
     ratios = {
-        name: _hold(ends, statistics[name] / tests[name].threshold, samples)
+        name: _hold(grid, statistics[name] / tests[name].threshold, samples)
         for name in RESIDUAL_TESTS
     }
-    ready = _hold(ends, (np.cumsum(usable) > 0).astype(float), samples) > 0.5
+    ready = _hold(grid, (np.cumsum(usable) > 0).astype(float), samples) > 0.5
     if alarm_block is None or alarm_test is None:
         return ResidualVerdict(None, None, None, ratios, ready)
     change_block = _change_block(statistics[alarm_test], alarm_block, alarm_test, clean)
@@ -108,12 +109,22 @@ def _change_block(statistic: FloatArray, alarm: int, name: str, values: FloatArr
     return int(zeros[-1]) + 1 if zeros.size else 0
 
 
-def _hold(ends: NDArray[np.int64], values: FloatArray, samples: int) -> FloatArray:
-    """Spread block values onto the raw grid: each holds from its block's end to the next."""
-    out = np.zeros(samples, dtype=float)
+def _grid(ends: NDArray[np.int64], samples: int) -> tuple[NDArray[np.int64], NDArray[np.bool_]]:
+    """For each raw sample, the last block ended at or before it, and whether there is one."""
     if len(ends) == 0:
-        return out
+        return np.zeros(0, dtype=np.int64), np.zeros(samples, dtype=bool)
     positions = np.searchsorted(ends, np.arange(samples), side="right") - 1
     known = positions >= 0
-    out[known] = np.asarray(values, dtype=float)[positions[known]]
+    return positions[known], known
+
+
+def _hold(
+    grid: tuple[NDArray[np.int64], NDArray[np.bool_]], values: FloatArray, samples: int
+) -> FloatArray:
+    """Spread block values onto the raw grid (:func:`_grid`): each holds from its block's
+    end to the next."""
+    positions, known = grid
+    out = np.zeros(samples, dtype=float)
+    if positions.size:
+        out[known] = np.asarray(values, dtype=float)[positions]
     return out

@@ -50,6 +50,7 @@ predict; a disturbance never parts twins, so it never reaches this test.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -258,15 +259,20 @@ def _path(
     signal = energy - counted * noise
     cross = np.cumsum(e_f * e_s)
     out = []
-    for k in range(onset - end_fit, len(e_f)):
-        if signal[k] <= 0.0:
+    # Python floats: this loop runs once a block after the onset.
+    first_step = onset - end_fit
+    signals, crosses = signal[first_step:].tolist(), cross[first_step:].tolist()
+    energies, counts = energy[first_step:].tolist(), counted[first_step:].tolist()
+    for signal_k, cross_k, energy_k, count_k in zip(signals, crosses, energies, counts,
+                                                    strict=True):
+        if signal_k <= 0.0:
             out.append(Attribution("undecided", history=len(usable)))
             continue
-        gamma = cross[k] / signal[k]
-        se = np.sqrt(kappa * variance * energy[k]) / signal[k]
+        gamma = cross_k / signal_k
+        se = math.sqrt(kappa * variance * energy_k) / signal_k
         separation = 1.0 / se
         verdict = "undecided"
-        significant = signal[k] >= settings.signal * noise * np.sqrt(2.0 * max(counted[k], 1))
+        significant = signal_k >= settings.signal * noise * math.sqrt(2.0 * max(count_k, 1))
         if separation >= settings.separation and significant:
             margin = max(settings.fit * se, settings.tolerance)
             to_first, to_second = abs(gamma - 0.5), abs(gamma + 0.5)

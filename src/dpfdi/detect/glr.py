@@ -9,6 +9,7 @@ the start ``s`` within the last ``window`` samples (Willsky & Jones; Lai).
 from __future__ import annotations
 
 from collections import deque
+from functools import lru_cache
 
 import numpy as np
 from numpy.typing import NDArray
@@ -31,14 +32,18 @@ MINIMUM_DRIFT_LENGTH = 4
 _GRID_POINTS = 18
 
 
+@lru_cache(maxsize=32)
 def drift_lengths(window: int) -> NDArray[np.int64]:
-    """The candidate drift lengths, from :data:`MINIMUM_DRIFT_LENGTH` to ``window``.
+    """The candidate drift lengths, from :data:`MINIMUM_DRIFT_LENGTH` to ``window``
+    (one read-only array per window: every test of that window shares it).
 
     >>> drift_lengths(10).tolist()
     [4, 5, 6, 7, 8, 9, 10]
     """
     grid = np.geomspace(MINIMUM_DRIFT_LENGTH, max(window, MINIMUM_DRIFT_LENGTH), _GRID_POINTS)
-    return np.unique(np.round(grid).astype(np.int64))
+    lengths = np.unique(np.round(grid).astype(np.int64))
+    lengths.setflags(write=False)
+    return lengths
 
 
 class DriftGlr(SequentialTest):

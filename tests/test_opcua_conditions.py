@@ -276,3 +276,35 @@ async def _shelving(live: LiveLoop) -> dict[str, Any]:
     finally:
         await client.disconnect()
         await publisher.stop()
+
+
+def test_an_anonymous_session_may_not_shelve(tmp_path: Path) -> None:
+    db = tmp_path / "live.db"
+    alarms = _standing_sensor_fault(db)
+    with Store(db) as store:
+        live = LiveLoop(Fleet.from_config(default_config(), {}, ["T1", "T2"]), store,
+                        endpoint="opc.tcp://plc:4840", period=0.1, staleness=0.5,
+                        instruments=["T1.n", "T2.n"])
+        publisher = Publisher("opc.tcp://127.0.0.1:0", {"T2": ("shaft_speed",)}, ["ia", "n"],
+                              live.acknowledge, shelve=live.shelve, unshelve=live.unshelve,
+                              unencrypted=True)
+
+        async def anonymous() -> str:
+            url = await publisher.start()
+            client = Client(url, timeout=30)
+            try:
+                await publisher.events([], alarms.alarms(), 1.8e9)
+                await client.connect()
+                with pytest.raises(ua.UaStatusCodeError) as refused:
+                    await client.get_node("ns=2;s=Alarm.1.ShelvingState").call_method(
+                        ua.NodeId(ua.ObjectIds.ShelvedStateMachineType_TimedShelve),
+                        ua.Variant(60_000.0, ua.VariantType.Double))
+                return type(refused.value).__name__
+            finally:
+                await client.disconnect()
+                await publisher.stop()
+
+        assert asyncio.run(anonymous()) == "BadUserAccessDenied"
+        alarm = store.alarm(1)
+        assert alarm is not None and alarm.state.value == "active-unacknowledged"
+        assert store.transitions(1) == [] and store.load_state("commands") is None

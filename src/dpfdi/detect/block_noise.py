@@ -140,19 +140,21 @@ def covariance_rows(
     rows = np.zeros((count, lags + 1))
     for k in range(2 * reach + 1):
         m = u_block + k - reach
-        keep = (m >= 0) & (m < count)
-        if not keep.any():
+        # m grows with u: the u whose block m exists are one run of them, a slice.
+        keep = slice(int(np.searchsorted(m, 0)), int(np.searchsorted(m, count)))
+        if keep.start >= keep.stop:
             continue
+        blocks = m[keep]
         if k >= reach:  # u inside or before block m: its own sensitivities
             a, c, d = a_u[keep], c_u[keep], d_u[keep]
         else:  # u after block m's end: held at its last sample
-            a, c, d = a_end[m[keep]], c_end[m[keep]], d_end[m[keep]]
+            a, c, d = a_end[blocks], c_end[blocks], d_end[blocks]
         pk, qk = p[keep, k], q[keep, k]
         for lag in range(0, min(k, lags) + 1):
             other = k - lag
             pl, ql = p[keep, other], q[keep, other]
             term = a * pk * pl + c * (pk * ql + qk * pl) + d * qk * ql
-            rows[:, lag] += np.bincount(m[keep], weights=term, minlength=count)
+            rows[:, lag] += np.bincount(blocks, weights=term, minlength=count)
     return rows
 
 

@@ -73,9 +73,8 @@ def test_every_object_with_a_memory_saves_it_through_the_one_protocol() -> None:
     stateful = {c.__name__ for c in classes if isinstance(c, type) and (
         hasattr(c, "get_state") or hasattr(c, "set_state"))}
     # None keeps its memory through another pair of names.
-    others = [c.__qualname__ for c in classes if any(
-        callable(getattr(c, name, None)) for name in ("snapshot", "restore"))
-        or callable(getattr(c, "state", None)) and not isinstance(getattr(c, "state"), property)]
+    others = [c.__qualname__ for c in classes
+              if any(callable(getattr(c, name, None)) for name in ("snapshot", "restore", "state"))]
     assert others == []
     for c in classes:
         if c.__name__ in stateful and c.__name__ != "Stateful":

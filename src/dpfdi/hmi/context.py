@@ -6,7 +6,6 @@ asks for it after a change in the store (header ``X-Fragment``).
 
 from __future__ import annotations
 
-import os
 from collections.abc import Callable, Iterator
 from contextlib import contextmanager
 from dataclasses import dataclass, field
@@ -18,6 +17,7 @@ from fastapi import HTTPException, Request
 from fastapi.responses import HTMLResponse
 from fastapi.templating import Jinja2Templates
 
+from dpfdi.application.commands import supervisor_running
 from dpfdi.errors import ConfigError
 from dpfdi.hmi.security import LoginLimiter, Session, Sessions, check_csrf
 from dpfdi.hmi.users import Users
@@ -66,19 +66,7 @@ class Station:
 
     def live(self, store: Store) -> bool:
         """Whether a supervisor is running on the store (this process or another)."""
-        if self.running():
-            return True
-        runner = store.load_state("runner") or {}
-        pid = runner.get("pid")
-        if not isinstance(pid, int) or pid == os.getpid():
-            return False
-        try:
-            os.kill(pid, 0)
-        except ProcessLookupError:
-            return False
-        except PermissionError:
-            return True
-        return True
+        return self.running() or supervisor_running(store)
 
     def session(self, request: Request) -> Session | None:
         """The request's session, or ``None`` (an expired one counts as none)."""

@@ -328,3 +328,74 @@ def test_enum_values_are_the_published_names() -> None:
         "normal", "active-unacknowledged", "active-acknowledged", "returned-unacknowledged",
         "shelved", "suppressed", "out-of-service"]
     assert [priority.value for priority in Priority] == ["high", "medium", "low", "diagnostic"]
+
+
+def test_a_one_shot_shelf_lasts_until_the_condition_clears() -> None:
+    manager = AlarmManager()
+    raise_alarm(manager, 0.0)
+    raise_alarm(manager, 1.0, key="T1/b")
+    manager.acknowledge(2, operator=OPERATOR, time=2.0)
+    for alarm_id in (1, 2):
+        (shelved,) = manager.shelve_until_clear(alarm_id, operator=OPERATOR, time=3.0)
+        assert (shelved.to_state, shelved.operator, shelved.reason) == (
+            SHELVED, OPERATOR, "shelved until it clears")
+    assert all((a.shelved_until, a.shelved_until_clear) == (None, True) for a in manager.alarms())
+    assert raise_alarm(manager, 4.0) == [] and manager.tick(1e9) == []
+    assert manager.standing() == []
+    (ended,) = manager.clear(KEY, time=5.0, reason="agrees again")
+    assert (ended.from_state, ended.to_state, ended.operator) == (SHELVED, NORMAL, None)
+    assert ended.reason == "one-shot shelf ended, the condition cleared: agrees again"
+    alarm = manager.get(1)
+    assert (alarm.state, alarm.active, alarm.shelved_until_clear) == (NORMAL, False, False)
+    (again,) = raise_alarm(manager, 6.0)  # the next occurrence is annunciated
+    assert again.to_state is UNACKNOWLEDGED
+    assert [t.to_state for t in manager.clear("T1/b", time=7.0, reason="gone")] == [NORMAL]
+
+
+def test_a_one_shot_shelf_ends_early_by_unshelve_suppression_or_service() -> None:
+    manager = reach(UNACKNOWLEDGED, True)
+    manager.shelve_until_clear(1, operator=OPERATOR, time=4.0)
+    assert manager.unshelve(1, operator=OPERATOR, time=5.0)[0].to_state is UNACKNOWLEDGED
+    assert manager.get(1).shelved_until_clear is False
+    manager.shelve_until_clear(1, operator=OPERATOR, time=6.0)
+    manager.suppress(KEY, time=7.0, reason="thruster stopped")
+    assert manager.clear(KEY, time=8.0, reason="gone") == []
+    assert (manager.get(1).state, manager.get(1).shelved_until_clear) == (SUPPRESSED, False)
+    assert manager.unsuppress(KEY, time=9.0, reason="running")[0].to_state is NORMAL
+
+
+@pytest.mark.parametrize(("start", "active", "problem"), [
+    (NORMAL, False, "its condition is gone, so a shelf until it clears would end at once"),
+    (RETURNED, False, "its condition is gone"),
+    (SHELVED, True, "is already shelved until 100 s"),
+    (OUT_OF_SERVICE, True, "is out of service; return it to service first"),
+])
+def test_a_one_shot_shelf_is_refused_where_it_cannot_hold(
+    start: AlarmState, active: bool, problem: str
+) -> None:
+    manager = reach(start, active)
+    before = manager.get_state()
+    with pytest.raises(AlarmError, match=f"^alarm 1 \\({KEY}\\)(:)? {problem}"):
+        manager.shelve_until_clear(1, operator=OPERATOR, time=10.0)
+    assert manager.get_state() == before
+    if start is SHELVED:
+        manager.unshelve(1, operator=OPERATOR, time=10.0)
+        manager.shelve_until_clear(1, operator=OPERATOR, time=11.0)
+        with pytest.raises(AlarmError, match="is already shelved until it clears"):
+            manager.shelve(1, operator=OPERATOR, time=12.0, until=50.0)
+
+
+def test_a_one_shot_shelf_survives_a_restart_and_an_older_snapshot_still_loads() -> None:
+    manager = reach(ACKNOWLEDGED, True)
+    manager.shelve_until_clear(1, operator=OPERATOR, time=4.0)
+    snapshot = json.loads(json.dumps(manager.get_state()))
+    assert snapshot["alarms"][0]["shelved_until_clear"] is True
+    restored = AlarmManager.from_state(snapshot)
+    assert restored.get_state() == manager.get_state()
+    assert restored.clear(KEY, time=5.0, reason="gone")[0].to_state is NORMAL
+    older = reach(SHELVED, True).get_state()  # as written before one-shot shelves existed
+    for record in older["alarms"]:
+        del record["shelved_until_clear"]
+    alarm = AlarmManager.from_state(older).get(1)
+    assert (alarm.state, alarm.shelved_until, alarm.shelved_until_clear) == (
+        SHELVED, SHELF_END, False)

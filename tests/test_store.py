@@ -54,7 +54,7 @@ def test_a_new_store_is_in_wal_mode_at_the_current_schema_version(tmp_path: Path
     connection = sqlite3.connect(path)
     try:
         assert connection.execute("PRAGMA journal_mode").fetchone()[0] == "wal"
-        assert connection.execute("PRAGMA user_version").fetchone()[0] == SCHEMA_VERSION == 3
+        assert connection.execute("PRAGMA user_version").fetchone()[0] == SCHEMA_VERSION == 4
         tables = {row[0] for row in connection.execute(
             "SELECT name FROM sqlite_master WHERE type = 'table'")}
         indexes = {row[0] for row in connection.execute(
@@ -156,6 +156,7 @@ def test_a_store_of_the_second_schema_gains_the_comments_of_its_journal(tmp_path
         connection.execute(statement)
     for alarm in manager.alarms():
         record = alarm.to_dict()
+        del record["shelved_until_clear"]  # a column of the fourth schema
         connection.execute(f"INSERT INTO alarms ({', '.join(record)}) VALUES "
                            f"({', '.join('?' * len(record))})", tuple(record.values()))
     journal = [  # as the second schema's dpfdi wrote them: a comment, an acknowledgment
@@ -181,6 +182,40 @@ def test_a_store_of_the_second_schema_gains_the_comments_of_its_journal(tmp_path
         (2, 0.0, "2026-12-15T09:00:00Z", "dpo", "pick-up loose", "comment"),
         (1, 1.0, "2026-12-15T09:01:00Z", "chief", "checking", "acknowledge"),
     ]
+
+
+def test_a_store_of_the_third_schema_keeps_its_shelves_and_takes_one_shot_ones(
+    tmp_path: Path,
+) -> None:
+    from dpfdi.store.sqlite import APPLICATION_ID, MIGRATIONS
+
+    manager, _ = alarm_history()  # alarm 2 is shelved until 60 s
+    path = tmp_path / "old.db"
+    connection = sqlite3.connect(path)
+    for statement in (statement for migration in MIGRATIONS[:3] for statement in migration):
+        connection.execute(statement)
+    for alarm in manager.alarms():
+        record = alarm.to_dict()
+        del record["shelved_until_clear"]  # as the third schema's dpfdi wrote them
+        connection.execute(f"INSERT INTO alarms ({', '.join(record)}) VALUES "
+                           f"({', '.join('?' * len(record))})", tuple(record.values()))
+    connection.execute("PRAGMA user_version = 3")
+    connection.execute(f"PRAGMA application_id = {APPLICATION_ID}")
+    connection.commit()
+    connection.close()
+    with Store(path) as store:
+        assert store.alarms() == manager.alarms()
+        assert [(a.shelved_until, a.shelved_until_clear) for a in store.alarms()] == [
+            (None, False), (60.0, False), (None, False)]
+        manager.unshelve(2, operator="dpo", time=9.0)
+        manager.shelve_until_clear(2, operator="dpo", time=10.0)
+        store.save_alarm(manager.get(2))
+    with Store(path) as reopened:
+        assert reopened._pragma("user_version") == 4
+        shelved = reopened.alarm(2)
+        assert shelved is not None and shelved == manager.get(2)
+        assert (shelved.state.value, shelved.shelved_until, shelved.shelved_until_clear) == (
+            "shelved", None, True)
 
 
 def test_a_transition_of_an_alarm_never_saved_is_refused(tmp_path: Path) -> None:

@@ -91,6 +91,10 @@ MIGRATIONS: tuple[tuple[str, ...], ...] = (
                 FROM events WHERE kind = 'alarm')
             WHERE text != '' AND alarm_id IN (SELECT id FROM alarms) ORDER BY id""",
     ),
+    (  # one-shot shelves: shelved until the condition clears, without an end time
+        "ALTER TABLE alarms ADD COLUMN shelved_until_clear INTEGER NOT NULL DEFAULT 0 "
+        "CHECK (shelved_until_clear IN (0, 1))",
+    ),
 )
 
 #: Schema version this dpfdi writes and reads.
@@ -474,7 +478,8 @@ def _insert(table: str, record: Mapping[str, Any]) -> str:
 
 
 def _alarm(row: sqlite3.Row) -> Alarm:
-    return Alarm.from_dict({**dict(row), "active": bool(row["active"])})
+    return Alarm.from_dict({**dict(row), "active": bool(row["active"]),
+                            "shelved_until_clear": bool(row["shelved_until_clear"])})
 
 
 def _not_sqlite(path: str) -> str:

@@ -5,7 +5,8 @@ the ISA-18.2 / IEC 62682 state machine. The presence of the condition (``active`
 apart from the state, so an alarm shelved, suppressed or out of service while its condition
 persists comes back unacknowledged, and one whose condition went away meanwhile comes back
 normal. Shelved, suppressed and out of service exclude each other: the one applied last holds,
-except that only a return to service ends out of service. Times are seconds handed in by the
+except that only a return to service ends out of service. A shelf ends at a time, or (one-shot
+shelving) when the alarm's condition clears. Times are seconds handed in by the
 caller; no clock is read, so replaying the same calls gives the same records.
 """
 
@@ -13,152 +14,26 @@ from __future__ import annotations
 
 import dataclasses
 from collections.abc import Mapping
-from dataclasses import dataclass
-from enum import StrEnum
 from operator import attrgetter
-from typing import Any, ClassVar, Self
+from typing import Any
 
 from dpfdi.errors import AlarmError
+from dpfdi.supervisor.alarm_records import (
+    STANDING_STATES,
+    Alarm,
+    AlarmState,
+    AlarmTransition,
+    Priority,
+    enum_member,
+)
 
-__all__ = ["Alarm", "AlarmError", "AlarmManager", "AlarmState", "AlarmTransition", "Priority"]
+__all__ = [
+    "STANDING_STATES", "Alarm", "AlarmError", "AlarmManager", "AlarmState", "AlarmTransition",
+    "Priority",
+]
 
 #: Version of the dictionary written by :meth:`AlarmManager.snapshot`.
 SNAPSHOT_VERSION = 1
-
-
-class AlarmState(StrEnum):
-    """ISA-18.2 alarm state.
-
-    ``SHELVED`` is the operator's temporary hiding of a nuisance alarm; ``SUPPRESSED`` is
-    suppression by design (the source is stopped, or a higher alarm explains this one);
-    ``OUT_OF_SERVICE`` is removal for maintenance.
-    """
-
-    NORMAL = "normal"
-    UNACKNOWLEDGED = "active-unacknowledged"
-    ACKNOWLEDGED = "active-acknowledged"
-    RETURNED_UNACKNOWLEDGED = "returned-unacknowledged"
-    SHELVED = "shelved"
-    SUPPRESSED = "suppressed"
-    OUT_OF_SERVICE = "out-of-service"
-
-
-#: States in which the alarm needs the operator's attention.
-STANDING_STATES = frozenset(
-    {AlarmState.UNACKNOWLEDGED, AlarmState.ACKNOWLEDGED, AlarmState.RETURNED_UNACKNOWLEDGED}
-)
-
-
-class Priority(StrEnum):
-    """ISA-18.2 alarm priority.
-
-    The target distribution of annunciated alarms is about 5 % high, 15 %
-    medium and 80 % low. Diagnostic alarms report the health of the
-    instrumentation itself and are not counted in that distribution.
-    """
-
-    HIGH = "high"
-    MEDIUM = "medium"
-    LOW = "low"
-    DIAGNOSTIC = "diagnostic"
-
-
-_ENUM_FIELDS: dict[str, type[StrEnum]] = {
-    "priority": Priority, "state": AlarmState, "from_state": AlarmState, "to_state": AlarmState
-}
-
-
-def _member(enum: type[StrEnum], value: Any, what: str) -> Any:
-    """The member of ``enum`` with this value; :class:`AlarmError` naming ``what`` if none."""
-    try:
-        return enum(value)
-    except ValueError:
-        allowed = ", ".join(member.value for member in enum)
-        raise AlarmError(f"{what} {value!r} is not one of {allowed}") from None
-
-
-class _Record:
-    """Conversion of a frozen record dataclass to and from a JSON-ready dictionary."""
-
-    __dataclass_fields__: ClassVar[dict[str, Any]]
-
-    def to_dict(self) -> dict[str, Any]:
-        """JSON-ready dictionary, enums as their values."""
-        return {
-            name: value.value if isinstance(value, StrEnum) else value
-            for name, value in dataclasses.asdict(self).items()
-        }
-
-    @classmethod
-    def from_dict(cls, record: Mapping[str, Any]) -> Self:
-        """Record from a dictionary written by :meth:`to_dict`."""
-        fields = dataclasses.fields(cls)
-        names = [field.name for field in fields if field.name in record
-                 or field.default is dataclasses.MISSING]
-        missing = [name for name in names if name not in record]
-        if missing:
-            raise AlarmError(f"{cls.__name__} record lacks the field(s) {', '.join(missing)}")
-        values = {name: record[name] for name in names}
-        for name, enum in _ENUM_FIELDS.items():
-            if name in values:
-                values[name] = _member(enum, values[name], f"{cls.__name__} record: {name}")
-        return cls(**values)
-
-
-@dataclass(frozen=True)
-class Alarm(_Record):
-    """One alarm tag and its current ISA-18.2 state.
-
-    ``active`` says whether the condition is present now, in every state.
-    ``raised_at`` is when the condition last appeared; ``acknowledged_by`` and
-    ``acknowledged_at`` the last acknowledgement (stream time, and
-    ``acknowledged_wall_time`` the UTC wall clock when the operator acted, ISO 8601);
-    ``shelved_until`` the end of the shelf while the alarm is shelved.
-
-    Examples
-    --------
-    >>> alarm = Alarm(1, "T1/ia_r/sensor-fault", "T1", "ia_r", "sensor-fault", Priority.HIGH,
-    ...               AlarmState.UNACKNOWLEDGED, True, "ia_r disagrees with its twin",
-    ...               12.0, None, None, None, 12.0)
-    >>> alarm.to_dict()["state"]
-    'active-unacknowledged'
-    >>> Alarm.from_dict(alarm.to_dict()) == alarm
-    True
-    """
-
-    id: int
-    key: str
-    source: str
-    sensor: str | None
-    kind: str
-    priority: Priority
-    state: AlarmState
-    active: bool
-    message: str
-    raised_at: float | None
-    acknowledged_by: str | None
-    acknowledged_at: float | None
-    shelved_until: float | None
-    updated_at: float
-    acknowledged_wall_time: str | None = None
-
-
-@dataclass(frozen=True)
-class AlarmTransition(_Record):
-    """A change of an alarm's state, with why and by whom (``None``: the system).
-
-    ``time`` is the stream's clock; ``wall_time`` the UTC wall clock (ISO 8601) of an
-    operator's action, or ``None`` until the store records it (at the present time).
-    """
-
-    alarm_id: int
-    key: str
-    time: float
-    from_state: AlarmState
-    to_state: AlarmState
-    reason: str
-    operator: str | None
-    wall_time: str | None = None
 
 
 #: What every alarm operation returns: the transitions it caused, in order.
@@ -234,7 +109,7 @@ class AlarmManager:
         """
         if not key:
             raise AlarmError("an alarm key must not be empty")
-        priority = _member(Priority, priority, f"alarm {key}: priority")
+        priority = enum_member(Priority, priority, f"alarm {key}: priority")
         alarm = self._alarms.get(key)
         if alarm is None:
             alarm = Alarm(self._next_id, key, source, sensor, kind, priority, AlarmState.NORMAL,
@@ -274,6 +149,9 @@ class AlarmManager:
         if alarm is None or not alarm.active:
             return []
         cleared = dataclasses.replace(alarm, active=False)
+        if alarm.state is AlarmState.SHELVED and alarm.shelved_until_clear:
+            return self._move(cleared, AlarmState.NORMAL, time=time,
+                              reason=f"one-shot shelf ended, the condition cleared: {reason}")
         if alarm.state is AlarmState.UNACKNOWLEDGED:
             return self._move(cleared, AlarmState.RETURNED_UNACKNOWLEDGED, time=time, reason=reason)
         if alarm.state is AlarmState.ACKNOWLEDGED:
@@ -310,15 +188,24 @@ class AlarmManager:
 
     def shelve(self, alarm_id: int, *, operator: str, time: float, until: float) -> Transitions:
         """The operator hides the alarm until ``until`` (see :meth:`tick`)."""
-        alarm, name = self._operated(alarm_id, operator)
+        alarm, name = self._shelvable(alarm_id, operator)
         if not until > time:
             raise AlarmError(f"{_label(alarm)}: a shelf until {until:g} s ends before {time:g} s")
-        if alarm.state is AlarmState.OUT_OF_SERVICE:
-            raise AlarmError(f"{_label(alarm)} is out of service; return it to service first")
-        if alarm.state is AlarmState.SHELVED:
-            raise AlarmError(f"{_label(alarm)} is already shelved until {alarm.shelved_until:g} s")
         return self._move(alarm, AlarmState.SHELVED, time=time, reason=f"shelved until {until:g} s",
                           operator=name, shelved_until=until)
+
+    def shelve_until_clear(self, alarm_id: int, *, operator: str, time: float) -> Transitions:
+        """One-shot shelving: the alarm is hidden until its condition clears (see :meth:`clear`).
+
+        Only an alarm whose condition is present can be shelved so: one already clear would
+        come back at once.
+        """
+        alarm, name = self._shelvable(alarm_id, operator)
+        if not alarm.active:
+            raise AlarmError(f"{_label(alarm)}: its condition is gone, so a shelf until it "
+                             "clears would end at once")
+        return self._move(alarm, AlarmState.SHELVED, time=time, reason="shelved until it clears",
+                          operator=name, shelved_until_clear=True)
 
     def unshelve(self, alarm_id: int, *, operator: str, time: float) -> Transitions:
         """The operator ends a shelf before it expires."""
@@ -400,6 +287,18 @@ class AlarmManager:
             raise AlarmError("an operator action needs the operator's name; got an empty name")
         return self.get(alarm_id), name
 
+    def _shelvable(self, alarm_id: int, operator: str) -> tuple[Alarm, str]:
+        """Like :meth:`_operated`, for an alarm that may be shelved (neither shelved already
+        nor out of service)."""
+        alarm, name = self._operated(alarm_id, operator)
+        if alarm.state is AlarmState.OUT_OF_SERVICE:
+            raise AlarmError(f"{_label(alarm)} is out of service; return it to service first")
+        if alarm.state is AlarmState.SHELVED:
+            end = ("until it clears" if alarm.shelved_until_clear
+                   else f"until {alarm.shelved_until:g} s")
+            raise AlarmError(f"{_label(alarm)} is already shelved {end}")
+        return alarm, name
+
     def _require(self, alarm_id: int, operator: str, state: AlarmState) -> tuple[Alarm, str]:
         """Like :meth:`_operated`, for an alarm that must be in ``state``."""
         alarm, name = self._operated(alarm_id, operator)
@@ -421,11 +320,12 @@ class AlarmManager:
     def _move(
         self, alarm: Alarm, state: AlarmState, *, time: float, reason: str,
         operator: str | None = None, shelved_until: float | None = None,
-        wall_time: str | None = None, **changes: Any,
+        shelved_until_clear: bool = False, wall_time: str | None = None, **changes: Any,
     ) -> Transitions:
-        """Store ``alarm`` in ``state`` (a shelf end only if given); return the transition."""
+        """Store ``alarm`` in ``state`` (a shelf's end only if given); return the transition."""
         moved = dataclasses.replace(
-            alarm, state=state, updated_at=time, shelved_until=shelved_until, **changes
+            alarm, state=state, updated_at=time, shelved_until=shelved_until,
+            shelved_until_clear=shelved_until_clear, **changes
         )
         self._alarms[alarm.key] = moved
         return [AlarmTransition(alarm.id, alarm.key, time, alarm.state, state, reason, operator,
@@ -434,6 +334,6 @@ class AlarmManager:
     def _return(self, alarm: Alarm, time: float, reason: str, operator: str | None) -> Transitions:
         """Bring a hidden alarm back: unacknowledged if its condition is present, else normal."""
         state = AlarmState.UNACKNOWLEDGED if alarm.active else AlarmState.NORMAL
-        fresh = ({"acknowledged_by": None, "acknowledged_at": None,
-                  "acknowledged_wall_time": None} if alarm.active else {})
+        fresh: dict[str, Any] = ({"acknowledged_by": None, "acknowledged_at": None,
+                                  "acknowledged_wall_time": None} if alarm.active else {})
         return self._move(alarm, state, time=time, reason=reason, operator=operator, **fresh)

@@ -4,18 +4,25 @@
 from __future__ import annotations
 
 import math
+from collections.abc import Iterator
+from pathlib import Path
 
 import numpy as np
 import pytest
 
 import dpfdi.supervisor.monitor as monitor_module
 import dpfdi.supervisor.streams as streams_module
+from dpfdi.application.runner import run
 from dpfdi.configuration import THRUSTER, default_config
+from dpfdi.errors import InputDataError
 from dpfdi.identify import identify
 from dpfdi.plant import StepTest, simulate
 from dpfdi.scenario import SUPERVISION_PROFILE
 from dpfdi.sensors import measure, parse_fault
+from dpfdi.sources.stream import Sample
+from dpfdi.store.sqlite import Store
 from dpfdi.supervisor.monitor import FRAME, Monitor
+from dpfdi.supervisor.scheduler import Supervisor
 
 
 @pytest.fixture(scope="module")
@@ -76,3 +83,20 @@ def test_announced_samples_give_the_frame_by_frame_numbers(
             for name, value in values.items():
                 assert ahead[key][name] == pytest.approx(value, rel=1e-9, abs=1e-9)
     assert np.isfinite([v for r in ahead_ratios for s in r.values() for v in s.values()]).all()
+
+
+def test_a_replay_read_ahead_fails_after_the_samples_before_the_failure(
+    replay: tuple[object, list[float], list[dict[str, float]]], tmp_path: Path
+) -> None:
+    model, times, readings = replay
+    config = default_config()
+    supervisor = Supervisor.from_config(config, model)  # type: ignore[arg-type]
+
+    def samples() -> Iterator[Sample]:
+        for row, (time, reading) in enumerate(zip(times[:700], readings, strict=False), 1):
+            yield Sample(row, time, reading)
+        raise InputDataError("recording.csv", "malformed CSV: line contains NUL", row=702)
+
+    with Store(tmp_path / "store.db") as store, pytest.raises(InputDataError, match="NUL"):
+        run(samples, supervisor, store)
+    assert supervisor.last_time == times[699]

@@ -164,13 +164,21 @@ def _read_ahead(samples: Iterator[Sample], supervisor: Supervisor | Fleet,
                 skip: int) -> Iterator[Sample]:
     """The samples in order, read :data:`READ_AHEAD` at a time after the first ``skip``;
     each chunk is announced to the supervisor's monitor (again to a new one), which
-    evaluates its group functions over the whole chunk at once."""
+    evaluates its group functions over the whole chunk at once. A source that fails
+    (a malformed line) fails after the samples read before it, as without reading ahead."""
     for _ in range(skip):
         sample = next(samples, None)
         if sample is None:
             return
         yield sample
-    while chunk := list(islice(samples, READ_AHEAD)):
+    while True:
+        chunk: list[Sample] = []
+        failure: Exception | None = None
+        try:
+            for sample in islice(samples, READ_AHEAD):
+                chunk.append(sample)
+        except Exception as error:  # raised again below, after the samples before it
+            failure = error
         informed = None
         for k, sample in enumerate(chunk):
             monitor = getattr(supervisor, "monitor", None)  # a vessel's fleet has none
@@ -179,6 +187,10 @@ def _read_ahead(samples: Iterator[Sample], supervisor: Supervisor | Fleet,
                 rest = chunk[k:]
                 monitor.expect([s.time for s in rest], [s.reading for s in rest])
             yield sample
+        if failure is not None:
+            raise failure
+        if len(chunk) < READ_AHEAD:
+            return
 
 
 def _carry_alarms(store: Store, supervisor: Supervisor | Fleet) -> None:

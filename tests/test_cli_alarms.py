@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import types
 from pathlib import Path
 
 import pytest
@@ -120,3 +121,45 @@ def test_a_shelf_made_with_no_supervisor_running_ends_by_the_wall_clock(db: Path
     assert listed(db)[1]["state"] == "active-unacknowledged"
     with Store(db) as store:
         assert store.transitions(1)[-1].reason == "shelf expired at 875 s"
+
+
+def test_shelve_until_clear_holds_until_the_supervisor_sees_the_condition_clear(db: Path) -> None:
+    from dpfdi.application.commands import apply_command, snapshot
+
+    with Store(db) as store:
+        running = AlarmManager.from_state(snapshot(store))  # the supervisor's own list
+    code, output = invoke("shelve", "1", "--until-clear", "--operator", "chief",
+                          "--comment", "pick-up being replaced", "--db", db)
+    assert code == 0 and "shelved by chief until its condition clears" in output
+    shelved = listed(db)[1]
+    assert (shelved["state"], shelved["shelved_until"], shelved["shelved_until_clear"]) == (
+        "shelved", None, True)
+    with Store(db) as store:
+        (queued,) = store.load_state("commands")
+        assert store.load_state("idle-shelves") == {}  # no end by the wall clock
+        assert store.transitions(1)[-1].reason == (
+            "shelved until it clears: pick-up being replaced")
+        assert [e.message for e in store.events(kind="alarm")] == [
+            "chief shelved alarm 1 until it clears"]
+    assert (queued["action"], queued["duration"]) == ("shelve-until-clear", None)
+    apply_command(types.SimpleNamespace(alarms=running), queued, 900.0)
+    assert running.get(1).shelved_until_clear and running.tick(1e9) == []
+    (ended,) = running.clear("T2/n/sensor-fault", time=950.0, reason="agrees again")
+    assert (ended.to_state.value, running.get(1).shelved_until_clear) == ("normal", False)
+
+
+@pytest.mark.parametrize(("args", "problem"), [
+    (["--minutes", "5", "--until-clear"], "give either --minutes N or --until-clear, not both"),
+    ([], "give either --minutes N or --until-clear"),
+])
+def test_shelve_takes_exactly_one_of_minutes_and_until_clear(
+    db: Path, args: list[str], problem: str
+) -> None:
+    code, output = invoke("shelve", "1", *args, "--operator", "chief", "--db", db)
+    assert code == 2 and problem in output and "Traceback" not in output
+    assert len(output.strip().splitlines()) == 1
+    code, output = invoke("shelve", "2", "--until-clear", "--operator", "chief", "--db", db)
+    assert code == 2 and "its condition is gone" in output
+    with Store(db) as store:
+        assert store.load_state("commands") is None
+        assert [a.state.value for a in store.alarms()] == ["active-unacknowledged", "normal"]

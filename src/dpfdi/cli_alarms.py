@@ -99,14 +99,27 @@ def register(app: typer.Typer, user_errors: Callable[[Any], Any]) -> None:
     @user_errors
     def shelve_command(
         alarm_id: Annotated[int, _ALARM_ID],
-        minutes: Annotated[float, typer.Option(help="How long, at most 720 (a watch).")],
         operator: Annotated[str, typer.Option(help="Your name.")],
         db: Annotated[Path, typer.Option(help="SQLite store.")],
+        minutes: Annotated[float | None, typer.Option(
+            help="How long, at most 720 (a watch).")] = None,
+        until_clear: Annotated[bool, typer.Option(
+            "--until-clear", help="One-shot: until the alarm's condition clears.")] = False,
         comment: Annotated[str, typer.Option(help="Why (kept with the shelf).")] = "",
     ) -> None:
-        """Shelve a nuisance alarm: hidden until the time is over, or dpfdi unshelve."""
+        """Shelve a nuisance alarm: hidden for --minutes, or --until-clear (one-shot: until
+        its condition clears), or until dpfdi unshelve."""
         from dpfdi.application.commands import LONGEST_SHELF
 
+        if (minutes is None) == (not until_clear):
+            raise ConfigError("shelve: give either --minutes N or --until-clear"
+                              + (", not both" if until_clear else ""))
+        if until_clear:
+            _act(db, "shelve-until-clear", alarm_id, operator, comment, None)
+            console.print(f"alarm {alarm_id} shelved by {operator} until its condition clears",
+                          soft_wrap=True, highlight=False)
+            return
+        assert minutes is not None
         if not (math.isfinite(minutes) and 0 < minutes * 60.0 <= LONGEST_SHELF):
             raise ConfigError(f"--minutes {minutes:g}: expected more than 0 and at most "
                               f"{LONGEST_SHELF / 60.0:g}")

@@ -1,6 +1,7 @@
 """Operator actions on alarms: written to the store at once, applied by the supervisor.
 
-An action — acknowledge, shelve, unshelve, remove from service, return to service — is
+An action — acknowledge, shelve (for a time, or until the condition clears), unshelve,
+remove from service, return to service — is
 written to the store in one transaction: the alarm's row, its transition, an event naming
 the operator (with the comment, the role and the wall-clock time) and a command in the
 store's queue. ``dpfdi alarms`` and every open operator page see it at once; the
@@ -12,7 +13,9 @@ A shelf lasts ``duration`` seconds of the supervisor's clock (the stream's time,
 clock for a live source at real time); the supervisor returns expired shelves at each
 commit (:func:`expire_shelves`). With no supervisor running, the stream's clock has
 stopped, and :func:`expire_idle_shelves` ends shelves by the wall clock instead. A shelf
-lasts at most :data:`LONGEST_SHELF`: a shelved alarm must come back within a watch.
+lasts at most :data:`LONGEST_SHELF`: a shelved alarm must come back within a watch. A
+one-shot shelf (``shelve-until-clear``) has no end time: the supervisor ends it when the
+alarm's condition clears.
 
 A comment — on its own (:func:`record_comment`) or with an action — is kept in the
 store's comments of the alarm and in the journal.
@@ -55,6 +58,7 @@ LONGEST_SHELF = 12 * 3600.0
 ACTIONS: dict[str, tuple[bool, bool]] = {
     "acknowledge": (False, False),
     "shelve": (True, True),
+    "shelve-until-clear": (False, True),
     "unshelve": (False, True),
     "remove-from-service": (False, True),
     "return-to-service": (False, True),
@@ -74,6 +78,8 @@ def _apply(
             raise AlarmError(f"alarm {alarm_id}: a shelf lasts more than 0 and at most "
                              f"{LONGEST_SHELF:g} s, got {duration!r}")
         return manager.shelve(alarm_id, operator=operator, time=time, until=time + duration)
+    if action == "shelve-until-clear":
+        return manager.shelve_until_clear(alarm_id, operator=operator, time=time)
     if action == "unshelve":
         return manager.unshelve(alarm_id, operator=operator, time=time)
     if action == "remove-from-service":
@@ -146,7 +152,7 @@ def record_action(
                 store.record_comment(alarm_id, now, operator, comment.strip(), action=action,
                                      wall_time=wall, dedupe_key=key)
             store.append_event(
-                now, "alarm", alarm.source, f"{operator} {_past(action)} alarm {alarm_id}",
+                now, "alarm", alarm.source, f"{operator} {_done(action, alarm_id)}",
                 sensor=alarm.sensor, dedupe_key=key, wall_time=wall,
                 data={"operator": operator, "role": role, "comment": comment, "action": action,
                       "duration": duration, "wall_time": wall,
@@ -276,7 +282,10 @@ def snapshot(store: Store) -> dict[str, Any]:
             "alarms": [a.to_dict() for a in alarms]}
 
 
-def _past(action: str) -> str:
+def _done(action: str, alarm_id: int) -> str:
+    """What the operator did, as the journal says it: ``shelved alarm 3 until it clears``."""
+    if action == "shelve-until-clear":
+        return f"shelved alarm {alarm_id} until it clears"
     return {"acknowledge": "acknowledged", "shelve": "shelved", "unshelve": "unshelved",
             "remove-from-service": "removed from service",
-            "return-to-service": "returned to service"}[action]
+            "return-to-service": "returned to service"}[action] + f" alarm {alarm_id}"

@@ -307,12 +307,14 @@ def _spread(
                 np.einsum("ui,uic->uc", rows, derivative[residues]))
     p = np.zeros((len(u), smooth.shape[2]))
     q = np.zeros_like(p)
-    residue = u % block
+    # u is a run of consecutive samples: those of one residue are every block-th of them.
+    first_residue = int(u[0]) % block
     for rho in range(block):
-        where = np.flatnonzero(residue == rho)
-        if where.size:
-            p[where] = rows[where] @ smooth[rho]
-            q[where] = rows[where] @ derivative[rho]
+        start = (rho - first_residue) % block
+        if start < len(u):
+            same = np.ascontiguousarray(rows[start::block])
+            p[start::block] = same @ smooth[rho]
+            q[start::block] = same @ derivative[rho]
     return p, q
 
 

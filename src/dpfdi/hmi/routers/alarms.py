@@ -1,9 +1,10 @@
 """The alarm list (ISA-18.2) and the operator's actions on it, as pages and as a JSON API.
 
 Every action needs a logged-in user (403 without, 401 for an expired session), the
-session's CSRF token (403 without) and, to shelve or take out of service, the engineer
-role. An unknown alarm is 404, an action the alarm's state does not allow 409, a bad
-field 400; in every refusal nothing is written.
+session's CSRF token (403 without) and, to shelve (for a time, or until the condition
+clears) or take out of service, the engineer role; a shelf needs a reason, and lasts at most
+:data:`~dpfdi.application.commands.LONGEST_SHELF`. An unknown alarm is 404, an action the
+alarm's state does not allow 409, a bad field 400; in every refusal nothing is written.
 """
 
 from __future__ import annotations
@@ -14,7 +15,7 @@ from typing import Annotated, Any
 from fastapi import APIRouter, Depends, HTTPException, Request
 from fastapi.responses import HTMLResponse, JSONResponse, RedirectResponse, Response
 
-from dpfdi.application.commands import ACTIONS, record_action
+from dpfdi.application.commands import ACTIONS, LONGEST_SHELF, record_action
 from dpfdi.hmi.context import Station, alarm_summary, station
 from dpfdi.hmi.security import Session
 from dpfdi.hmi.views import ALARM_SORTS, alarm_rows, sources
@@ -22,11 +23,11 @@ from dpfdi.supervisor.alarms import AlarmError, AlarmState, Priority
 
 router = APIRouter()
 
-#: Shelf durations offered in the page [s] (any positive number is accepted).
+#: Shelf durations offered in the page [s] (any up to the longest shelf is accepted).
 SHELF_CHOICES = ((10, "10 s"), (60, "1 min"), (600, "10 min"), (3600, "1 h"), (8 * 3600, "8 h"))
 
-#: The longest shelf [s]: a shelved alarm must come back within a watch.
-LONGEST_SHELF = 12 * 3600.0
+#: The actions that shelve an alarm, each of which needs a reason.
+SHELVING = ("shelve", "shelve-until-clear")
 
 
 def _perform(hmi: Station, session: Session, action: str, ids: list[int], comment: str,
@@ -38,12 +39,12 @@ def _perform(hmi: Station, session: Session, action: str, ids: list[int], commen
     if not ids:
         raise HTTPException(400, "select at least one alarm")
     needs_duration, _ = ACTIONS[action]
-    if needs_duration:
-        if duration is None or not math.isfinite(duration) or not 0 < duration <= LONGEST_SHELF:
-            raise HTTPException(400, f"a shelf lasts more than 0 and at most "
-                                     f"{LONGEST_SHELF:g} s, got {duration!r}")
-        if not comment.strip():
-            raise HTTPException(400, "shelving needs a reason")
+    if needs_duration and (duration is None or not math.isfinite(duration)
+                           or not 0 < duration <= LONGEST_SHELF):
+        raise HTTPException(400, f"a shelf lasts more than 0 and at most "
+                                 f"{LONGEST_SHELF:g} s, got {duration!r}")
+    if action in SHELVING and not comment.strip():
+        raise HTTPException(400, "shelving needs a reason")
     with hmi.store() as store:
         try:
             return record_action(store, action, ids, session.user.name, comment=comment.strip(),
@@ -77,6 +78,7 @@ def alarms_page(
                                         "normal": normal},
         states=[s.value for s in AlarmState], priorities=[p.value for p in Priority],
         sources=names, sorts=ALARM_SORTS, shelf_choices=SHELF_CHOICES, done=done,
+        longest_shelf=LONGEST_SHELF,
         controls="parts/alarm_actions.html", header="parts/alarm_filters.html", live=True)
 
 
@@ -84,14 +86,17 @@ def alarms_page(
 def alarm_page(
     alarm_id: int, request: Request, hmi: Annotated[Station, Depends(station)],
 ) -> HTMLResponse:
-    """One alarm and its history: every change of state, why, by whom and when."""
+    """One alarm, its operators' comments and its history: every change of state, why, by
+    whom and when."""
     with hmi.store() as store:
         alarm = store.alarm(alarm_id)
         if alarm is None:
             raise HTTPException(404, f"no alarm {alarm_id}")
         history = store.transitions(alarm_id)
+        comments = store.comments(alarm_id)
     return hmi.render(request, "alarm", live=True, alarm=alarm, history=history,
-                      shelf_choices=SHELF_CHOICES, controls="parts/alarm_actions.html")
+                      comments=comments, shelf_choices=SHELF_CHOICES,
+                      longest_shelf=LONGEST_SHELF, controls="parts/alarm_actions.html")
 
 
 @router.post("/alarms/actions")

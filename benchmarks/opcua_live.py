@@ -79,7 +79,7 @@ async def measure(url: str, folder: Path, seconds: float, run_pid: int) -> dict[
     await client.set_security(SecurityPolicyBasic256Sha256, str(folder / "client.der"),
                               str(folder / "client.pem"))
     client.set_user("dpo")
-    client.set_password("bridge")
+    client.set_password("bridge-secret")
     await client.connect()
     latencies: list[float] = []
     qualities: list[bool] = []
@@ -113,6 +113,7 @@ def main() -> int:
     parser.add_argument("--seconds", type=float, default=60.0, help="measured window [s]")
     options = parser.parse_args()
     from dpfdi.api import identify, simulate
+    from dpfdi.hmi.users import add_user
     from dpfdi.opcua.security import make_certificate
 
     with tempfile.TemporaryDirectory() as name:
@@ -121,23 +122,23 @@ def main() -> int:
         for stem, uri in (("dpfdi", "urn:dpfdi:supervisor"), ("sim", "urn:dpfdi:simulated-vessel"),
                           ("client", "urn:dpfdi:benchmark")):
             make_certificate(folder / f"{stem}.der", folder / f"{stem}.pem", uri)
-        (folder / "sim-users.txt").write_text("dpfdi:plc\n")
-        (folder / "bridge-users.txt").write_text("dpo:bridge\n")
-        (folder / "password.txt").write_text("plc\n")
+        add_user(folder / "sim-users.toml", "dpfdi", "operator", "plc-secret")
+        add_user(folder / "bridge-users.toml", "dpo", "operator", "bridge-secret")
+        (folder / "password.txt").write_text("plc-secret\n")
         config = folder / "vessel.toml"
         subprocess.run([sys.executable, "-m", "dpfdi", "config", "init", str(config)],
                        check=True, capture_output=True)
         table = {"node_template": "ns=2;s={thruster}.{instrument}",
                  "certificate": str(folder / "dpfdi.der"), "private_key": str(folder / "dpfdi.pem"),
                  "user": "dpfdi", "password_file": str(folder / "password.txt"),
-                 "publish_users": str(folder / "bridge-users.txt")}
+                 "publish_users": str(folder / "bridge-users.toml")}
         config.write_text(config.read_text() + f"\n[vessel]\nthrusters = {json.dumps(THRUSTERS)}"
                           "\n\n[opcua]\n" + "\n".join(f"{k} = {json.dumps(v)}"
                                                       for k, v in table.items()) + "\n")
         sim, sim_lines = start(
             "sim-server", "--vessel", "--endpoint", "opc.tcp://127.0.0.1:0", "--speed", "1",
             "--duration", str(options.seconds + 600.0), "--certificate", str(folder / "sim.der"),
-            "--private-key", str(folder / "sim.pem"), "--users", str(folder / "sim-users.txt"))
+            "--private-key", str(folder / "sim.pem"), "--users", str(folder / "sim-users.toml"))
         run = None
         try:
             source = wait_for(sim_lines, r"on (opc\.tcp://\S+)", sim)

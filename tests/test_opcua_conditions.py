@@ -18,6 +18,7 @@ import pytest
 from asyncua import Client, ua
 
 from dpfdi.configuration import default_config
+from dpfdi.hmi.users import Users, add_user
 from dpfdi.opcua.live import LiveLoop
 from dpfdi.opcua.publisher import Publisher
 from dpfdi.store.sqlite import Store
@@ -54,6 +55,13 @@ async def until(check: Callable[[], Any], what: str) -> Any:
     raise AssertionError(f"timed out waiting for {what}")
 
 
+def users_file(folder: Path, **passwords: str) -> Users:
+    """Users as an operator station's users file gives them (argon2 hashes)."""
+    for name, password in passwords.items():
+        add_user(folder / "users.toml", name, "engineer", password)
+    return Users.load(folder / "users.toml")
+
+
 def _standing_sensor_fault(db: Path) -> AlarmManager:
     alarms = AlarmManager()
     alarms.activate("T2/n/sensor-fault", time=812.3, source="T2", sensor="n",
@@ -77,7 +85,7 @@ def test_a_late_client_gets_the_condition_acknowledges_and_comments_it_into_the_
         publisher = Publisher("opc.tcp://127.0.0.1:0", {"T1": ("shaft_speed",),
                                                         "T2": ("shaft_speed",)},
                               ["ia", "n"], live.acknowledge, comment=live.comment,
-                              unencrypted=True, users={"dpo": "bridge-secret"})
+                              unencrypted=True, users=users_file(tmp_path, dpo="bridge-secret"))
         seen = asyncio.run(_scenario(publisher, alarms))
     raised, acked, commented = seen["raised"], seen["acked"], seen["commented"]
     assert seen["type"] == ua.NodeId(ua.ObjectIds.AlarmConditionType)
@@ -175,7 +183,8 @@ def test_a_client_shelves_and_unshelves_an_alarm_and_a_shelf_ends_by_the_clock(
         live.publisher = Publisher(
             "opc.tcp://127.0.0.1:0", {"T1": ("shaft_speed",), "T2": ("shaft_speed",)},
             ["ia", "n"], live.acknowledge, comment=live.comment, shelve=live.shelve,
-            unshelve=live.unshelve, unencrypted=True, users={"chief": "engine-secret"})
+            unshelve=live.unshelve, unencrypted=True,
+            users=users_file(tmp_path, chief="engine-secret"))
         seen = asyncio.run(_shelving(live))
         transitions = [(t.to_state.value, t.operator, t.reason) for t in store.transitions(1)]
         after = store.alarm(1)

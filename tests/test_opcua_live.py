@@ -30,6 +30,7 @@ import pytest
 from asyncua import Client, ua
 from asyncua.crypto.security_policies import SecurityPolicyBasic256Sha256
 
+from dpfdi.hmi.users import add_user
 from dpfdi.identify import IdentifiedModel
 from dpfdi.opcua.security import make_certificate
 from dpfdi.store.sqlite import Store
@@ -104,13 +105,13 @@ def site(tmp_path_factory: pytest.TempPathFactory, model: IdentifiedModel) -> di
     folder = tmp_path_factory.mktemp("opcua")
     paths = {name: folder / name for name in (
         "model.json", "dpfdi.der", "dpfdi.pem", "sim.der", "sim.pem", "client.der",
-        "client.pem", "sim-users.txt", "bridge-users.txt", "password.txt")}
+        "client.pem", "sim-users.toml", "bridge-users.toml", "password.txt")}
     model.save(paths["model.json"])
     make_certificate(paths["dpfdi.der"], paths["dpfdi.pem"], "urn:dpfdi:supervisor")
     make_certificate(paths["sim.der"], paths["sim.pem"], "urn:dpfdi:simulated-vessel")
     make_certificate(paths["client.der"], paths["client.pem"], "urn:dpfdi:test-client")
-    paths["sim-users.txt"].write_text("dpfdi:plc-secret\n")
-    paths["bridge-users.txt"].write_text("dpo:bridge-secret\n")
+    add_user(paths["sim-users.toml"], "dpfdi", "operator", "plc-secret")
+    add_user(paths["bridge-users.toml"], "dpo", "operator", "bridge-secret")
     paths["password.txt"].write_text("plc-secret\n")
     # Trust lists: the simulator trusts dpfdi and the test's client; dpfdi's server the client.
     for folder, trusted in (("sim-trusts", ("dpfdi.der", "client.der")),
@@ -137,7 +138,7 @@ def configuration(site: dict[str, Path], path: Path, adaptation: float = 60.0,
         "node_template": "ns=2;s={thruster}.{instrument}",
         "certificate": str(site["dpfdi.der"]), "private_key": str(site["dpfdi.pem"]),
         "user": "dpfdi", "password_file": str(site["password.txt"]),
-        "publish_users": str(site["bridge-users.txt"]),
+        "publish_users": str(site["bridge-users.toml"]),
         "publish_trusted_clients": str(site["dpfdi-trusts"]),
         "server_certificate": str(site["sim.der"]), **opcua,
     }
@@ -159,7 +160,7 @@ def sim_server(site: dict[str, Path], processes: list[Process], port: int = 0,
     process = Process("sim-server", "--vessel", "--endpoint", f"opc.tcp://127.0.0.1:{port}",
                       "--speed", SPEED, "--duration", f"{duration:g}", "--thrusters", "T1,T2",
                       "--wait-for-client", "--certificate", site["sim.der"],
-                      "--private-key", site["sim.pem"], "--users", site["sim-users.txt"],
+                      "--private-key", site["sim.pem"], "--users", site["sim-users.toml"],
                       "--trusted-clients", site["sim-trusts"])
     processes.append(process)
     return process, process.wait_for(r"on (opc\.tcp://\S+)").group(1)

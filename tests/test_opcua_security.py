@@ -19,6 +19,7 @@ from asyncua.crypto.security_policies import SecurityPolicyBasic256Sha256
 
 from dpfdi.configuration.opcua import OpcUaSection
 from dpfdi.errors import ConfigError, SessionRefused
+from dpfdi.hmi.users import Users, add_user
 from dpfdi.opcua.align import Reading
 from dpfdi.opcua.publisher import Publisher
 from dpfdi.opcua.security import make_certificate
@@ -63,11 +64,15 @@ async def _client(url: str, pki: dict[str, Path], name: str) -> Client:
     return client
 
 
-def test_dpfdi_s_server_accepts_only_the_clients_of_its_trust_list(pki: dict[str, Path]) -> None:
+def test_dpfdi_s_server_accepts_only_the_clients_of_its_trust_list(
+    pki: dict[str, Path], tmp_path: Path,
+) -> None:
+    add_user(tmp_path / "users.toml", "dpo", "operator", "bridge-secret")
     publisher = Publisher("opc.tcp://127.0.0.1:0", {"T1": ("shaft_speed",)}, ["ia", "n"],
                           lambda alarm_id, operator, comment: None,
                           certificate=pki["dpfdi"], private_key=pki["dpfdi-key"],
-                          users={"dpo": "bridge-secret"}, trusted_clients=pki["trusted-by-dpfdi"])
+                          users=Users.load(tmp_path / "users.toml"),
+                          trusted_clients=pki["trusted-by-dpfdi"])
 
     async def scenario() -> tuple[Any, str]:
         url = await publisher.start()

@@ -11,7 +11,8 @@ variable; ``security_policy = "None"`` and ``anonymous = true`` must be written 
 ``server_certificate`` pins the source server's certificate (DER or PEM): the
 client connects only to a server that presents exactly it; without it the
 client trusts the certificate the server offers. dpfdi's own server
-(``--publish``) takes its users from ``publish_users`` and, with
+(``--publish``) takes its users from ``publish_users`` (an operator station's users
+file: argon2 hashes, written by ``dpfdi hmi-user``) and, with
 ``publish_trusted_clients`` (a folder of client certificates, or of the CA
 certificates that signed them), accepts only the clients it trusts.
 """

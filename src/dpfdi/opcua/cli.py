@@ -52,7 +52,8 @@ def register(app: typer.Typer, user_errors: Callable[[Any], Any]) -> None:
         unencrypted: Annotated[bool, typer.Option(
             help="Also accept connections without security.")] = False,
         users: Annotated[Path | None, typer.Option(
-            help="File of name:password lines; without it, anonymous sessions.")] = None,
+            help="Users file as the operator station's (argon2 hashes, written by "
+            "dpfdi hmi-user); without it, anonymous sessions.")] = None,
         thrusters: Annotated[str | None, typer.Option(
             help="Serve only these thrusters, e.g. T1,T2 (default: all four).")] = None,
         wait_for_client: Annotated[bool, typer.Option(
@@ -70,7 +71,7 @@ def register(app: typer.Typer, user_errors: Callable[[Any], Any]) -> None:
         """
         import asyncio
 
-        from dpfdi.opcua.security import read_users
+        from dpfdi.hmi.users import Users
         from dpfdi.opcua.simserver import SimulatedVessel, serve_vessel
 
         _quiet()
@@ -80,7 +81,7 @@ def register(app: typer.Typer, user_errors: Callable[[Any], Any]) -> None:
             raise ConfigError(f"--endpoint {endpoint!r}: expected opc.tcp://HOST:PORT")
         names = tuple(n.strip() for n in thrusters.split(",") if n.strip()) if thrusters else None
         simulated = SimulatedVessel(duration, weather, seed, fault or [], names)
-        accounts = read_users(users) if users is not None else None
+        accounts = Users.load(users) if users is not None else None
 
         def ready(url: str) -> None:
             sys.stdout.write(f"serving the simulated vessel on {url} at {speed:g}x real time\n")

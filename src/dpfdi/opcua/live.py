@@ -32,7 +32,7 @@ import time as clock
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 from dpfdi.application.commands import RUNNER_KEY
 from dpfdi.errors import ConfigError
@@ -40,6 +40,9 @@ from dpfdi.opcua.align import Aligner, Reading
 from dpfdi.opcua.link import LinkAlarms
 from dpfdi.store.sqlite import Store, StoreError
 from dpfdi.supervisor.events import Event
+
+if TYPE_CHECKING:
+    from dpfdi.hmi.users import Users
 
 __all__ = ["LIVE_KEY", "LiveLoop", "LiveSummary", "instrument_nodes", "run_live"]
 
@@ -325,9 +328,9 @@ def run_live(
         raise ConfigError(f"--source opcua:{url}: expected opcua:opc.tcp://HOST:PORT")
     users = None
     if section.publish_users is not None:
-        from dpfdi.opcua.security import read_users
+        from dpfdi.hmi.users import Users
 
-        users = read_users(section.publish_users)
+        users = Users.load(section.publish_users)
     return asyncio.run(_live(url, supervisor, plant, nodes, db, where, publish, duration,
                              on_event, on_ready, checkpoint_period, users))
 
@@ -336,7 +339,7 @@ async def _live(
     url: str, supervisor: Any, plant: Any, nodes: dict[str, str], db: Path, where: str,
     publish: str | None, duration: float | None, on_event: Callable[[Event], None] | None,
     on_ready: Callable[[str | None], None] | None, checkpoint_period: float,
-    users: dict[str, str] | None,
+    users: Users | None,
 ) -> LiveSummary:
     from dpfdi.opcua.publisher import Publisher
     from dpfdi.opcua.source import OpcUaSource

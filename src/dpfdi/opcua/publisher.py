@@ -28,11 +28,14 @@ import math
 from collections.abc import Callable, Mapping, Sequence
 from datetime import UTC, datetime
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 from dpfdi.opcua.conditions import Conditions
 from dpfdi.supervisor.alarms import Alarm
 from dpfdi.supervisor.events import Event
+
+if TYPE_CHECKING:
+    from dpfdi.hmi.users import Users
 
 __all__ = ["NAMESPACE", "Publisher"]
 
@@ -66,7 +69,7 @@ class Publisher:
         certificate: str | Path | None = None,
         private_key: str | Path | None = None,
         unencrypted: bool = False,
-        users: dict[str, str] | None = None,
+        users: Users | None = None,
         trusted_clients: str | Path | None = None,
     ) -> None:
         self.endpoint = endpoint

@@ -1,10 +1,11 @@
 """Certificates, passwords and users of dpfdi's OPC UA links.
 
 A password is read from a file (its first line) or an environment variable, never
-from the configuration itself. A server's users are listed in a text file, one
-``name:password`` per line (``#`` starts a comment); keep it readable by the
-service account only. :func:`make_certificate` writes a self-signed application
-instance certificate (DER) and its private key (PEM) for Basic256Sha256.
+from the configuration itself. A server's users are those of an operator station's
+users file (names, roles and argon2 hashes only, written by ``dpfdi hmi-user``): one
+list of people for the station and for OPC UA, no password stored in clear.
+:func:`make_certificate` writes a self-signed application instance certificate (DER)
+and its private key (PEM) for Basic256Sha256.
 
 Trust, both ways. A server given a trust list (a folder of certificates, DER or
 PEM) accepts a secure session only from a client whose certificate is in it, or
@@ -23,9 +24,12 @@ import logging
 import os
 import socket
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 from dpfdi.errors import ConfigError, SessionRefused
+
+if TYPE_CHECKING:
+    from dpfdi.hmi.users import Users
 
 __all__ = [
     "CLIENT_URI",
@@ -37,7 +41,6 @@ __all__ = [
     "trust_list",
     "make_certificate",
     "read_password",
-    "read_users",
 ]
 
 _log = logging.getLogger(__name__)
@@ -74,43 +77,15 @@ def read_password(password_file: str | None, password_env: str | None, where: st
     return lines[0]
 
 
-def read_users(path: str | Path) -> dict[str, str]:
-    """Users of a server from a file of ``name:password`` lines.
-
-    >>> import tempfile
-    >>> with tempfile.NamedTemporaryFile("w", suffix=".txt", delete=False) as f:
-    ...     _ = f.write("# operators\\ndpo:bridge\\n")
-    >>> read_users(f.name)
-    {'dpo': 'bridge'}
-    """
-    try:
-        text = Path(path).read_text(encoding="utf-8")
-    except OSError as error:
-        raise ConfigError(f"{path}: cannot read the users file: "
-                          f"{error.strerror or error}") from None
-    users: dict[str, str] = {}
-    for number, line in enumerate(text.splitlines(), start=1):
-        line = line.strip()
-        if not line or line.startswith("#"):
-            continue
-        name, colon, password = line.partition(":")
-        if not colon or not name.strip() or not password:
-            raise ConfigError(f"{path}: line {number}: expected name:password")
-        users[name.strip()] = password
-    if not users:
-        raise ConfigError(f"{path}: no user (expected lines name:password)")
-    return users
-
-
 class PasswordUsers:
-    """asyncua user manager of the users of :func:`read_users`.
+    """asyncua user manager of the users of an operator station's users file.
 
     A session with an unknown user or a wrong password is refused; anonymous sessions
     are refused too (the server does not offer the anonymous token).
     """
 
-    def __init__(self, users: dict[str, str]) -> None:
-        self.users = dict(users)
+    def __init__(self, users: Users) -> None:
+        self.users = users
 
     def get_user(
         self, iserver: Any, username: str | None = None, password: str | None = None,
@@ -119,9 +94,10 @@ class PasswordUsers:
         """The session's user, or ``None`` to refuse it."""
         from asyncua.crypto.permission_rules import User, UserRole
 
-        if username is None or self.users.get(username) != password:
+        if username is None or password is None:
             return None
-        return User(role=UserRole.User, name=username)
+        user = self.users.verify(username, password)
+        return None if user is None else User(role=UserRole.User, name=user.name)
 
 
 def make_certificate(certificate: Path, private_key: Path, uri: str) -> None:
@@ -240,7 +216,7 @@ def _fingerprint(der: bytes) -> str:
 
 async def secure_server(
     server: Any, *, certificate: str | Path | None, private_key: str | Path | None,
-    unencrypted: bool, users: dict[str, str] | None, trusted_clients: TrustList | None = None,
+    unencrypted: bool, users: Users | None, trusted_clients: TrustList | None = None,
 ) -> None:
     """Set a server's security policies and identity tokens.
 

@@ -27,12 +27,15 @@ import time as clock
 from collections.abc import Callable
 from datetime import UTC, datetime
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
 from dpfdi.errors import ConfigError
 from dpfdi.sensors.faults import Fault, parse_thruster_faults
+
+if TYPE_CHECKING:
+    from dpfdi.hmi.users import Users
 
 __all__ = ["NAMESPACE", "SimulatedVessel", "serve_vessel"]
 
@@ -125,7 +128,7 @@ async def serve_vessel(
     certificate: str | Path | None = None,
     private_key: str | Path | None = None,
     unencrypted: bool = False,
-    users: dict[str, str] | None = None,
+    users: Users | None = None,
     on_ready: Callable[[str], None] | None = None,
     wait_for_client: bool = False,
     trusted_clients: str | Path | None = None,

@@ -16,6 +16,7 @@ import numpy as np
 from dpfdi.redundancy.system import System
 from dpfdi.rules.attribution import Attribution, AttributionSettings, attribute
 from dpfdi.rules.twin_sets import attribution_block, references
+from dpfdi.supervisor.packed import pack, unpack
 
 __all__ = ["TwinSetBlocks"]
 
@@ -95,21 +96,23 @@ class TwinSetBlocks:
                     self._block_base += excess
 
     def get_state(self) -> dict[str, Any]:
-        """JSON-ready memory."""
+        """JSON-ready memory (the block means packed: thousands of them at each checkpoint)."""
         return {
             "base": self._block_base,
-            "blocks": {str(k): [[v if math.isfinite(v) else None for v in series]
-                                for series in pair] for k, pair in self._blocks.items()},
+            "blocks": {str(k): [pack(np.array(series, dtype=float)) for series in pair]
+                       for k, pair in self._blocks.items()},
             "running": {str(k): v for k, v in self._running.items()},
             "since": {str(k): list(v) for k, v in self.since.items()},
         }
 
     def set_state(self, state: dict[str, Any]) -> None:
-        """Restore :meth:`get_state` output."""
+        """Restore :meth:`get_state` output (also of checkpoints that wrote the block
+        means as numbers, NaN as null)."""
         self._block_base = int(state["base"])
         for key, pair in state["blocks"].items():
             self._blocks[int(key)] = tuple(  # type: ignore[assignment]
-                [math.nan if v is None else float(v) for v in series] for series in pair)
+                unpack(series).tolist() if isinstance(series, dict)
+                else [math.nan if v is None else float(v) for v in series] for series in pair)
         self._running = {int(k): [float(x) for x in v] for k, v in state["running"].items()}
         self.since = {int(k): (int(v[0]), int(v[1])) for k, v in state["since"].items()}
         self._cache.clear()

@@ -287,6 +287,108 @@ async def _shelving(live: LiveLoop) -> dict[str, Any]:
         await publisher.stop()
 
 
+def test_a_client_shelves_an_alarm_until_its_condition_clears(tmp_path: Path) -> None:
+    db = tmp_path / "live.db"
+    alarms = _standing_sensor_fault(db)
+    fleet = Fleet.from_config(default_config(), {}, ["T1", "T2"])
+    fleet.alarms.set_state(alarms.get_state())
+    with Store(db) as store:
+        live = LiveLoop(fleet, store, endpoint="opc.tcp://plc:4840", period=0.1, staleness=0.5,
+                        instruments=["T1.n", "T2.n"])
+        live.publisher = Publisher(
+            "opc.tcp://127.0.0.1:0", {"T1": ("shaft_speed",), "T2": ("shaft_speed",)},
+            ["ia", "n"], live.acknowledge, shelve=live.shelve, unshelve=live.unshelve,
+            shelve_until_clear=live.shelve_until_clear, unencrypted=True,
+            users=users_file(tmp_path, chief="engine-secret"))
+        seen = asyncio.run(_one_shot(live))
+        transitions = [(t.to_state.value, t.operator, t.reason) for t in store.transitions(1)]
+        after = store.alarm(1)
+    one_shot = ua.NodeId(ua.ObjectIds.ShelvedStateMachineType_OneShotShelved)
+    unshelved = ua.NodeId(ua.ObjectIds.ShelvedStateMachineType_Unshelved)
+    assert seen["executable"] == (True, True)
+    assert seen["shelved"] == ("OneShotShelved", one_shot)
+    # SuppressedOrShelved, Retain, ShelvingState/CurrentState/Id
+    assert seen["shelved_event"] == (True, True, one_shot)
+    assert seen["unshelve_time"] > seen["max_time"] == 12 * 3600 * 1000.0
+    stored = seen["stored"]
+    assert (stored.state.value, stored.shelved_until, stored.shelved_until_clear) == (
+        "shelved", None, True)
+    assert seen["applied"] is True
+    assert seen["refusals"] == ["BadConditionAlreadyShelved", "BadConditionAlreadyShelved",
+                                "BadInvalidState"]
+    assert seen["cleared"] == ("Unshelved", False, False, unshelved)
+    assert after is not None and (after.state.value, after.shelved_until_clear) == (
+        "normal", False)
+    assert transitions == [("shelved", "chief", "shelved until it clears")]
+
+
+async def _one_shot(live: LiveLoop) -> dict[str, Any]:
+    """OneShotShelve, refusals while shelved, the condition clears and the shelf ends."""
+    publisher = live.publisher
+    url = await publisher.start()
+    base = float(math.floor(time.time()) - 10)
+
+    async def feed(*times: float) -> None:
+        for t in times:
+            await live.sample(base + t, {"T1.n": 1.5, "T2.n": 1.5})
+
+    client = Client(url, timeout=30)
+    try:
+        await feed(0.0, 5.0)
+        await live.commit([])
+        client.set_user("chief")
+        client.set_password("engine-secret")
+        await client.connect()
+        events = Events()
+        subscription = await client.create_subscription(50, events)
+        await subscription.subscribe_events(
+            client.nodes.server, client.get_node(ua.ObjectIds.AlarmConditionType))
+        shelving = client.get_node("ns=2;s=Alarm.1.ShelvingState")
+        state = client.get_node("ns=2;s=Alarm.1.ShelvingState.CurrentState")
+        state_id = client.get_node("ns=2;s=Alarm.1.ShelvingState.CurrentState.Id")
+        method = client.get_node("ns=2;s=Alarm.1.ShelvingState.OneShotShelve")
+        executable = tuple([(await method.read_attribute(attribute)).Value.Value
+                            for attribute in (ua.AttributeIds.Executable,
+                                              ua.AttributeIds.UserExecutable)])
+        await shelving.call_method(method.nodeid)
+        shelved_event = await until(lambda: next(
+            (e for e in events.received if e.SuppressedOrShelved), None), "the shelved event")
+        shelved = ((await state.read_value()).Text, await state_id.read_value())
+        unshelve_time = await client.get_node(
+            "ns=2;s=Alarm.1.ShelvingState.UnshelveTime").read_value()
+        max_time = await client.get_node("ns=2;s=Alarm.1.MaxTimeShelved").read_value()
+        with Store(live.store.path) as store:
+            stored = store.alarm(1)
+        await feed(5.1, 6.0)  # the supervisor applies the shelf; no clock ends it
+        applied = live.supervisor.alarms.get(1).shelved_until_clear
+        refusals = []
+        for call in ((ua.NodeId(ua.ObjectIds.ShelvedStateMachineType_OneShotShelve),),
+                     (ua.NodeId(ua.ObjectIds.ShelvedStateMachineType_TimedShelve),
+                      ua.Variant(60_000.0, ua.VariantType.Double))):
+            with pytest.raises(ua.UaStatusCodeError) as error:
+                await shelving.call_method(*call)
+            refusals.append(type(error.value).__name__)
+        count = len(events.received)
+        live.supervisor.alarms.clear("T2/n/sensor-fault", time=6.1, reason="n agrees again")
+        await live.commit([])
+        back = await until(lambda: next(
+            (e for e in events.received[count:] if not e.SuppressedOrShelved), None),
+            "the condition after its condition cleared")
+        cleared = ((await state.read_value()).Text, back.Retain, back.SuppressedOrShelved,
+                   getattr(back, "ShelvingState/CurrentState/Id"))
+        with pytest.raises(ua.UaStatusCodeError) as error:  # its condition is gone now
+            await shelving.call_method(method.nodeid)
+        refusals.append(type(error.value).__name__)
+        return {"executable": executable, "shelved": shelved, "unshelve_time": unshelve_time,
+                "max_time": max_time, "stored": stored, "applied": applied,
+                "refusals": refusals, "cleared": cleared,
+                "shelved_event": (shelved_event.SuppressedOrShelved, shelved_event.Retain,
+                                  getattr(shelved_event, "ShelvingState/CurrentState/Id"))}
+    finally:
+        await client.disconnect()
+        await publisher.stop()
+
+
 def test_an_anonymous_session_may_not_shelve(tmp_path: Path) -> None:
     db = tmp_path / "live.db"
     alarms = _standing_sensor_fault(db)

@@ -24,9 +24,9 @@ Enable and Disable are BadNotSupported: taking an alarm out of service is an
 engineer's action at the operator station, not any OPC UA client's.
 
 Shelving: each condition has its ShelvingState, a ShelvedStateMachineType
-(``ns=2;s=Alarm.1.ShelvingState``): CurrentState (Unshelved or TimedShelved, its Id
-the state's NodeId), UnshelveTime (the milliseconds left, refreshed at every
-commit), and the condition's MaxTimeShelved (12 h, as at the operator station).
+(``ns=2;s=Alarm.1.ShelvingState``): CurrentState (Unshelved, TimedShelved or
+OneShotShelved, its Id the state's NodeId), UnshelveTime (the milliseconds left, refreshed
+at every commit), and the condition's MaxTimeShelved (12 h, as at the operator station).
 TimedShelve(ShelvingTime, ms) on the ShelvingState (``ns=2;s=Alarm.1.ShelvingState.
 TimedShelve`` or the type's ``i=2949``) records the shelf through ``shelve(alarm_id,
 operator, seconds)`` as ``dpfdi shelve`` does, Unshelve (``i=2947``) through
@@ -34,10 +34,13 @@ operator, seconds)`` as ``dpfdi shelve`` does, Unshelve (``i=2947``) through
 the condition shows it again. A shelf hides the alarm from every station, so it needs a
 named user: an anonymous session gets BadUserAccessDenied. A shelving time out of
 (0, MaxTimeShelved] is BadShelvingTimeOutOfRange, a shelved alarm BadConditionAlreadyShelved,
-Unshelve of one not shelved BadConditionNotShelved. OneShotShelve (shelved until the
-condition clears, however long that takes) is BadNotSupported, and its method is not
-Executable: the alarm list's shelves all end by a time, so a shelved alarm comes back
-within a watch.
+Unshelve of one not shelved BadConditionNotShelved. OneShotShelve (``i=2948``, or
+``ns=2;s=Alarm.1.ShelvingState.OneShotShelve``) records a one-shot shelf through
+``shelve_until_clear(alarm_id, operator)`` as ``dpfdi shelve --until-clear`` does: the
+alarm is OneShotShelved until its condition clears, when the supervisor ends the shelf, so
+MaxTimeShelved does not bound it and its UnshelveTime is the largest Duration; an alarm
+whose condition is gone is BadInvalidState. Without that callback OneShotShelve is
+BadNotSupported and its method not Executable.
 """
 
 from __future__ import annotations
@@ -45,6 +48,7 @@ from __future__ import annotations
 import contextvars
 import logging
 import math
+import sys
 import time as clock
 from collections.abc import Callable, Mapping
 from datetime import UTC, datetime
@@ -76,9 +80,13 @@ _OPERATOR: contextvars.ContextVar[str | None] = contextvars.ContextVar("operator
 _NAMED: contextvars.ContextVar[bool] = contextvars.ContextVar("named", default=False)
 
 #: ShelvedStateMachineType: the methods (on the type, on AlarmConditionType's instance
-#: declaration) and the states Unshelved and TimedShelved (their NodeIds).
+#: declaration) and the states Unshelved, TimedShelved and OneShotShelved (their NodeIds).
 _TIMED_SHELVE, _UNSHELVE, _ONE_SHOT_SHELVE = (2949, 9213), (2947, 9211), (2948, 9212)
-_UNSHELVED, _TIMED_SHELVED = 2930, 2932
+_UNSHELVED, _TIMED_SHELVED, _ONE_SHOT_SHELVED = 2930, 2932, 2933
+
+#: UnshelveTime of a one-shot shelf [ms]: the largest Duration, as Part 9 has it for a
+#: shelf that ends only when the condition clears.
+_NO_END = sys.float_info.max
 
 #: A callback that records an operator's action on an alarm and returns it as recorded.
 Action = Callable[..., Alarm | None]
@@ -89,17 +97,20 @@ class Conditions:
 
     ``acknowledge(alarm_id, operator, comment)`` records an acknowledgment and
     returns the alarm as recorded; it raises :class:`~dpfdi.errors.DpfdiError` when
-    the alarm cannot be acknowledged.
+    the alarm cannot be acknowledged; ``comment``, ``shelve``, ``unshelve`` and
+    ``shelve_until_clear`` record the other actions (each one missing: BadNotSupported).
     """
 
     def __init__(self, acknowledge: Callable[[int, str, str], Alarm | None],
                  comment: Callable[[int, str, str], Alarm | None] | None = None,
                  shelve: Callable[[int, str, float], Alarm | None] | None = None,
-                 unshelve: Callable[[int, str], Alarm | None] | None = None) -> None:
+                 unshelve: Callable[[int, str], Alarm | None] | None = None,
+                 shelve_until_clear: Callable[[int, str], Alarm | None] | None = None) -> None:
         self._acknowledge = acknowledge
         self._comment = comment
         self._shelve = shelve
         self._unshelve = unshelve
+        self._shelve_until_clear = shelve_until_clear
         self._server: Any = None
         self._folder: Any = None
         self._index = 2
@@ -123,11 +134,11 @@ class Conditions:
                            self._on_acknowledge)
         server.link_method(server.get_node(ua.ObjectIds.ConditionType_AddComment),
                            self._on_add_comment)
-        for method in (ua.ObjectIds.ConditionType_Enable, ua.ObjectIds.ConditionType_Disable,
-                       *_ONE_SHOT_SHELVE):
+        for method in (ua.ObjectIds.ConditionType_Enable, ua.ObjectIds.ConditionType_Disable):
             server.link_method(server.get_node(method), _not_supported)
         for methods, callback in ((_TIMED_SHELVE, self._on_timed_shelve),
-                                  (_UNSHELVE, self._on_unshelve)):
+                                  (_UNSHELVE, self._on_unshelve),
+                                  (_ONE_SHOT_SHELVE, self._on_one_shot_shelve)):
             for method in methods:
                 server.link_method(server.get_node(ua.NodeId(method)), callback)
 
@@ -143,8 +154,11 @@ class Conditions:
         self.base = epoch
         shown = _shown(alarm)
         shelved = alarm.state is AlarmState.SHELVED
+        one_shot = shelved and alarm.shelved_until_clear
+        shelving = ("OneShotShelved", _ONE_SHOT_SHELVED) if one_shot else (
+            ("TimedShelved", _TIMED_SHELVED) if shelved else ("Unshelved", _UNSHELVED))
         if self._shown.get(alarm.id) == shown and not comment:
-            if shelved:  # the time left
+            if shelved and not one_shot:  # the time left
                 await self._write_state(alarm.id, {
                     "ShelvingState/UnshelveTime": self._unshelve_time(alarm)})
             return
@@ -170,9 +184,8 @@ class Conditions:
                                            else "Unacknowledged"),
             "AckedState/Id": acknowledged,
             "SuppressedOrShelved": alarm.state in _HIDDEN,
-            "ShelvingState/CurrentState": ua.LocalizedText(
-                "TimedShelved" if shelved else "Unshelved"),
-            "ShelvingState/CurrentState/Id": ua.NodeId(_TIMED_SHELVED if shelved else _UNSHELVED),
+            "ShelvingState/CurrentState": ua.LocalizedText(shelving[0]),
+            "ShelvingState/CurrentState/Id": ua.NodeId(shelving[1]),
             "ShelvingState/UnshelveTime": self._unshelve_time(alarm),
             "MaxTimeShelved": LONGEST_SHELF * 1000.0,
             "Retain": alarm.state is not AlarmState.NORMAL,
@@ -210,13 +223,14 @@ class Conditions:
                                  ("Enable", _not_supported), ("Disable", _not_supported),
                                  ("ShelvingState.TimedShelve", self._on_timed_shelve),
                                  ("ShelvingState.Unshelve", self._on_unshelve),
-                                 ("ShelvingState.OneShotShelve", _not_supported)):
+                                 ("ShelvingState.OneShotShelve", self._on_one_shot_shelve)):
             self._server.link_method(self._server.get_node(
                 ua.NodeId(f"Alarm.{alarm.id}.{method}", self._index)), callback)
+        executable = self._shelve_until_clear is not None
         for attribute in (ua.AttributeIds.Executable, ua.AttributeIds.UserExecutable):
             await self._server.write_attribute_value(
                 ua.NodeId(f"Alarm.{alarm.id}.ShelvingState.OneShotShelve", self._index),
-                ua.DataValue(ua.Variant(False, ua.VariantType.Boolean)), attribute)
+                ua.DataValue(ua.Variant(executable, ua.VariantType.Boolean)), attribute)
         # One generator per condition: ConditionRefresh sends each condition's own last event.
         generator = EventGenerator(self._server.iserver.isession)
         await generator.init(ua.ObjectIds.AlarmConditionType, ua.ObjectIds.Server,
@@ -228,6 +242,8 @@ class Conditions:
 
     def _unshelve_time(self, alarm: Alarm) -> float:
         """Milliseconds left of the alarm's shelf (0 when it is not shelved)."""
+        if alarm.state is AlarmState.SHELVED and alarm.shelved_until_clear:
+            return _NO_END
         if alarm.state is not AlarmState.SHELVED or alarm.shelved_until is None:
             return 0.0
         return max(0.0, (self.base + alarm.shelved_until - clock.time()) * 1000.0)
@@ -271,6 +287,12 @@ class Conditions:
         return await self._shelving(self._shelve, parent, AlarmState.SHELVED,
                                     ua.StatusCodes.BadConditionAlreadyShelved, seconds)
 
+    async def _on_one_shot_shelve(self, parent: Any) -> Any:
+        from asyncua import ua
+
+        return await self._shelving(self._shelve_until_clear, parent, AlarmState.SHELVED,
+                                    ua.StatusCodes.BadConditionAlreadyShelved)
+
     async def _on_unshelve(self, parent: Any) -> Any:
         from asyncua import ua
 
@@ -279,7 +301,7 @@ class Conditions:
 
     async def _shelving(self, action: Action | None, parent: Any, refused: AlarmState | None,
                         problem: int, *arguments: Any) -> Any:
-        """A client's TimedShelve or Unshelve on the ShelvingState ``parent``.
+        """A client's TimedShelve, OneShotShelve or Unshelve on the ShelvingState ``parent``.
 
         ``refused``: the state in which the action is ``problem`` (``None``: any other
         than shelved).
@@ -340,7 +362,7 @@ async def _not_supported(parent: Any, *arguments: Any) -> Any:
 def _shown(alarm: Alarm) -> tuple[Any, ...]:
     """What an event shows of an alarm; a change is a new event."""
     return (alarm.state, alarm.active, alarm.message, alarm.priority, alarm.acknowledged_by,
-            alarm.shelved_until)
+            alarm.shelved_until, alarm.shelved_until_clear)
 
 
 def _variant_type(value: Any) -> Any:

@@ -287,6 +287,10 @@ class LiveLoop:
         """Record an OPC UA client's Unshelve as ``dpfdi unshelve`` does."""
         return self._act("unshelve", alarm_id, operator, None)
 
+    def shelve_until_clear(self, alarm_id: int, operator: str) -> Any:
+        """Record an OPC UA client's OneShotShelve as ``dpfdi shelve --until-clear`` does."""
+        return self._act("shelve-until-clear", alarm_id, operator, None)
+
     def _act(self, action: str, alarm_id: int, operator: str, duration: float | None) -> Any:
         from dpfdi.application.commands import record_action
 
@@ -363,7 +367,8 @@ async def _live(
                 {name: tuple(member.system.variables) for name, member in members.items()},
                 [group.name for group in next(iter(members.values())).system.groups],
                 live.acknowledge, comment=live.comment, shelve=live.shelve,
-                unshelve=live.unshelve, certificate=section.certificate,
+                unshelve=live.unshelve, shelve_until_clear=live.shelve_until_clear,
+                certificate=section.certificate,
                 private_key=section.private_key,
                 unencrypted=section.security_policy == "None", users=users,
                 trusted_clients=section.publish_trusted_clients)

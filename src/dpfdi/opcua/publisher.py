@@ -16,7 +16,7 @@ A validated value carries the reading's SourceTimestamp and the StatusCode of
 its quality: Good (two or more healthy instruments), Uncertain (one, a fault
 pending, or the virtual sensor: ``UncertainSubstituteValue``), Bad (no value).
 Each alarm is an AlarmConditionType condition (OPC UA Part 9) with its events, its
-Acknowledge and AddComment methods and its ShelvingState (TimedShelve, Unshelve;
+Acknowledge and AddComment methods and its ShelvingState (TimedShelve, OneShotShelve, Unshelve;
 :mod:`~dpfdi.opcua.conditions`); the running supervisor applies an acknowledgment or
 a shelf at its next commit.
 """
@@ -52,7 +52,8 @@ class Publisher:
     store's, as ``dpfdi ack``) and returns the alarm as recorded; it raises
     :class:`~dpfdi.errors.DpfdiError` when the alarm cannot be acknowledged;
     ``comment(alarm_id, operator, text)`` records a comment, ``shelve(alarm_id,
-    operator, seconds)`` and ``unshelve(alarm_id, operator)`` a shelf and its end
+    operator, seconds)`` and ``unshelve(alarm_id, operator)`` a shelf and its end,
+    ``shelve_until_clear(alarm_id, operator)`` a one-shot shelf
     (:class:`~dpfdi.opcua.conditions.Conditions`).
     """
 
@@ -66,6 +67,7 @@ class Publisher:
         comment: Callable[[int, str, str], Alarm | None] | None = None,
         shelve: Callable[[int, str, float], Alarm | None] | None = None,
         unshelve: Callable[[int, str], Alarm | None] | None = None,
+        shelve_until_clear: Callable[[int, str], Alarm | None] | None = None,
         certificate: str | Path | None = None,
         private_key: str | Path | None = None,
         unencrypted: bool = False,
@@ -75,7 +77,7 @@ class Publisher:
         self.endpoint = endpoint
         self.sources = {name: tuple(variables) for name, variables in sources.items()}
         self.groups = tuple(groups)
-        self.conditions = Conditions(acknowledge, comment, shelve, unshelve)
+        self.conditions = Conditions(acknowledge, comment, shelve, unshelve, shelve_until_clear)
         from dpfdi.opcua.security import trust_list
 
         self._security = (certificate, private_key, unencrypted, users,

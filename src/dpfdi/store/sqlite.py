@@ -4,7 +4,8 @@ WAL mode lets the command-line tool and the web app read while the supervisor wr
 ``synchronous=NORMAL`` a commit survives the death of the process (``kill -9``) and a power loss
 may undo the last commits but never corrupts the file. A record with a dedupe key is written
 once, so replaying the input after a crash neither loses nor doubles a record. The schema
-version lives in ``PRAGMA user_version`` and is migrated forward on open.
+version lives in ``PRAGMA user_version`` and is migrated forward on open
+(:mod:`dpfdi.store.migrations`).
 """
 
 from __future__ import annotations
@@ -21,87 +22,17 @@ from datetime import UTC, datetime
 from typing import Any, NamedTuple
 
 from dpfdi.errors import ConfigError, StoreError
+from dpfdi.store.migrations import APPLICATION_ID, MIGRATIONS, SCHEMA_VERSION, migrate
 from dpfdi.supervisor.alarms import STANDING_STATES, Alarm, AlarmTransition
 
 __all__ = [
-    "SCHEMA_VERSION", "CommentRecord", "EventRecord", "SignalSample", "Store", "StoreError",
-    "VerdictRecord", "utc_now",
+    "APPLICATION_ID", "MIGRATIONS", "SCHEMA_VERSION", "CommentRecord", "EventRecord",
+    "SignalSample", "Store", "StoreError", "VerdictRecord", "utc_now",
 ]
-
-#: ``PRAGMA application_id`` of a dpfdi store ("DPFD" in ASCII).
-APPLICATION_ID = 0x44504644
-
-#: Statements that bring the schema from version ``n`` to ``n + 1``, for each ``n`` in order.
-MIGRATIONS: tuple[tuple[str, ...], ...] = (
-    (
-        """CREATE TABLE events (
-            id INTEGER PRIMARY KEY, time REAL NOT NULL, kind TEXT NOT NULL, source TEXT NOT NULL,
-            sensor TEXT, message TEXT NOT NULL, data TEXT NOT NULL DEFAULT '{}',
-            dedupe_key TEXT UNIQUE)""",
-        "CREATE INDEX events_by_time ON events (time, id)",
-        "CREATE INDEX events_by_kind ON events (kind, time)",
-        "CREATE INDEX events_by_source ON events (source, time)",
-        """CREATE TABLE alarms (
-            id INTEGER PRIMARY KEY, key TEXT NOT NULL UNIQUE, source TEXT NOT NULL, sensor TEXT,
-            kind TEXT NOT NULL, priority TEXT NOT NULL, state TEXT NOT NULL,
-            active INTEGER NOT NULL CHECK (active IN (0, 1)), message TEXT NOT NULL,
-            raised_at REAL, acknowledged_by TEXT, acknowledged_at REAL, shelved_until REAL,
-            updated_at REAL NOT NULL)""",
-        "CREATE INDEX alarms_by_state ON alarms (state)",
-        """CREATE TABLE alarm_transitions (
-            id INTEGER PRIMARY KEY,
-            alarm_id INTEGER NOT NULL REFERENCES alarms (id) DEFERRABLE INITIALLY DEFERRED,
-            key TEXT NOT NULL, time REAL NOT NULL, from_state TEXT NOT NULL,
-            to_state TEXT NOT NULL, reason TEXT NOT NULL, operator TEXT, dedupe_key TEXT UNIQUE)""",
-        "CREATE INDEX alarm_transitions_by_alarm ON alarm_transitions (alarm_id, time)",
-        "CREATE INDEX alarm_transitions_by_time ON alarm_transitions (time, id)",
-        """CREATE TABLE verdicts (
-            id INTEGER PRIMARY KEY, time REAL NOT NULL, source TEXT NOT NULL,
-            status TEXT NOT NULL, faulty_group TEXT, faulty_device TEXT, fault_type TEXT,
-            data TEXT NOT NULL DEFAULT '{}', dedupe_key TEXT UNIQUE)""",
-        "CREATE INDEX verdicts_by_time ON verdicts (time, id)",
-        "CREATE INDEX verdicts_by_source ON verdicts (source, time)",
-        """CREATE TABLE signals (
-            time REAL NOT NULL, source TEXT NOT NULL, variable TEXT NOT NULL, value REAL,
-            quality TEXT NOT NULL, origin TEXT NOT NULL,
-            PRIMARY KEY (source, variable, time)) WITHOUT ROWID""",
-        "CREATE INDEX signals_by_time ON signals (time)",
-        "CREATE TABLE state (key TEXT PRIMARY KEY, value TEXT NOT NULL, updated REAL NOT NULL)",
-    ),
-    (  # the UTC wall-clock time (ISO 8601) of every event, transition and acknowledgment
-        "ALTER TABLE events ADD COLUMN wall_time TEXT",
-        "ALTER TABLE alarm_transitions ADD COLUMN wall_time TEXT",
-        "ALTER TABLE alarms ADD COLUMN acknowledged_wall_time TEXT",
-    ),
-    (  # the operators' comments on each alarm, those already in the journal included
-        """CREATE TABLE alarm_comments (
-            id INTEGER PRIMARY KEY,
-            alarm_id INTEGER NOT NULL REFERENCES alarms (id) DEFERRABLE INITIALLY DEFERRED,
-            time REAL NOT NULL, wall_time TEXT NOT NULL, operator TEXT NOT NULL,
-            text TEXT NOT NULL, action TEXT NOT NULL, dedupe_key TEXT UNIQUE)""",
-        "CREATE INDEX alarm_comments_by_alarm ON alarm_comments (alarm_id, id)",
-        """INSERT INTO alarm_comments (alarm_id, time, wall_time, operator, text, action)
-            SELECT alarm_id, time, wall_time, operator, text, action FROM (SELECT
-                coalesce(json_extract(data, '$.alarm_id'),
-                         json_extract(data, '$.transition.alarm_id')) AS alarm_id, time,
-                coalesce(wall_time, json_extract(data, '$.wall_time'), '') AS wall_time,
-                coalesce(json_extract(data, '$.operator'), '') AS operator,
-                trim(coalesce(json_extract(data, '$.comment'), '')) AS text,
-                coalesce(json_extract(data, '$.action'), 'comment') AS action, id
-                FROM events WHERE kind = 'alarm')
-            WHERE text != '' AND alarm_id IN (SELECT id FROM alarms) ORDER BY id""",
-    ),
-    (  # one-shot shelves: shelved until the condition clears, without an end time
-        "ALTER TABLE alarms ADD COLUMN shelved_until_clear INTEGER NOT NULL DEFAULT 0 "
-        "CHECK (shelved_until_clear IN (0, 1))",
-    ),
-)
-
-#: Schema version this dpfdi writes and reads.
-SCHEMA_VERSION = len(MIGRATIONS)
 
 #: How long a writer waits for another writer's transaction to end [s].
 BUSY_TIMEOUT = 10.0
+
 
 @dataclass(frozen=True)
 class EventRecord:
@@ -413,29 +344,7 @@ class Store:
 
     def _migrate(self) -> None:
         """Check the file is a dpfdi store this version can read, and bring its schema up."""
-        if self._pragma("user_version") == SCHEMA_VERSION:
-            self._check_application()
-            return
-        with self.transaction():
-            self._check_application()
-            version = self._pragma("user_version")
-            if version > SCHEMA_VERSION:
-                raise StoreError(f"{self.path}: schema version {version} is newer than this dpfdi "
-                                 f"reads (version {SCHEMA_VERSION} or older); use a newer dpfdi")
-            for statements in MIGRATIONS[version:]:
-                for statement in statements:
-                    self._connection.execute(statement)
-            self._connection.execute(f"PRAGMA user_version = {SCHEMA_VERSION}")
-            self._connection.execute(f"PRAGMA application_id = {APPLICATION_ID}")
-
-    def _check_application(self) -> None:
-        application = self._pragma("application_id")
-        if application == APPLICATION_ID:
-            return
-        tables = self._connection.execute("SELECT count(*) FROM sqlite_master").fetchone()[0]
-        if application != 0 or tables:
-            raise StoreError(f"{self.path}: another application's SQLite database (application_id "
-                             f"{application}, {tables} schema objects); expected a dpfdi store")
+        migrate(self._connection, self.path, self.transaction)
 
     def _pragma(self, name: str) -> int:
         return int(self._connection.execute(f"PRAGMA {name}").fetchone()[0])

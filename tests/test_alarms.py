@@ -16,6 +16,7 @@ from dpfdi.supervisor import (
     AlarmTransition,
     Priority,
 )
+from dpfdi.supervisor.alarms import LONGEST_SHELF
 
 KEY = "T1/ia_r/sensor-fault"
 OPERATOR = "dpo"
@@ -339,8 +340,9 @@ def test_a_one_shot_shelf_lasts_until_the_condition_clears() -> None:
         (shelved,) = manager.shelve_until_clear(alarm_id, operator=OPERATOR, time=3.0)
         assert (shelved.to_state, shelved.operator, shelved.reason) == (
             SHELVED, OPERATOR, "shelved until it clears")
-    assert all((a.shelved_until, a.shelved_until_clear) == (None, True) for a in manager.alarms())
-    assert raise_alarm(manager, 4.0) == [] and manager.tick(1e9) == []
+    limit = 3.0 + LONGEST_SHELF  # at the latest, as every shelf
+    assert all((a.shelved_until, a.shelved_until_clear) == (limit, True) for a in manager.alarms())
+    assert raise_alarm(manager, 4.0) == [] and manager.tick(limit - 1.0) == []
     assert manager.standing() == []
     (ended,) = manager.clear(KEY, time=5.0, reason="agrees again")
     assert (ended.from_state, ended.to_state, ended.operator) == (SHELVED, NORMAL, None)
@@ -350,6 +352,15 @@ def test_a_one_shot_shelf_lasts_until_the_condition_clears() -> None:
     (again,) = raise_alarm(manager, 6.0)  # the next occurrence is annunciated
     assert again.to_state is UNACKNOWLEDGED
     assert [t.to_state for t in manager.clear("T1/b", time=7.0, reason="gone")] == [NORMAL]
+
+
+def test_a_one_shot_shelf_whose_condition_stays_ends_at_the_longest_shelf() -> None:
+    manager = reach(UNACKNOWLEDGED, True)
+    manager.shelve_until_clear(1, operator=OPERATOR, time=4.0)
+    assert manager.tick(4.0 + LONGEST_SHELF - 1.0) == []
+    (back,) = manager.tick(4.0 + LONGEST_SHELF)
+    assert (back.from_state, back.to_state) == (SHELVED, UNACKNOWLEDGED)
+    assert manager.get(1).shelved_until_clear is False
 
 
 def test_a_one_shot_shelf_ends_early_by_unshelve_suppression_or_service() -> None:

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import time
 import types
 from pathlib import Path
 
@@ -12,6 +13,7 @@ from typer.testing import CliRunner
 from dpfdi.cli import app
 from dpfdi.store import Store
 from dpfdi.supervisor import AlarmManager, Priority
+from dpfdi.supervisor.alarms import LONGEST_SHELF
 
 runner = CliRunner()
 
@@ -124,26 +126,29 @@ def test_a_shelf_made_with_no_supervisor_running_ends_by_the_wall_clock(db: Path
 
 
 def test_shelve_until_clear_holds_until_the_supervisor_sees_the_condition_clear(db: Path) -> None:
-    from dpfdi.application.commands import apply_command, snapshot
+    from dpfdi.application.commands import apply_command, snapshot, store_time
 
     with Store(db) as store:
         running = AlarmManager.from_state(snapshot(store))  # the supervisor's own list
+        store_now = store_time(store)
     code, output = invoke("shelve", "1", "--until-clear", "--operator", "chief",
                           "--comment", "pick-up being replaced", "--db", db)
     assert code == 0 and "shelved by chief until its condition clears" in output
     shelved = listed(db)[1]
-    assert (shelved["state"], shelved["shelved_until"], shelved["shelved_until_clear"]) == (
-        "shelved", None, True)
+    assert (shelved["state"], shelved["shelved_until_clear"]) == ("shelved", True)
+    assert shelved["shelved_until"] == pytest.approx(store_now + LONGEST_SHELF)  # at the latest
     with Store(db) as store:
         (queued,) = store.load_state("commands")
-        assert store.load_state("idle-shelves") == {}  # no end by the wall clock
+        # No supervisor runs: the wall clock ends it at the longest shelf if nothing clears it.
+        (idle,) = store.load_state("idle-shelves").values()
+        assert idle == pytest.approx(time.time() + LONGEST_SHELF, abs=600.0)
         assert store.transitions(1)[-1].reason == (
             "shelved until it clears: pick-up being replaced")
         assert [e.message for e in store.events(kind="alarm")] == [
             "chief shelved alarm 1 until it clears"]
     assert (queued["action"], queued["duration"]) == ("shelve-until-clear", None)
     apply_command(types.SimpleNamespace(alarms=running), queued, 900.0)
-    assert running.get(1).shelved_until_clear and running.tick(1e9) == []
+    assert running.get(1).shelved_until_clear and running.tick(900.0 + LONGEST_SHELF - 1) == []
     (ended,) = running.clear("T2/n/sensor-fault", time=950.0, reason="agrees again")
     assert (ended.to_state.value, running.get(1).shelved_until_clear) == ("normal", False)
 

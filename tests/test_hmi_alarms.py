@@ -79,7 +79,7 @@ def test_an_engineer_shelves_an_alarm_until_its_condition_clears(station: Statio
         alarm = store.alarm(1)
         (queued,) = store.load_state("commands")
     assert alarm is not None and alarm.state.value == "shelved"
-    assert (alarm.shelved_until, alarm.shelved_until_clear) == (None, True)
+    assert alarm.shelved_until is not None and alarm.shelved_until_clear  # ends at 12 h at most
     assert (queued["action"], queued["duration"], queued["operator"]) == (
         "shelve-until-clear", None, "chief")
     (hidden,) = table(client.get("/alarms").text, "hidden-alarms")

@@ -309,10 +309,11 @@ def test_a_client_shelves_an_alarm_until_its_condition_clears(tmp_path: Path) ->
     assert seen["shelved"] == ("OneShotShelved", one_shot)
     # SuppressedOrShelved, Retain, ShelvingState/CurrentState/Id
     assert seen["shelved_event"] == (True, True, one_shot)
-    assert seen["unshelve_time"] > seen["max_time"] == 12 * 3600 * 1000.0
+    # Until the condition clears, at the latest MaxTimeShelved: UnshelveTime counts it down.
+    assert 0.0 < seen["unshelve_time"] <= seen["max_time"] == 12 * 3600 * 1000.0
     stored = seen["stored"]
-    assert (stored.state.value, stored.shelved_until, stored.shelved_until_clear) == (
-        "shelved", None, True)
+    assert (stored.state.value, stored.shelved_until_clear) == ("shelved", True)
+    assert stored.shelved_until is not None  # the longest shelf bounds it
     assert seen["applied"] is True
     assert seen["refusals"] == ["BadConditionAlreadyShelved", "BadConditionAlreadyShelved",
                                 "BadInvalidState"]

@@ -215,7 +215,7 @@ def test_a_store_of_the_third_schema_keeps_its_shelves_and_takes_one_shot_ones(
         shelved = reopened.alarm(2)
         assert shelved is not None and shelved == manager.get(2)
         assert (shelved.state.value, shelved.shelved_until, shelved.shelved_until_clear) == (
-            "shelved", None, True)
+            "shelved", 10.0 + 12 * 3600.0, True)  # until it clears, at the latest 12 h
 
 
 def test_a_transition_of_an_alarm_never_saved_is_refused(tmp_path: Path) -> None:

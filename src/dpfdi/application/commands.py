@@ -31,7 +31,13 @@ from collections.abc import Sequence
 from typing import Any
 
 from dpfdi.store.sqlite import CommentRecord, Store, utc_now
-from dpfdi.supervisor.alarms import AlarmError, AlarmManager, AlarmState, AlarmTransition
+from dpfdi.supervisor.alarms import (
+    LONGEST_SHELF,
+    AlarmError,
+    AlarmManager,
+    AlarmState,
+    AlarmTransition,
+)
 
 __all__ = [
     "ACTIONS", "COMMANDS_KEY", "IDLE_SHELVES_KEY", "LONGEST_SHELF", "apply_command",
@@ -51,8 +57,6 @@ IDLE_SHELVES_KEY = "idle-shelves"
 #: Key of the running supervisor's process id (written by :mod:`dpfdi.application.runner`).
 RUNNER_KEY = "runner"
 
-#: The longest shelf [s]: a shelved alarm must come back within a watch.
-LONGEST_SHELF = 12 * 3600.0
 
 #: Operator actions and what each needs: (a shelf duration, the engineer role).
 ACTIONS: dict[str, tuple[bool, bool]] = {
@@ -142,6 +146,8 @@ def record_action(
                           "time": now, "wall_time": wall})
             if action == "shelve" and not live and duration is not None:
                 idle[str(alarm_id)] = clock.time() + duration
+            elif action == "shelve-until-clear" and not live:  # ends at the longest shelf
+                idle[str(alarm_id)] = clock.time() + LONGEST_SHELF
             elif action == "unshelve":
                 idle.pop(str(alarm_id), None)
             store.save_alarm(manager.get(alarm_id))

@@ -37,9 +37,9 @@ named user: an anonymous session gets BadUserAccessDenied. A shelving time out o
 Unshelve of one not shelved BadConditionNotShelved. OneShotShelve (``i=2948``, or
 ``ns=2;s=Alarm.1.ShelvingState.OneShotShelve``) records a one-shot shelf through
 ``shelve_until_clear(alarm_id, operator)`` as ``dpfdi shelve --until-clear`` does: the
-alarm is OneShotShelved until its condition clears, when the supervisor ends the shelf, so
-MaxTimeShelved does not bound it and its UnshelveTime is the largest Duration; an alarm
-whose condition is gone is BadInvalidState. Without that callback OneShotShelve is
+alarm is OneShotShelved until its condition clears, when the supervisor ends the shelf, or
+at the latest for MaxTimeShelved, which its UnshelveTime counts down; an alarm whose
+condition is gone is BadInvalidState. Without that callback OneShotShelve is
 BadNotSupported and its method not Executable.
 """
 
@@ -48,7 +48,6 @@ from __future__ import annotations
 import contextvars
 import logging
 import math
-import sys
 import time as clock
 from collections.abc import Callable, Mapping
 from datetime import UTC, datetime
@@ -83,10 +82,6 @@ _NAMED: contextvars.ContextVar[bool] = contextvars.ContextVar("named", default=F
 #: declaration) and the states Unshelved, TimedShelved and OneShotShelved (their NodeIds).
 _TIMED_SHELVE, _UNSHELVE, _ONE_SHOT_SHELVE = (2949, 9213), (2947, 9211), (2948, 9212)
 _UNSHELVED, _TIMED_SHELVED, _ONE_SHOT_SHELVED = 2930, 2932, 2933
-
-#: UnshelveTime of a one-shot shelf [ms]: the largest Duration, as Part 9 has it for a
-#: shelf that ends only when the condition clears.
-_NO_END = sys.float_info.max
 
 #: A callback that records an operator's action on an alarm and returns it as recorded.
 Action = Callable[..., Alarm | None]
@@ -242,8 +237,6 @@ class Conditions:
 
     def _unshelve_time(self, alarm: Alarm) -> float:
         """Milliseconds left of the alarm's shelf (0 when it is not shelved)."""
-        if alarm.state is AlarmState.SHELVED and alarm.shelved_until_clear:
-            return _NO_END
         if alarm.state is not AlarmState.SHELVED or alarm.shelved_until is None:
             return 0.0
         return max(0.0, (self.base + alarm.shelved_until - clock.time()) * 1000.0)

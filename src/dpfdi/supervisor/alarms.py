@@ -28,11 +28,11 @@ from dpfdi.supervisor.alarm_records import (
 )
 
 __all__ = [
-    "STANDING_STATES", "Alarm", "AlarmError", "AlarmManager", "AlarmState", "AlarmTransition",
-    "Priority",
+    "LONGEST_SHELF", "STANDING_STATES", "Alarm", "AlarmError", "AlarmManager", "AlarmState",
+    "AlarmTransition", "Priority",
 ]
 
-#: Version of the dictionary written by :meth:`AlarmManager.snapshot`.
+#: Version of the dictionary written by :meth:`AlarmManager.get_state`.
 SNAPSHOT_VERSION = 1
 
 
@@ -42,6 +42,10 @@ Transitions = list[AlarmTransition]
 
 def _label(alarm: Alarm) -> str:
     return f"alarm {alarm.id} ({alarm.key})"
+
+
+#: The longest shelf [s], one-shot shelves included: a shelved alarm comes back within a watch.
+LONGEST_SHELF = 12 * 3600.0
 
 
 class AlarmManager:
@@ -195,7 +199,9 @@ class AlarmManager:
                           operator=name, shelved_until=until)
 
     def shelve_until_clear(self, alarm_id: int, *, operator: str, time: float) -> Transitions:
-        """One-shot shelving: the alarm is hidden until its condition clears (see :meth:`clear`).
+        """One-shot shelving: the alarm is hidden until its condition clears (see :meth:`clear`),
+        and at the latest for :data:`LONGEST_SHELF` (see :meth:`tick`), so that a shelved alarm
+        comes back within a watch even if its condition stays (Part 9's MaxTimeShelved).
 
         Only an alarm whose condition is present can be shelved so: one already clear would
         come back at once.
@@ -205,7 +211,8 @@ class AlarmManager:
             raise AlarmError(f"{_label(alarm)}: its condition is gone, so a shelf until it "
                              "clears would end at once")
         return self._move(alarm, AlarmState.SHELVED, time=time, reason="shelved until it clears",
-                          operator=name, shelved_until_clear=True)
+                          operator=name, shelved_until=time + LONGEST_SHELF,
+                          shelved_until_clear=True)
 
     def unshelve(self, alarm_id: int, *, operator: str, time: float) -> Transitions:
         """The operator ends a shelf before it expires."""

@@ -55,10 +55,10 @@ async def until(check: Callable[[], Any], what: str) -> Any:
     raise AssertionError(f"timed out waiting for {what}")
 
 
-def users_file(folder: Path, **passwords: str) -> Users:
+def users_file(folder: Path, role: str = "engineer", **passwords: str) -> Users:
     """Users as an operator station's users file gives them (argon2 hashes)."""
     for name, password in passwords.items():
-        add_user(folder / "users.toml", name, "engineer", password)
+        add_user(folder / "users.toml", name, role, password)
     return Users.load(folder / "users.toml")
 
 
@@ -417,6 +417,42 @@ def test_an_anonymous_session_may_not_shelve(tmp_path: Path) -> None:
                 await publisher.stop()
 
         assert asyncio.run(anonymous()) == "BadUserAccessDenied"
+        alarm = store.alarm(1)
+        assert alarm is not None and alarm.state.value == "active-unacknowledged"
+        assert store.transitions(1) == [] and store.load_state("commands") is None
+
+
+def test_an_operator_may_acknowledge_but_not_shelve(tmp_path: Path) -> None:
+    db = tmp_path / "live.db"
+    alarms = _standing_sensor_fault(db)
+    users = users_file(tmp_path, "operator", dpo="bridge-secret")
+    with Store(db) as store:
+        live = LiveLoop(Fleet.from_config(default_config(), {}, ["T1", "T2"]), store,
+                        endpoint="opc.tcp://plc:4840", period=0.1, staleness=0.5,
+                        instruments=["T1.n", "T2.n"])
+        live.users = users
+        publisher = Publisher("opc.tcp://127.0.0.1:0", {"T2": ("shaft_speed",)}, ["ia", "n"],
+                              live.acknowledge, shelve=live.shelve, unshelve=live.unshelve,
+                              unencrypted=True, users=users)
+
+        async def operator() -> str:
+            url = await publisher.start()
+            client = Client(url, timeout=30)
+            client.set_user("dpo")
+            client.set_password("bridge-secret")
+            try:
+                await publisher.events([], alarms.alarms(), 1.8e9)
+                await client.connect()
+                with pytest.raises(ua.UaStatusCodeError) as refused:
+                    await client.get_node("ns=2;s=Alarm.1.ShelvingState").call_method(
+                        ua.NodeId(ua.ObjectIds.ShelvedStateMachineType_TimedShelve),
+                        ua.Variant(60_000.0, ua.VariantType.Double))
+                return type(refused.value).__name__
+            finally:
+                await client.disconnect()
+                await publisher.stop()
+
+        assert asyncio.run(operator()) == "BadUserAccessDenied"
         alarm = store.alarm(1)
         assert alarm is not None and alarm.state.value == "active-unacknowledged"
         assert store.transitions(1) == [] and store.load_state("commands") is None

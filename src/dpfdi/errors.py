@@ -85,6 +85,10 @@ class AlarmError(DpfdiError, ValueError):
     """An alarm operation is invalid: unknown alarm, wrong state or missing operator."""
 
 
+class AccessDenied(AlarmError):
+    """The operator's role does not allow the action (shelving is an engineer's)."""
+
+
 class SessionRefused(ConfigError):
     """An OPC UA server or client refuses this configuration.
 

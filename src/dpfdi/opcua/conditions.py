@@ -32,7 +32,8 @@ TimedShelve`` or the type's ``i=2949``) records the shelf through ``shelve(alarm
 operator, seconds)`` as ``dpfdi shelve`` does, Unshelve (``i=2947``) through
 ``unshelve(alarm_id, operator)``; the alarm's shelf ends by the supervisor's clock and
 the condition shows it again. A shelf hides the alarm from every station, so it needs a
-named user: an anonymous session gets BadUserAccessDenied. A shelving time out of
+named user, and, as at the operator station, an engineer: an anonymous session or an
+operator's gets BadUserAccessDenied. A shelving time out of
 (0, MaxTimeShelved] is BadShelvingTimeOutOfRange, a shelved alarm BadConditionAlreadyShelved,
 Unshelve of one not shelved BadConditionNotShelved. OneShotShelve (``i=2948``, or
 ``ns=2;s=Alarm.1.ShelvingState.OneShotShelve``) records a one-shot shelf through
@@ -54,7 +55,7 @@ from datetime import UTC, datetime
 from typing import Any
 
 from dpfdi.application.commands import LONGEST_SHELF
-from dpfdi.errors import DpfdiError
+from dpfdi.errors import AccessDenied, DpfdiError
 from dpfdi.supervisor.alarms import Alarm, AlarmState, Priority
 
 __all__ = ["SEVERITY", "Conditions", "trace_operators"]
@@ -314,6 +315,9 @@ class Conditions:
         operator = _OPERATOR.get() or "OPC UA client"
         try:
             alarm = action(alarm_id, operator, *arguments)
+        except AccessDenied as error:
+            _log.info("shelving of alarm %s refused: %s", alarm_id, error)
+            return ua.StatusCode(ua.StatusCodes.BadUserAccessDenied)
         except DpfdiError as error:
             _log.info("shelving of alarm %s refused: %s", alarm_id, error)
             return ua.StatusCode(ua.StatusCodes.BadInvalidState)

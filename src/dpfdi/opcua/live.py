@@ -35,7 +35,7 @@ from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
 from dpfdi.application.commands import RUNNER_KEY
-from dpfdi.errors import ConfigError
+from dpfdi.errors import AccessDenied, ConfigError
 from dpfdi.opcua.align import Aligner, Reading
 from dpfdi.opcua.link import LinkAlarms
 from dpfdi.store.sqlite import Store, StoreError
@@ -107,6 +107,9 @@ class LiveLoop:
     ) -> None:
         self.supervisor = supervisor
         self.store = store
+        #: The people of the published server (roles: only an engineer shelves); ``None``:
+        #: any named user may.
+        self.users: Users | None = None
         self.period = period
         self.aligner = Aligner(instruments, period, staleness)
         self.publisher = publisher
@@ -292,9 +295,16 @@ class LiveLoop:
         return self._act("shelve-until-clear", alarm_id, operator, None)
 
     def _act(self, action: str, alarm_id: int, operator: str, duration: float | None) -> Any:
-        from dpfdi.application.commands import record_action
+        from dpfdi.application.commands import ACTIONS, record_action
 
-        record_action(self.store, action, [alarm_id], operator, duration=duration,
+        role = None
+        if self.users is not None:
+            user = self.users.get(operator)
+            role = None if user is None else user.role.value
+            if user is None or not user.may(engineer_only=ACTIONS[action][1]):
+                raise AccessDenied(f"{operator} may not {action} alarm {alarm_id}: the action "
+                                   "is an engineer's, as at the operator station")
+        record_action(self.store, action, [alarm_id], operator, duration=duration, role=role,
                       time=self.supervisor.last_time)
         self.commit_soon = True
         return self.store.alarm(alarm_id)
@@ -359,6 +369,7 @@ async def _live(
         live = LiveLoop(supervisor, store, endpoint=url, period=period,
                         staleness=section.staleness, instruments=list(nodes), on_event=on_event,
                         checkpoint_period=checkpoint_period)
+        live.users = users
         publisher = None
         if publish is not None:
             members = live.members

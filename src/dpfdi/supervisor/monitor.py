@@ -153,10 +153,13 @@ class Monitor:
         """Whether a sensor looks faulty: any test alarmed, or a statistic of a test that
         only a sensor can fail (twins, groups of one function) passed ``level`` of its
         threshold. Groups of different functions also part when the plant changes."""
-        streams = [*self.pairs.values(), *self.twins.values()]
-        return bool(self.frozen or self.out_of_range) or any(
-            s.alarm is not None for s in streams
-        ) or any(max(s.ratios.values()) > level for s in self._sensor_only)
+        if self.frozen or self.out_of_range:
+            return True
+        for streams in (self.pairs.values(), self.twins.values()):
+            for stream in streams:
+                if stream.alarm is not None:
+                    return True
+        return any(max(s.ratios.values()) > level for s in self._sensor_only)
 
     def model_mismatch(self) -> bool:
         """Some pair alarmed, but only pairs of different functions: no twin comparison,

@@ -122,10 +122,23 @@ class Supervisor:
         self.communication_lost = False
         self.sequence = 0
         self.pending: list[Event] = []
-        self.latest: list[ValidatedSignal] = []
+        self._latest: list[ValidatedSignal] = []
+        #: The last sample's inputs of :func:`validate`, until :attr:`latest` is read.
+        self._to_validate: tuple[Any, ...] | None = None
         self.history: deque[tuple[float, tuple[float, ...]]] = deque()
         self.columns = tuple(system.instruments)
         self._started = False
+
+    @property
+    def latest(self) -> list[ValidatedSignal]:
+        """The validated signals of the last sample (:func:`validate`).
+
+        Computed when first read: the historian records them once a second and the
+        operator station shows the latest, so the samples in between need none.
+        """
+        if self._to_validate is not None:
+            self._latest, self._to_validate = validate(*self._to_validate), None
+        return self._latest
 
     # -- events ----------------------------------------------------------------------------
     def emit(self, time: float, kind: str, message: str, **extra: Any) -> None:
@@ -157,6 +170,7 @@ class Supervisor:
         """Resume from :meth:`get_state` (a supervisor built with the same system and
         options): after ``kill -9`` and a restart, exactly where it stopped."""
         restore_supervisor(self, state)
+        self._latest, self._to_validate = [], None
 
     def _enter(self, phase: Phase, time: float, reason: str) -> None:
         self.emit(time, "state", f"{self.phase} → {phase}: {reason}",
@@ -265,21 +279,25 @@ class Supervisor:
             self._evidence(evidence)
         self._advance(time)
         if self.monitor is None:  # re-adapting the model: no tests, no validated signals
-            self.latest = []
+            self._latest, self._to_validate = [], None
             return
         isolated = {d for d, _ in self.substitutions}
         if self.fault_device is not None:
             isolated.add(self.fault_device)
         unhealthy = isolated | set(self.monitor.out_of_range)
-        self.latest = validate(time, self.system.variables, reading, unhealthy,
-                               self.phase is Phase.FAULT_DETECTED,
-                               self.model.virtual if self.model else {}, isolated=isolated)
+        # What validate needs, as it is now (the reading copied: a caller may reuse its
+        # mapping); computed when :attr:`latest` is read.
+        self._to_validate = (time, self.system.variables, dict(reading), unhealthy,
+                             self.phase is Phase.FAULT_DETECTED,
+                             self.model.virtual if self.model else {}, isolated)
 
     def _track(self, time: float, reading: Mapping[str, float]) -> None:
         assert self.tracker is not None
-        suspected = self.phase in (Phase.FAULT_DETECTED, Phase.AWAITING_REPAIR) or (
-            self.monitor is not None and self.monitor.suspicious()
-        )
+        # The chunk is frozen if a fault was suspected at any of its samples: once it is,
+        # the monitor need not be asked again.
+        suspected = self.tracker.suspected or self.phase in (
+            Phase.FAULT_DETECTED, Phase.AWAITING_REPAIR
+        ) or (self.monitor is not None and self.monitor.suspicious())
         update = self.tracker.push(time, reading, suspected=suspected)
         if update is None:
             return

@@ -122,6 +122,7 @@ class Tracker:
             drift=variation[:, 1],
         )
         self.columns = self.detector.identifier.columns
+        self._instruments = tuple(self.columns[1:])
         self.chunk_samples = max(int(round(options.period * model.sample_rate)), 1)
         self.adapting = not adapted
         self.started: float | None = None
@@ -129,6 +130,11 @@ class Tracker:
         self._suspected = False
         self._standing = False
         self._quiet_since: float | None = None
+
+    @property
+    def suspected(self) -> bool:
+        """Whether a fault was suspected at a sample of the chunk being gathered."""
+        return self._suspected
 
     @property
     def model(self) -> IdentifiedModel:
@@ -141,8 +147,8 @@ class Tracker:
         """Take one sample; every ``period`` seconds learn the chunk and report."""
         if self.started is None:
             self.started = time
-        values = tuple(float(reading.get(c, math.nan)) for c in self.columns[1:])
-        self._rows.append((time, values))
+        get = reading.get
+        self._rows.append((time, tuple([float(get(c, math.nan)) for c in self._instruments])))
         self._suspected |= suspected
         if len(self._rows) < self.chunk_samples:
             return None

@@ -5,11 +5,13 @@ Prints, best of three runs each, the wall-clock seconds of
 thrusters, RK4 at 10 Hz vectorised over the thrusters) and of
 ``dpfdi.plant.simulate(StationKeeping(), 3600.0)`` (one thruster, five scalar
 RK4 steps per 0.1 s sample), with the speed-up over real time of each; then
-the seconds one supervisor process takes to watch the four thrusters over
+the CPU seconds one supervisor process takes to watch the four thrusters over
 ``SUPERVISED`` seconds of that hour, with on-line identification (adapting,
 tracking, the tests of every pair and twin), sample by sample as live data
-arrive, against the same with the model kept as identified (which does not describe
-station keeping: its tests alarm at once and the isolation logic runs on every sample).
+arrive; the same replayed from a recording read ahead (as ``dpfdi run`` replays
+it, through :meth:`Fleet.expect`); and the same with the model kept as identified
+(which does not describe station keeping: its tests alarm at once and the
+isolation logic runs on every sample).
 """
 
 from __future__ import annotations
@@ -17,6 +19,7 @@ from __future__ import annotations
 import time
 from collections.abc import Callable
 
+from dpfdi.application.runner import READ_AHEAD
 from dpfdi.configuration import THRUSTER
 from dpfdi.identify import identify
 from dpfdi.plant import StationKeeping, StepTest, simulate
@@ -62,18 +65,24 @@ def supervise() -> None:
     rows = [dict(zip(columns, row, strict=True)) for row in values]
     times = table["time"].to_list()
     results = {}
-    for name, tracking in (("with on-line identification", TrackingOptions()),
-                           ("model as identified (alarms: isolation runs)", None)):
+    for name, tracking, ahead in (
+        ("with on-line identification", TrackingOptions(), None),
+        ("the same replayed, read ahead", TrackingOptions(), READ_AHEAD),
+        ("model as identified (alarms: isolation runs)", None, None),
+    ):
         fleet = Fleet({
             n: Supervisor(THRUSTER, model, options=SupervisorOptions(source=n, tracking=tracking))
             for n in ("T1", "T2", "T3", "T4")
         })
-        start = time.perf_counter()
-        for t, reading in zip(times, rows, strict=True):
+        start = time.process_time()
+        for k, (t, reading) in enumerate(zip(times, rows, strict=True)):
+            if ahead is not None and k % ahead == 0:
+                fleet.expect(times[k : k + ahead], rows[k : k + ahead])
             fleet.step(t, reading)
             fleet.drain()
-        results[name] = time.perf_counter() - start
-    print(f"\nsupervising the 4 thrusters over {SUPERVISED:g} s of station keeping (one pass)")
+        results[name] = time.process_time() - start
+    print(f"\nsupervising the 4 thrusters over {SUPERVISED:g} s of station keeping (one pass, "
+          "CPU time)")
     print(f"{'supervisor':<44}{'seconds':>10}{'× real time':>14}")
     for name, seconds in results.items():
         print(f"{name:<44}{seconds:>10.2f}{SUPERVISED / seconds:>14.0f}")

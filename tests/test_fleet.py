@@ -15,6 +15,8 @@ from dpfdi.sensors import measure, parse_fault
 from dpfdi.sources.stream import table_samples
 from dpfdi.store.sqlite import Store
 from dpfdi.supervisor.fleet import Fleet
+from dpfdi.supervisor.lookahead import Lookahead
+from dpfdi.supervisor.packed import unpack
 from dpfdi.supervisor.scheduler import Supervisor, SupervisorOptions
 from dpfdi.supervisor.tracking import TrackingOptions
 
@@ -96,3 +98,54 @@ def test_the_fleet_resumes_from_its_checkpoint(
         if tracking is None:
             assert [(v.source, v.faulty_device) for v in a.verdicts()] == [("T1", "va_r")]
         assert [x.to_dict() for x in a.alarms()] == [x.to_dict() for x in b.alarms()]
+
+
+@pytest.mark.parametrize("tracking", [None, TrackingOptions(adaptation_time=60.0)])
+def test_a_vessel_replay_read_ahead_gives_the_sample_by_sample_record(
+    model: IdentifiedModel, supervision_run: Response, tmp_path: Path,
+    tracking: TrackingOptions | None, monkeypatch: pytest.MonkeyPatch,
+) -> None:
+    other = simulate(StepTest(levels=(0.5, 0.8, 0.3), dwell=40.0), 300.0)
+    table = vessel_table(supervision_run, other, {"T1": ["va_r:bias=30@150"]})
+    stepped = fleet(model, tracking)
+    events = []
+    for sample in table_samples(table):
+        stepped.step(sample.time, sample.reading)
+        events.extend(stepped.drain())
+    evaluated: list[int] = []
+    evaluate = Lookahead._evaluate
+
+    def counted(self: Lookahead, *args: object) -> object:
+        evaluated.append(self.anchor)
+        return evaluate(self, *args)  # type: ignore[arg-type]
+
+    monkeypatch.setattr(Lookahead, "_evaluate", counted)
+    replayed = fleet(model, tracking)
+    with Store(tmp_path / "vessel.db") as store:
+        run(samples(table), replayed, store)
+        stored = store.events()
+    assert len(evaluated) >= 2 * 4  # each thruster's monitor evaluated chunks read ahead
+    assert sorted((e.time, e.source, e.message) for e in stored) == sorted(
+        (e.time, e.source, e.message) for e in events)
+    # The group functions of a chunk at once differ from frame by frame in the last bits.
+    replayed_state, stepped_state = (_leaves(f.get_state()["thrusters"])
+                                     for f in (replayed, stepped))
+    assert [x for x in replayed_state if not _number(x)] == [
+        x for x in stepped_state if not _number(x)]
+    assert [x for x in replayed_state if _number(x)] == pytest.approx(
+        [x for x in stepped_state if _number(x)], rel=1e-9, abs=1e-9, nan_ok=True)
+
+
+def _number(leaf: object) -> bool:
+    return isinstance(leaf, float | int) and not isinstance(leaf, bool)
+
+
+def _leaves(state: object) -> list[object]:
+    """A state's keys and leaves in order (the packed arrays' numbers)."""
+    if isinstance(state, dict) and "float64" in state:
+        return list(unpack(state).ravel().tolist())
+    if isinstance(state, dict):
+        return [item for key in sorted(state) for item in [key, *_leaves(state[key])]]
+    if isinstance(state, list | tuple):
+        return [item for value in state for item in _leaves(value)]
+    return [state]

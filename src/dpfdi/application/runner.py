@@ -163,9 +163,10 @@ def run(
 def _read_ahead(samples: Iterator[Sample], supervisor: Supervisor | Fleet,
                 skip: int) -> Iterator[Sample]:
     """The samples in order, read :data:`READ_AHEAD` at a time after the first ``skip``;
-    each chunk is announced to the supervisor's monitor (again to a new one), which
-    evaluates its group functions over the whole chunk at once. A source that fails
-    (a malformed line) fails after the samples read before it, as without reading ahead."""
+    each chunk is announced to the supervisor's monitor (again to a new one), or to a
+    vessel's fleet, and the group functions are evaluated over the whole chunk at once.
+    A source that fails (a malformed line) fails after the samples read before it, as
+    without reading ahead."""
     for _ in range(skip):
         sample = next(samples, None)
         if sample is None:
@@ -179,6 +180,8 @@ def _read_ahead(samples: Iterator[Sample], supervisor: Supervisor | Fleet,
                 chunk.append(sample)
         except Exception as error:  # raised again below, after the samples before it
             failure = error
+        if isinstance(supervisor, Fleet):  # split by thruster, each one's monitor announced
+            supervisor.expect([s.time for s in chunk], [s.reading for s in chunk])
         informed = None
         for k, sample in enumerate(chunk):
             monitor = getattr(supervisor, "monitor", None)  # a vessel's fleet has none

@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Mapping, Sequence
+from dataclasses import dataclass, field
 from typing import Any
 
 from dpfdi.identify.model import IdentifiedModel
@@ -40,6 +41,18 @@ def split_reading(reading: Mapping[str, float], names: list[str]) -> dict[str, d
     return parts
 
 
+@dataclass
+class _Announced:
+    """Samples announced by :meth:`Fleet.expect`: their times, readings and parts by
+    thruster, the next one's position, and the monitor each thruster's parts went to."""
+
+    times: list[float]
+    readings: list[Mapping[str, float]]
+    parts: list[dict[str, dict[str, float]]]
+    position: int = 0
+    informed: dict[str, Any] = field(default_factory=dict)
+
+
 class Fleet:
     """The thrusters' supervisors behind the interface of one supervisor."""
 
@@ -51,6 +64,7 @@ class Fleet:
         self.options = SupervisorOptions(source="vessel")
         self.pending: list[Event] = []
         self.sequence = 0
+        self._announced: _Announced | None = None
 
     @property
     def last_time(self) -> float | None:
@@ -90,9 +104,43 @@ class Fleet:
             for name in names
         })
 
+    def expect(self, times: Sequence[float], readings: Sequence[Mapping[str, float]]) -> None:
+        """Announce the next samples a replay will step (their reading mappings, the very
+        objects): each is split by thruster now, and every thruster's monitor is announced
+        its parts (:meth:`Monitor.expect <dpfdi.supervisor.monitor.Monitor.expect>`, again
+        to a monitor that is new at a later sample); the tests' numbers do not change."""
+        names = list(self.supervisors)
+        self._announced = _Announced(list(times), list(readings),
+                                     [split_reading(r, names) for r in readings])
+
     def step(self, time: float, reading: Mapping[str, float]) -> None:
-        for name, part in split_reading(reading, list(self.supervisors)).items():
+        parts = self._announced_parts(time, reading)
+        if parts is None:
+            parts = split_reading(reading, list(self.supervisors))
+        for name, part in parts.items():
             self.supervisors[name].step(time, part)
+
+    def _announced_parts(
+        self, time: float, reading: Mapping[str, float]
+    ) -> dict[str, dict[str, float]] | None:
+        """The sample's announced parts by thruster; None when it is not the one announced
+        (and then nothing announced is used again)."""
+        announced = self._announced
+        if announced is None:
+            return None
+        k = announced.position
+        if k >= len(announced.times) or announced.readings[k] is not reading or (
+            announced.times[k] != time
+        ):
+            self._announced = None
+            return None
+        announced.position += 1
+        for name, member in self.supervisors.items():
+            monitor = member.monitor
+            if monitor is not None and monitor is not announced.informed.get(name):
+                announced.informed[name] = monitor
+                monitor.expect(announced.times[k:], [p[name] for p in announced.parts[k:]])
+        return announced.parts[k]
 
     def update(self, time: float, reading: Mapping[str, float]) -> list[Event]:
         """Consume one sample of prefixed columns; the events it caused, in order."""
@@ -136,6 +184,7 @@ class Fleet:
 
     def set_state(self, state: dict[str, Any]) -> None:
         """Resume from :meth:`get_state`."""
+        self._announced = None
         self.alarms = AlarmManager.from_state(state["alarms"])
         self.sequence = int(state["sequence"])
         for name, saved in state["thrusters"].items():

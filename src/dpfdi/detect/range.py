@@ -46,6 +46,9 @@ class RangeCheck(SequentialTest):
         return self._excess
 
     def update(self, value: float) -> bool:
+        if self.low <= value <= self.high:  # the usual case, first (NaN is not inside)
+            self._excess = 0.0
+            return False
         if not math.isfinite(value):
             self._excess = math.inf
         else:

@@ -139,19 +139,19 @@ class Lookahead:
         pairs: Sequence[tuple[int, int]], delay: int,
     ) -> dict[int, FrameInputs]:
         devices = system.instruments
-        rows = [values for _, values in self._before]
-        for reading in self._readings:
-            row = []
-            for device in devices:
-                value = float(reading.get(device, math.nan))
-                check = ranges.get(device)
-                if check is not None and math.isfinite(value) and not (
-                        check.low <= value <= check.high):
-                    value = math.nan  # as the monitor takes a reading outside its range
-                row.append(value)
-            rows.append(tuple(row))
+        nan = math.nan
+        announced = np.array([[reading.get(device, nan) for device in devices]
+                              for reading in self._readings], dtype=float)
+        announced = announced.reshape(len(self._readings), len(devices))
+        for k, device in enumerate(devices):
+            check = ranges.get(device)
+            if check is not None:  # as the monitor takes a reading outside its range
+                column = announced[:, k]
+                inside = (check.low <= column) & (column <= check.high)
+                column[np.isfinite(column) & ~inside] = nan
+        before = np.array([values for _, values in self._before], dtype=float)
+        data = np.concatenate([before.reshape(len(self._before), len(devices)), announced])
         times = np.array([t for t, _ in self._before] + self._times, dtype=float)
-        data = np.array(rows, dtype=float).reshape(len(times), len(devices))
         size, margin = self._size, self.model.smoother.margin
         window = size + 2 * delay
         starts = [first - delay - self._start

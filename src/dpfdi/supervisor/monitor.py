@@ -230,9 +230,10 @@ class Monitor:
             self._lookahead = None  # not the announced sample: frame by frame again
         found: list[Evidence] = []
         values = []
+        get, nan, isfinite = reading.get, math.nan, math.isfinite
         for device, check, freeze in self._device_tests:
-            value = float(reading.get(device, math.nan))
-            if not math.isfinite(value):
+            value = float(get(device, nan))
+            if not isfinite(value):
                 pass  # no reading: neither test sees it
             elif check is not None and check.update(value):
                 if device not in self.out_of_range:
@@ -248,7 +249,7 @@ class Monitor:
         index = self.count
         for key, first, second, spread, stream in self._twin_plan():
             x, y = values[first], values[second]
-            ok = math.isfinite(x) and math.isfinite(y)
+            ok = isfinite(x) and isfinite(y)
             alarm = stream.push_one((x - y) / spread if ok else 0.0, ok)
             if alarm is not None:
                 self.set_blocks.parted(set(key.split("|")), set(), alarm.index, alarm.change_index)

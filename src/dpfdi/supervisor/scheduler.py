@@ -262,7 +262,8 @@ class Supervisor:
                     f"no sample for {self.options.communication_timeout:g} s", None)
 
     def _sample(self, time: float, reading: Mapping[str, float]) -> None:
-        values = tuple(float(reading.get(c, math.nan)) for c in self.columns)
+        get, nan = reading.get, math.nan
+        values = tuple([float(get(c, nan)) for c in self.columns])
         self.history.append((time, values))
         horizon = self.options.history if self.phase is not Phase.IDENTIFYING else math.inf
         while self.history and time - self.history[0][0] > horizon:

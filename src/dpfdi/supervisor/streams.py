@@ -58,6 +58,7 @@ class ResidualStream:
         #: The tests in order with their thresholds, as every block runs them.
         self._plan = [(name, test, self._thresholds[name]) for name, test in self.tests.items()]
         self.index = 0
+        self._block_size = whitener.block
         self._sum = 0.0
         self._valid = True
         #: Stage 1 on kernels: the last samples' noise weights (normaliser, A, C, D; the
@@ -145,7 +146,7 @@ class ResidualStream:
         self._sum += value if valid else 0.0
         self._valid = self._valid and valid and math.isfinite(value)
         self.index += 1
-        if self.index % self.whitener.block:
+        if self.index % self._block_size:
             return None
         return self._end_block()
 

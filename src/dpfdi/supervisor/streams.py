@@ -55,10 +55,14 @@ class ResidualStream:
         self.whitener = whitener
         self.tests = residual_tests(whitener, run_length)
         self._thresholds = {name: test.threshold for name, test in self.tests.items()}
-        #: The tests in order with their thresholds, as every block runs them.
-        self._plan = [(name, test, self._thresholds[name]) for name, test in self.tests.items()]
+        #: The tests in order with their thresholds, as every block runs them, and whether
+        #: the block count since the statistic was last zero is kept for it.
+        self._plan = [(name, test, self._thresholds[name], name in ("mean", "variance"))
+                      for name, test in self.tests.items()]
         self.index = 0
         self._block_size = whitener.block
+        #: Stage 1 of white noise is a scale alone (the whitener is immutable).
+        self._white_scale = math.sqrt(whitener.block) if whitener.noise == "white" else None
         self._sum = 0.0
         self._valid = True
         #: Stage 1 on kernels: the last samples' noise weights (normaliser, A, C, D; the
@@ -242,7 +246,8 @@ class ResidualStream:
         return float(out[0])
 
     def _block(self, mean: float) -> ResidualAlarm | None:
-        mean = self._stage_one(mean)
+        scale = self._white_scale
+        mean = mean * scale if scale is not None else self._stage_one(mean)
         coefficients = self.whitener.coefficients
         if not coefficients:  # stage 2 is a scale alone
             innovation = mean / self.whitener.innovation
@@ -266,11 +271,11 @@ class ResidualStream:
         end = self.index - 1
         raised = None
         ratios, since_zero = self.ratios, self._since_zero
-        for name, test, threshold in self._plan:
+        for name, test, threshold, counted in self._plan:
             alarmed = test.update(innovation)
             statistic = test.statistic
             ratios[name] = statistic / threshold
-            if name in since_zero:
+            if counted:
                 since_zero[name] = 0 if statistic <= 0 else since_zero[name] + 1
             if alarmed and self.alarm is None and raised is None:
                 raised = ResidualAlarm(end, name, self._change_index(name, end))

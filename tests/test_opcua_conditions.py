@@ -10,7 +10,9 @@ from __future__ import annotations
 import asyncio
 import math
 import time
-from collections.abc import Callable
+from collections.abc import AsyncIterator, Awaitable, Callable
+from contextlib import asynccontextmanager
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
@@ -60,6 +62,53 @@ def users_file(folder: Path, role: str = "engineer", **passwords: str) -> Users:
     for name, password in passwords.items():
         add_user(folder / "users.toml", name, role, password)
     return Users.load(folder / "users.toml")
+
+
+@dataclass
+class Session:
+    """A shelving client's session on the live loop's publisher."""
+
+    client: Client
+    events: Events
+    feed: Callable[..., Awaitable[None]]
+    shelving: Any
+    state: Any
+    state_id: Any
+
+    async def shown(self) -> tuple[str, Any]:
+        return (await self.state.read_value()).Text, await self.state_id.read_value()
+
+
+@asynccontextmanager
+async def shelving_session(live: LiveLoop) -> AsyncIterator[Session]:
+    """The publisher started, two samples fed, chief connected and subscribed to events.
+
+    The supervisor's time t is base + t on the readings' clock, which the wall clock has
+    passed: UnshelveTime counts down on the wall clock."""
+    url = await live.publisher.start()
+    base = float(math.floor(time.time()) - 10)
+
+    async def feed(*times: float) -> None:
+        for t in times:
+            await live.sample(base + t, {"T1.n": 1.5, "T2.n": 1.5})
+
+    client = Client(url, timeout=30)
+    try:
+        await feed(0.0, 5.0)
+        await live.commit([])
+        client.set_user("chief")
+        client.set_password("engine-secret")
+        await client.connect()
+        events = Events()
+        subscription = await client.create_subscription(50, events)
+        await subscription.subscribe_events(
+            client.nodes.server, client.get_node(ua.ObjectIds.AlarmConditionType))
+        yield Session(client, events, feed, client.get_node("ns=2;s=Alarm.1.ShelvingState"),
+                      client.get_node("ns=2;s=Alarm.1.ShelvingState.CurrentState"),
+                      client.get_node("ns=2;s=Alarm.1.ShelvingState.CurrentState.Id"))
+    finally:
+        await client.disconnect()
+        await live.publisher.stop()
 
 
 def _standing_sensor_fault(db: Path) -> AlarmManager:
@@ -210,33 +259,10 @@ def test_a_client_shelves_and_unshelves_an_alarm_and_a_shelf_ends_by_the_clock(
 
 async def _shelving(live: LiveLoop) -> dict[str, Any]:
     """TimedShelve for 10 min, refusals, Unshelve; a shelf of 2 s that the clock ends."""
-    publisher = live.publisher
-    url = await publisher.start()
-    # The supervisor's time t is base + t on the readings' clock, which the wall clock
-    # has passed: UnshelveTime counts down on the wall clock.
-    base = float(math.floor(time.time()) - 10)
-
-    async def feed(*times: float) -> None:
-        for t in times:
-            await live.sample(base + t, {"T1.n": 1.5, "T2.n": 1.5})
-
-    client = Client(url, timeout=30)
-    try:
-        await feed(0.0, 5.0)
-        await live.commit([])
-        client.set_user("chief")
-        client.set_password("engine-secret")
-        await client.connect()
-        events = Events()
-        subscription = await client.create_subscription(50, events)
-        await subscription.subscribe_events(
-            client.nodes.server, client.get_node(ua.ObjectIds.AlarmConditionType))
-        shelving = client.get_node("ns=2;s=Alarm.1.ShelvingState")
-        state = client.get_node("ns=2;s=Alarm.1.ShelvingState.CurrentState")
-        state_id = client.get_node("ns=2;s=Alarm.1.ShelvingState.CurrentState.Id")
-
-        async def shown() -> tuple[str, Any]:
-            return (await state.read_value()).Text, await state_id.read_value()
+    async with shelving_session(live) as session:
+        client, events, feed, shelving = (session.client, session.events, session.feed,
+                                          session.shelving)
+        shown = session.shown
 
         before = await shown()
         refusals = []
@@ -282,9 +308,6 @@ async def _shelving(live: LiveLoop) -> dict[str, Any]:
                 "shelved_event": (shelved_event.SuppressedOrShelved, shelved_event.Retain,
                                   getattr(shelved_event, "ShelvingState/CurrentState/Id")),
                 "unshelved": unshelved, "reappeared": reappeared}
-    finally:
-        await client.disconnect()
-        await publisher.stop()
 
 
 def test_a_client_shelves_an_alarm_until_its_condition_clears(tmp_path: Path) -> None:
@@ -325,28 +348,10 @@ def test_a_client_shelves_an_alarm_until_its_condition_clears(tmp_path: Path) ->
 
 async def _one_shot(live: LiveLoop) -> dict[str, Any]:
     """OneShotShelve, refusals while shelved, the condition clears and the shelf ends."""
-    publisher = live.publisher
-    url = await publisher.start()
-    base = float(math.floor(time.time()) - 10)
-
-    async def feed(*times: float) -> None:
-        for t in times:
-            await live.sample(base + t, {"T1.n": 1.5, "T2.n": 1.5})
-
-    client = Client(url, timeout=30)
-    try:
-        await feed(0.0, 5.0)
-        await live.commit([])
-        client.set_user("chief")
-        client.set_password("engine-secret")
-        await client.connect()
-        events = Events()
-        subscription = await client.create_subscription(50, events)
-        await subscription.subscribe_events(
-            client.nodes.server, client.get_node(ua.ObjectIds.AlarmConditionType))
-        shelving = client.get_node("ns=2;s=Alarm.1.ShelvingState")
-        state = client.get_node("ns=2;s=Alarm.1.ShelvingState.CurrentState")
-        state_id = client.get_node("ns=2;s=Alarm.1.ShelvingState.CurrentState.Id")
+    async with shelving_session(live) as session:
+        client, events, feed, shelving = (session.client, session.events, session.feed,
+                                          session.shelving)
+        state, state_id = session.state, session.state_id
         method = client.get_node("ns=2;s=Alarm.1.ShelvingState.OneShotShelve")
         executable = tuple([(await method.read_attribute(attribute)).Value.Value
                             for attribute in (ua.AttributeIds.Executable,
@@ -385,47 +390,14 @@ async def _one_shot(live: LiveLoop) -> dict[str, Any]:
                 "refusals": refusals, "cleared": cleared,
                 "shelved_event": (shelved_event.SuppressedOrShelved, shelved_event.Retain,
                                   getattr(shelved_event, "ShelvingState/CurrentState/Id"))}
-    finally:
-        await client.disconnect()
-        await publisher.stop()
 
 
-def test_an_anonymous_session_may_not_shelve(tmp_path: Path) -> None:
+@pytest.mark.parametrize("role", [None, "operator"])
+def test_only_an_engineer_s_session_may_shelve(tmp_path: Path, role: str | None) -> None:
+    """An anonymous session, then an operator's (who may acknowledge): both refused."""
     db = tmp_path / "live.db"
     alarms = _standing_sensor_fault(db)
-    with Store(db) as store:
-        live = LiveLoop(Fleet.from_config(default_config(), {}, ["T1", "T2"]), store,
-                        endpoint="opc.tcp://plc:4840", period=0.1, staleness=0.5,
-                        instruments=["T1.n", "T2.n"])
-        publisher = Publisher("opc.tcp://127.0.0.1:0", {"T2": ("shaft_speed",)}, ["ia", "n"],
-                              live.acknowledge, shelve=live.shelve, unshelve=live.unshelve,
-                              unencrypted=True)
-
-        async def anonymous() -> str:
-            url = await publisher.start()
-            client = Client(url, timeout=30)
-            try:
-                await publisher.events([], alarms.alarms(), 1.8e9)
-                await client.connect()
-                with pytest.raises(ua.UaStatusCodeError) as refused:
-                    await client.get_node("ns=2;s=Alarm.1.ShelvingState").call_method(
-                        ua.NodeId(ua.ObjectIds.ShelvedStateMachineType_TimedShelve),
-                        ua.Variant(60_000.0, ua.VariantType.Double))
-                return type(refused.value).__name__
-            finally:
-                await client.disconnect()
-                await publisher.stop()
-
-        assert asyncio.run(anonymous()) == "BadUserAccessDenied"
-        alarm = store.alarm(1)
-        assert alarm is not None and alarm.state.value == "active-unacknowledged"
-        assert store.transitions(1) == [] and store.load_state("commands") is None
-
-
-def test_an_operator_may_acknowledge_but_not_shelve(tmp_path: Path) -> None:
-    db = tmp_path / "live.db"
-    alarms = _standing_sensor_fault(db)
-    users = users_file(tmp_path, "operator", dpo="bridge-secret")
+    users = None if role is None else users_file(tmp_path, role, dpo="bridge-secret")
     with Store(db) as store:
         live = LiveLoop(Fleet.from_config(default_config(), {}, ["T1", "T2"]), store,
                         endpoint="opc.tcp://plc:4840", period=0.1, staleness=0.5,
@@ -435,11 +407,12 @@ def test_an_operator_may_acknowledge_but_not_shelve(tmp_path: Path) -> None:
                               live.acknowledge, shelve=live.shelve, unshelve=live.unshelve,
                               unencrypted=True, users=users)
 
-        async def operator() -> str:
+        async def shelve() -> str:
             url = await publisher.start()
             client = Client(url, timeout=30)
-            client.set_user("dpo")
-            client.set_password("bridge-secret")
+            if role is not None:
+                client.set_user("dpo")
+                client.set_password("bridge-secret")
             try:
                 await publisher.events([], alarms.alarms(), 1.8e9)
                 await client.connect()
@@ -452,7 +425,7 @@ def test_an_operator_may_acknowledge_but_not_shelve(tmp_path: Path) -> None:
                 await client.disconnect()
                 await publisher.stop()
 
-        assert asyncio.run(operator()) == "BadUserAccessDenied"
+        assert asyncio.run(shelve()) == "BadUserAccessDenied"
         alarm = store.alarm(1)
         assert alarm is not None and alarm.state.value == "active-unacknowledged"
         assert store.transitions(1) == [] and store.load_state("commands") is None

@@ -10,6 +10,7 @@ long acceptance runs. ``make test`` runs everything.
 from __future__ import annotations
 
 from collections.abc import Sequence
+from pathlib import Path
 
 import pytest
 
@@ -28,6 +29,26 @@ def step_run() -> Response:
 @pytest.fixture(scope="session")
 def model(step_run: Response) -> IdentifiedModel:
     return identify(measure(step_run, seed=1), THRUSTER)
+
+
+@pytest.fixture
+def alarm_store(tmp_path: Path) -> Path:
+    """A store whose alarm 1 (T2.n) stands unacknowledged and alarm 2 (T1.ia) is normal."""
+    from dpfdi.store import Store
+    from dpfdi.supervisor import AlarmManager, Priority
+
+    alarms = AlarmManager()
+    alarms.activate("T2/n/sensor-fault", time=812.3, source="T2", sensor="n",
+                    kind="sensor-fault", priority=Priority.HIGH, message="n: bias 0.049")
+    alarms.activate("T1/ia/range", time=813.0, source="T1", sensor="ia", kind="range",
+                    priority=Priority.LOW, message="ia out of range")
+    alarms.acknowledge(2, operator="dpo", time=814.0)
+    alarms.clear("T1/ia/range", time=815.0, reason="back in range")
+    path = tmp_path / "vessel.db"
+    with Store(path) as store:
+        for alarm in alarms.alarms():
+            store.save_alarm(alarm)
+    return path
 
 
 @pytest.fixture(scope="session")

@@ -12,27 +12,16 @@ from typer.testing import CliRunner
 
 from dpfdi.cli import app
 from dpfdi.store import Store
-from dpfdi.supervisor import AlarmManager, Priority
+from dpfdi.supervisor import AlarmManager
 from dpfdi.supervisor.alarms import LONGEST_SHELF
 
 runner = CliRunner()
 
 
 @pytest.fixture
-def db(tmp_path: Path) -> Path:
+def db(alarm_store: Path) -> Path:
     """A store whose alarm 1 (T2.n) stands unacknowledged and alarm 2 (T1.ia) is normal."""
-    alarms = AlarmManager()
-    alarms.activate("T2/n/sensor-fault", time=812.3, source="T2", sensor="n",
-                    kind="sensor-fault", priority=Priority.HIGH, message="n: bias 0.049")
-    alarms.activate("T1/ia/range", time=813.0, source="T1", sensor="ia", kind="range",
-                    priority=Priority.LOW, message="ia out of range")
-    alarms.acknowledge(2, operator="dpo", time=814.0)
-    alarms.clear("T1/ia/range", time=815.0, reason="back in range")
-    path = tmp_path / "vessel.db"
-    with Store(path) as store:
-        for alarm in alarms.alarms():
-            store.save_alarm(alarm)
-    return path
+    return alarm_store
 
 
 def invoke(*args: str | Path) -> tuple[int, str]:

@@ -18,8 +18,6 @@ from dpfdi.hmi.context import Station
 from dpfdi.hmi.main import create_app
 from dpfdi.hmi.security import SESSION_COOKIE
 from dpfdi.hmi.users import Role, User, Users
-from dpfdi.store import Store
-from dpfdi.supervisor import AlarmManager, Priority
 
 with warnings.catch_warnings():  # Starlette's own deprecation of its client over httpx
     warnings.simplefilter("ignore")
@@ -27,19 +25,9 @@ with warnings.catch_warnings():  # Starlette's own deprecation of its client ove
 
 
 @pytest.fixture
-def station(tmp_path: Path) -> Station:
+def station(alarm_store: Path) -> Station:
     """A station on a store whose alarm 1 (T2.n) stands and alarm 2 (T1.ia) is normal."""
-    alarms = AlarmManager()
-    alarms.activate("T2/n/sensor-fault", time=812.3, source="T2", sensor="n",
-                    kind="sensor-fault", priority=Priority.HIGH, message="n: bias 0.049")
-    alarms.activate("T1/ia/range", time=813.0, source="T1", sensor="ia", kind="range",
-                    priority=Priority.LOW, message="ia out of range")
-    alarms.acknowledge(2, operator="dpo", time=814.0)
-    alarms.clear("T1/ia/range", time=815.0, reason="back in range")
-    db = tmp_path / "vessel.db"
-    with Store(db) as store:
-        for alarm in alarms.alarms():
-            store.save_alarm(alarm)
+    db = alarm_store
     users = {name: User(name, role, "not used: sessions are opened directly")
              for name, role in (("chief", Role.ENGINEER), ("jsmith", Role.OPERATOR))}
     return Station(db=db, config=default_config(), config_text="", users=Users(users))

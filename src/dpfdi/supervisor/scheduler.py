@@ -20,14 +20,11 @@ from collections.abc import Mapping
 from dataclasses import replace
 from typing import Any
 
-import pandas as pd
-
 from dpfdi.detect.settings import DetectionSettings
-from dpfdi.errors import DpfdiError
-from dpfdi.identify.model import IdentifiedModel, identify
+from dpfdi.identify.model import IdentifiedModel
 from dpfdi.redundancy.system import System
 from dpfdi.rules.decision import decide
-from dpfdi.rules.twin_sets import twin_sets
+from dpfdi.supervisor.adaptation import ModelAdaptation
 from dpfdi.supervisor.alarms import AlarmManager, Priority
 from dpfdi.supervisor.checkpoint import restore_supervisor, supervisor_state
 from dpfdi.supervisor.estimate import estimate_fault
@@ -39,7 +36,7 @@ from dpfdi.supervisor.options import (
     PlantDescription,
     SupervisorOptions,
 )
-from dpfdi.supervisor.tracking import Tracker, TrackingOptions, TrackingUpdate
+from dpfdi.supervisor.tracking import Tracker, TrackingOptions
 from dpfdi.supervisor.validated import ValidatedSignal, validate
 
 __all__ = ["DEFAULT_PRIORITIES", "Phase", "PlantDescription", "Supervisor", "SupervisorOptions"]
@@ -49,7 +46,7 @@ __all__ = ["DEFAULT_PRIORITIES", "Phase", "PlantDescription", "Supervisor", "Sup
 REFINEMENT_DELAY = 60.0
 
 
-class Supervisor:
+class Supervisor(ModelAdaptation):
     """Runs the FDI on a stream of samples; emits events, keeps the alarm list.
 
     Built from a configuration by :meth:`from_config` (as ``dpfdi run`` builds it);
@@ -292,45 +289,6 @@ class Supervisor:
                              self.phase is Phase.FAULT_DETECTED,
                              self.model.virtual if self.model else {}, isolated)
 
-    def _track(self, time: float, reading: Mapping[str, float]) -> None:
-        assert self.tracker is not None
-        # The chunk is frozen if a fault was suspected at any of its samples: once it is,
-        # the monitor need not be asked again.
-        suspected = self.tracker.suspected or self.phase in (
-            Phase.FAULT_DETECTED, Phase.AWAITING_REPAIR
-        ) or (self.monitor is not None and self.monitor.suspicious())
-        update = self.tracker.push(time, reading, suspected=suspected)
-        if update is None:
-            return
-        self.model = update.model
-        if self.monitor is not None and self.monitor.sets is None:
-            # Under an unmeasured load only twins are tested: they need no tracked model,
-            # and a model that moves under their whitening is one more thing to move.
-            self.monitor.model = update.model
-        if update.adapted:
-            since = time if self.tracker.started is None else self.tracker.started
-            self.emit(time, "identification", "model adapted to the operating condition over "
-                      f"{time - since:.0f} s",
-                      parameters=update.model.parameters)
-            if self.monitor is None:
-                self._restart(time, "model adapted to the operating condition")
-            elif self.monitor.model_checks_paused:
-                self.monitor.resume_model_checks()  # adapted beside supervision
-        self._report_change(time, update)
-
-    def _report_change(self, time: float, update: TrackingUpdate) -> None:
-        change = update.change
-        if update.started and change is not None:
-            lines = change.describe().splitlines()
-            message = "; ".join(line.strip() for line in lines)
-            self.emit(time, "process-change", message, function=change.function,
-                      change=change.to_dict())
-            self._alarm(self._process_key, "process-change", time, lines[0], None)
-        elif update.ended:
-            self.emit(time, "process-change", "the process parameters are back at the reference",
-                      function=None)
-            self._clear(self._process_key, time, "the process parameters are back at the reference")
-
     def _evidence(self, evidence: Evidence) -> None:
         self.emit(evidence.time, "evidence", f"{evidence.kind} {evidence.key}: {evidence.test} "
                   f"test alarmed", sensor=evidence.key if evidence.kind != "pair" else None,
@@ -395,22 +353,6 @@ class Supervisor:
                         repeat=True)
             self._enter(Phase.AWAITING_REPAIR, time, "ambiguous verdict")
 
-    def _readapt(self, time: float) -> None:
-        """Only groups of different functions disagree, every sensor with its twin agrees:
-        the model, not a sensor, left the operating point it was adapted to."""
-        assert self.model is not None and self.options.tracking is not None
-        reason = ("model mismatch: the functions disagree while each agrees with its twin "
-                  "group and every sensor with its twin")
-        self.emit(time, "identification", f"{reason}; adapting the model to this operating "
-                  "point", reason="model mismatch")
-        self.tracker = self._tracker()
-        assert self.monitor is not None
-        # Beside supervision: the tests only a sensor fails go on; the model checks wait.
-        self.monitor.pause_model_checks()
-        self.detected_at = None
-        self._enter(Phase.SUPERVISING, time, f"{reason}; the model is adapted anew while the "
-                    "twins, the groups of one function, freeze and range tests go on")
-
     def _isolated(self, device: str, time: float, kind: str | None, reason: str) -> None:
         assert self.monitor is not None
         fault = self._identify_fault(device) if kind is None else None
@@ -448,32 +390,6 @@ class Supervisor:
     def _identify_fault(self, device: str) -> Any:
         return estimate_fault(device, self.system, self.model, self.monitor, self.history,
                               self.columns, self.detected_at)
-
-    def _identify(self, time: float) -> None:
-        if time - self.history[0][0] < self.options.identification_time:
-            return
-        table = pd.DataFrame([v for _, v in self.history], columns=list(self.columns))
-        table.insert(0, "time", [t for t, _ in self.history])
-        try:
-            self.model = identify(table.dropna(), self.base_system, source="stream",
-                                  smoother_width=self.options.smoother_width)
-        except DpfdiError as error:
-            self.emit(time, "identification", f"identification failed ({error}); waiting for a "
-                      "step test", reason=str(error))
-            self.history.clear()
-            return
-        self.emit(time, "identification", f"model identified from {len(table)} samples",
-                  parameters=self.model.parameters)
-        self._restart(time, "model identified")
-
-    def _under_load(self) -> bool:
-        """Diagnosis under an unmeasured load: only twins tested, the load left free."""
-        return self.settings.unmeasured_load and twin_sets(self.system) is not None
-
-    def _tracker(self, *, adapted: bool = False) -> Tracker:
-        assert self.model is not None and self.options.tracking is not None
-        return Tracker(self.system, self.model, self.options.tracking, adapted=adapted,
-                       unmeasured_load=self._under_load())
 
     def _restart(self, time: float, reason: str) -> None:
         assert self.model is not None

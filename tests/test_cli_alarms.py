@@ -77,6 +77,7 @@ def test_shelve_hides_the_alarm_in_the_record_and_unshelve_brings_it_back(db: Pa
     assert (shelved["state"], shelved["shelved_until"]) == ("shelved", 815.0 + 1800.0)
     assert [a for a in listed(db).values() if a["state"] == "shelved"] == [shelved]
     assert "shelved" not in invoke("alarms", "--db", db)[1]  # not standing: not listed
+    assert "shelved until t = 2615.0 s" in invoke("alarms", "--db", db, "--all")[1]
     with Store(db) as store:
         queued = store.load_state("commands")
         shelf = store.transitions(1)[-1]
@@ -125,6 +126,9 @@ def test_shelve_until_clear_holds_until_the_supervisor_sees_the_condition_clear(
     assert code == 0 and "shelved by chief until its condition clears" in output
     shelved = listed(db)[1]
     assert (shelved["state"], shelved["shelved_until_clear"]) == ("shelved", True)
+    end = store_now + LONGEST_SHELF
+    latest = f"shelved until its condition clears, at the latest t = {end:.1f} s"
+    assert latest in invoke("alarms", "--db", db, "--all")[1]
     assert shelved["shelved_until"] == pytest.approx(store_now + LONGEST_SHELF)  # at the latest
     with Store(db) as store:
         (queued,) = store.load_state("commands")

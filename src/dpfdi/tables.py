@@ -66,6 +66,14 @@ def print_rows(
         console.print(Text(note, style="dim"), soft_wrap=True)
 
 
+def _shelf(alarm: Any) -> str:
+    """How long a shelved alarm stays hidden."""
+    end = "" if alarm.shelved_until is None else f"t = {alarm.shelved_until:.1f} s"
+    if alarm.shelved_until_clear:
+        return "shelved until its condition clears" + (f", at the latest {end}" if end else "")
+    return f"shelved until {end}" if end else "shelved"
+
+
 def _clock(wall_time: str | None, wide: bool) -> str:
     """``HH:MM:SS`` of an ISO 8601 time (all of it when ``wide``), ``-`` if unknown."""
     if not wall_time:
@@ -129,6 +137,8 @@ def alarm_rows(
         raised = "" if a.raised_at is None else f"{a.raised_at:.1f}"
         remarks = [f"comment {_clock(c.wall_time, wide)} {c.operator}: {c.text}"
                  for c in (comments or {}).get(a.id, ())]
+        if a.state.value == "shelved":
+            remarks.insert(0, _shelf(a))
         rows.append([str(a.id), a.priority.value, state, a.source, a.sensor or "", raised,
                      acknowledged, "\n".join([a.message, *remarks])])
     headers, rows = _fold_source(headers, rows, wide, several)

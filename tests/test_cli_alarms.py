@@ -121,6 +121,7 @@ def test_shelve_until_clear_holds_until_the_supervisor_sees_the_condition_clear(
     with Store(db) as store:
         running = AlarmManager.from_state(snapshot(store))  # the supervisor's own list
         store_now = store_time(store)
+    before = time.time()
     code, output = invoke("shelve", "1", "--until-clear", "--operator", "chief",
                           "--comment", "pick-up being replaced", "--db", db)
     assert code == 0 and "shelved by chief until its condition clears" in output
@@ -134,7 +135,7 @@ def test_shelve_until_clear_holds_until_the_supervisor_sees_the_condition_clear(
         (queued,) = store.load_state("commands")
         # No supervisor runs: the wall clock ends it at the longest shelf if nothing clears it.
         (idle,) = store.load_state("idle-shelves").values()
-        assert idle == pytest.approx(time.time() + LONGEST_SHELF, abs=600.0)
+        assert before + LONGEST_SHELF <= idle <= time.time() + LONGEST_SHELF
         assert store.transitions(1)[-1].reason == (
             "shelved until it clears: pick-up being replaced")
         assert [e.message for e in store.events(kind="alarm")] == [

@@ -92,7 +92,7 @@ async def shelving_session(live: LiveLoop) -> AsyncIterator[Session]:
         for t in times:
             await live.sample(base + t, {"T1.n": 1.5, "T2.n": 1.5})
 
-    client = Client(url, timeout=30)
+    client = Client(url, timeout=LIMIT)
     try:
         await feed(0.0, 5.0)
         await live.commit([])
@@ -163,7 +163,7 @@ def test_a_late_client_gets_the_condition_acknowledges_and_comments_it_into_the_
 async def _scenario(publisher: Publisher, alarms: AlarmManager) -> dict[str, Any]:
     """A client connects after the alarm, refreshes, acknowledges and comments."""
     url = await publisher.start()
-    client = Client(url, timeout=30)
+    client = Client(url, timeout=LIMIT)
     try:
         # The alarm is raised before the client connects.
         await publisher.events([], alarms.alarms(), 1.8e9)
@@ -409,7 +409,7 @@ def test_only_an_engineer_s_session_may_shelve(tmp_path: Path, role: str | None)
 
         async def shelve() -> str:
             url = await publisher.start()
-            client = Client(url, timeout=30)
+            client = Client(url, timeout=LIMIT)
             if role is not None:
                 client.set_user("dpo")
                 client.set_password("bridge-secret")

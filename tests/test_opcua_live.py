@@ -176,7 +176,7 @@ def supervise(site: dict[str, Path], processes: list[Process], url: str, config:
 
 
 async def connect(url: str, site: dict[str, Path], user: str, password: str) -> Any:
-    client = Client(url, timeout=30, watchdog_intervall=10.0)  # tolerant of a busy machine
+    client = Client(url, timeout=STARTUP, watchdog_intervall=10.0)  # tolerant of a busy machine
     client.application_uri = "urn:dpfdi:test-client"
     await client.set_security(SecurityPolicyBasic256Sha256, str(site["client.der"]),
                               str(site["client.pem"]))
@@ -343,7 +343,7 @@ def test_a_30_s_outage_is_one_link_alarm_and_kill_9_during_it_loses_nothing(
     sim, source = sim_server(site, processes)
     port = int(source.rsplit(":", 1)[1])
     db = tmp_path / "live.db"
-    config = configuration(site, tmp_path / "vessel.toml", timeout=4.0, reconnect_max=2.0)
+    config = configuration(site, tmp_path / "vessel.toml", reconnect_max=2.0)
     run, _ = supervise(site, processes, source, config, db)
     _wait(lambda: _phases(db) == {"T1": "supervising", "T2": "supervising"}, PHASE,
           "both thrusters supervising")
@@ -366,7 +366,7 @@ def test_a_30_s_outage_is_one_link_alarm_and_kill_9_during_it_loses_nothing(
     alarms = _communication_alarms(db)
     assert [(a.id, a.source, a.key) for a in alarms] == [
         (lost[0].id, source, f"{source}/communication-loss")]  # one for the link
-    assert alarms[0].message.startswith(f"{source}: no sample for 4 s")
+    assert alarms[0].message.startswith(f"{source}: no sample for {TIMEOUT:g} s")
     assert alarms[0].state.value == "returned-unacknowledged"
     with Store(db) as store:
         assert store.verdicts() == []
@@ -376,7 +376,8 @@ def test_a_30_s_outage_is_one_link_alarm_and_kill_9_during_it_loses_nothing(
         started = [e for e in store.events(kind="state") if e.data.get("previous") == "identifying"]
         resumed = {e.source for e in store.events(kind="state")
                    if "communication restored" in e.message}
-    assert changes == [f"{source}: no sample for 4 s", f"{source}: samples arrive again"]
+    assert changes == [f"{source}: no sample for {TIMEOUT:g} s",
+                       f"{source}: samples arrive again"]
     assert after[:len(before)] == before  # kill -9 lost no event
     assert len(started) == 2  # each thruster started once: the restart resumed its supervisor
     assert resumed == {"T1", "T2"}

@@ -55,7 +55,7 @@ def pki(tmp_path_factory: pytest.TempPathFactory) -> dict[str, Path]:
 
 
 async def _client(url: str, pki: dict[str, Path], name: str) -> Client:
-    client = Client(url, timeout=30)
+    client = Client(url, timeout=LIMIT)
     client.application_uri = f"urn:dpfdi:{name}"
     await client.set_security(SecurityPolicyBasic256Sha256, str(pki[name]), str(pki[f"{name}-key"]))
     client.set_user("dpo")

@@ -11,6 +11,7 @@ under an unmeasured load); process parameter changes as events and low-priority 
 
 from __future__ import annotations
 
+from abc import ABC, abstractmethod
 from collections import deque
 from collections.abc import Mapping
 from typing import Any
@@ -29,7 +30,7 @@ from dpfdi.supervisor.tracking import Tracker, TrackingUpdate
 __all__ = ["ModelAdaptation"]
 
 
-class ModelAdaptation:
+class ModelAdaptation(ABC):
     """The on-line identification of a :class:`~dpfdi.supervisor.scheduler.Supervisor`."""
 
     # The supervisor's state this half reads and writes (set by the supervisor).
@@ -47,21 +48,26 @@ class ModelAdaptation:
     _process_key: str
 
     # The state machine's half, which the supervisor gives.
+    @abstractmethod
     def emit(self, time: float, kind: str, message: str, **extra: Any) -> None:
-        raise NotImplementedError
+        """Queue an event."""
 
+    @abstractmethod
     def _enter(self, phase: Phase, time: float, reason: str) -> None:
-        raise NotImplementedError
+        """Move the state machine to ``phase``."""
 
+    @abstractmethod
     def _alarm(self, key: str, kind: str, time: float, message: str, sensor: str | None,
                repeat: bool = False) -> None:
-        raise NotImplementedError
+        """Raise (or refresh) the alarm ``key``."""
 
+    @abstractmethod
     def _clear(self, key: str, time: float, reason: str) -> None:
-        raise NotImplementedError
+        """The alarm ``key``'s condition is gone."""
 
+    @abstractmethod
     def _restart(self, time: float, reason: str) -> None:
-        raise NotImplementedError
+        """Start the tests afresh with the current model (a safe check)."""
 
     def _track(self, time: float, reading: Mapping[str, float]) -> None:
         assert self.tracker is not None

@@ -111,6 +111,15 @@ async def shelving_session(live: LiveLoop) -> AsyncIterator[Session]:
         await live.publisher.stop()
 
 
+def live_loop(store: Store, alarms: AlarmManager | None = None) -> LiveLoop:
+    """The live loop of T1 and T2 on ``store``, its alarm list ``alarms`` if given."""
+    fleet = Fleet.from_config(default_config(), {}, ["T1", "T2"])
+    if alarms is not None:
+        fleet.alarms.set_state(alarms.get_state())
+    return LiveLoop(fleet, store, endpoint="opc.tcp://plc:4840", period=0.1, staleness=0.5,
+                    instruments=["T1.n", "T2.n"])
+
+
 def _standing_sensor_fault(db: Path) -> AlarmManager:
     alarms = AlarmManager()
     alarms.activate("T2/n/sensor-fault", time=812.3, source="T2", sensor="n",
@@ -128,9 +137,7 @@ def test_a_late_client_gets_the_condition_acknowledges_and_comments_it_into_the_
     db = tmp_path / "live.db"
     alarms = _standing_sensor_fault(db)
     with Store(db) as store:
-        live = LiveLoop(Fleet.from_config(default_config(), {}, ["T1", "T2"]), store,
-                        endpoint="opc.tcp://plc:4840", period=0.1, staleness=0.5,
-                        instruments=["T1.n", "T2.n"])
+        live = live_loop(store)
         publisher = Publisher("opc.tcp://127.0.0.1:0", {"T1": ("shaft_speed",),
                                                         "T2": ("shaft_speed",)},
                               ["ia", "n"], live.acknowledge, comment=live.comment,
@@ -224,11 +231,8 @@ def test_a_client_shelves_and_unshelves_an_alarm_and_a_shelf_ends_by_the_clock(
 ) -> None:
     db = tmp_path / "live.db"
     alarms = _standing_sensor_fault(db)
-    fleet = Fleet.from_config(default_config(), {}, ["T1", "T2"])
-    fleet.alarms.set_state(alarms.get_state())
     with Store(db) as store:
-        live = LiveLoop(fleet, store, endpoint="opc.tcp://plc:4840", period=0.1, staleness=0.5,
-                        instruments=["T1.n", "T2.n"])
+        live = live_loop(store, alarms)
         live.publisher = Publisher(
             "opc.tcp://127.0.0.1:0", {"T1": ("shaft_speed",), "T2": ("shaft_speed",)},
             ["ia", "n"], live.acknowledge, comment=live.comment, shelve=live.shelve,
@@ -313,11 +317,8 @@ async def _shelving(live: LiveLoop) -> dict[str, Any]:
 def test_a_client_shelves_an_alarm_until_its_condition_clears(tmp_path: Path) -> None:
     db = tmp_path / "live.db"
     alarms = _standing_sensor_fault(db)
-    fleet = Fleet.from_config(default_config(), {}, ["T1", "T2"])
-    fleet.alarms.set_state(alarms.get_state())
     with Store(db) as store:
-        live = LiveLoop(fleet, store, endpoint="opc.tcp://plc:4840", period=0.1, staleness=0.5,
-                        instruments=["T1.n", "T2.n"])
+        live = live_loop(store, alarms)
         live.publisher = Publisher(
             "opc.tcp://127.0.0.1:0", {"T1": ("shaft_speed",), "T2": ("shaft_speed",)},
             ["ia", "n"], live.acknowledge, shelve=live.shelve, unshelve=live.unshelve,
@@ -399,9 +400,7 @@ def test_only_an_engineer_s_session_may_shelve(tmp_path: Path, role: str | None)
     alarms = _standing_sensor_fault(db)
     users = None if role is None else users_file(tmp_path, role, dpo="bridge-secret")
     with Store(db) as store:
-        live = LiveLoop(Fleet.from_config(default_config(), {}, ["T1", "T2"]), store,
-                        endpoint="opc.tcp://plc:4840", period=0.1, staleness=0.5,
-                        instruments=["T1.n", "T2.n"])
+        live = live_loop(store)
         live.users = users
         publisher = Publisher("opc.tcp://127.0.0.1:0", {"T2": ("shaft_speed",)}, ["ia", "n"],
                               live.acknowledge, shelve=live.shelve, unshelve=live.unshelve,

@@ -107,7 +107,7 @@ def run_opcua(
     """
     import json
 
-    from dpfdi.opcua.live import run_live
+    from dpfdi.opcua.run import run_live
 
     def on_event(event: Any) -> None:
         if json_events:

@@ -15,10 +15,10 @@ checkpoint of the whole supervisor in the same transaction
 ``checkpoint_period`` seconds otherwise; so ``kill -9`` loses no event or alarm
 change that was published, and a restart resumes from the last checkpoint with
 the live readings of now. No reading for the communication timeout (wall clock)
-raises the link's communication-loss alarm, one for every thruster it carries and
-naming the endpoint (:mod:`~dpfdi.opcua.link`) — never a sensor verdict — and the
-first sample after it clears the alarm and sends each scheduler back to the safe
-check.
+raises the link's communication-loss alarm, one for the link whatever the thrusters it
+carries, naming the endpoint (:mod:`~dpfdi.opcua.link`) — never a sensor verdict — and
+the first sample after it clears the alarm and sends each scheduler back to the safe
+check. :mod:`~dpfdi.opcua.run` wires it to the source and the publisher.
 """
 
 from __future__ import annotations
@@ -26,16 +26,12 @@ from __future__ import annotations
 import asyncio
 import logging
 import math
-import os
-import signal
 import time as clock
 from collections.abc import Callable, Mapping
-from dataclasses import dataclass
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
-from dpfdi.application.commands import RUNNER_KEY
-from dpfdi.errors import AccessDenied, ConfigError
+from dpfdi.errors import AccessDenied
 from dpfdi.opcua.align import Aligner, Reading
 from dpfdi.opcua.link import LinkAlarms
 from dpfdi.store.sqlite import Store, StoreError
@@ -44,43 +40,12 @@ from dpfdi.supervisor.events import Event
 if TYPE_CHECKING:
     from dpfdi.hmi.users import Users
 
-__all__ = ["LIVE_KEY", "LiveLoop", "LiveSummary", "instrument_nodes", "run_live"]
+__all__ = ["LIVE_KEY", "LiveLoop"]
 
 _log = logging.getLogger(__name__)
 
 #: Store state of the live loop: the clock's base and the source.
 LIVE_KEY = "opcua-live"
-
-
-@dataclass(frozen=True)
-class LiveSummary:
-    """What a live run did."""
-
-    samples: int
-    events: int
-    connections: int
-    rebased: int
-
-
-def instrument_nodes(plant: Any, names: tuple[str, ...], where: str) -> dict[str, str]:
-    """Each instrument's NodeId or browse path.
-
-    Keys are ``T1.ia`` for a vessel, ``ia`` for one system.
-    """
-    section = plant.opcua
-    if section is None:
-        raise ConfigError(f"{where}: an opcua: source needs an [opcua] table (node_template "
-                          "or nodes, security, credentials)")
-    nodes: dict[str, str] = {}
-    for thruster in names or (None,):
-        for instrument in plant.instruments:
-            key = f"{thruster}.{instrument.name}" if thruster else instrument.name
-            node = section.node(thruster, instrument.name, instrument.column)
-            if node is None:
-                raise ConfigError(f"{where}: opcua: instrument {key} has no node; add "
-                                  f'nodes."{key}" = "ns=2;s=..." or a node_template')
-            nodes[key] = node
-    return nodes
 
 
 def _members(supervisor: Any) -> dict[str, Any]:
@@ -313,97 +278,3 @@ class LiveLoop:
         """Whether a shelf of the supervisor's alarm list ends by ``time``."""
         return any(a.shelved_until is not None and a.shelved_until <= time
                    for a in self.supervisor.alarms.alarms())
-
-
-def run_live(
-    url: str,
-    supervisor: Any,
-    plant: Any,
-    names: tuple[str, ...],
-    db: Path,
-    *,
-    where: str,
-    publish: str | None = None,
-    duration: float | None = None,
-    on_event: Callable[[Event], None] | None = None,
-    on_ready: Callable[[str | None], None] | None = None,
-    checkpoint_period: float = 10.0,
-) -> LiveSummary:
-    """Supervise the OPC UA server at ``url``.
-
-    Until stopped (SIGTERM, SIGINT) or for ``duration`` seconds; publish at
-    ``publish`` if given.
-    """
-    nodes = instrument_nodes(plant, names, where)
-    section = plant.opcua
-    if publish is not None and not publish.startswith("opc.tcp://"):
-        raise ConfigError(f"--publish {publish!r}: expected opc.tcp://HOST:PORT")
-    if not url.startswith("opc.tcp://"):
-        raise ConfigError(f"--source opcua:{url}: expected opcua:opc.tcp://HOST:PORT")
-    users = None
-    if section.publish_users is not None:
-        from dpfdi.hmi.users import Users
-
-        users = Users.load(section.publish_users)
-    return asyncio.run(_live(url, supervisor, plant, nodes, db, where, publish, duration,
-                             on_event, on_ready, checkpoint_period, users))
-
-
-async def _live(
-    url: str, supervisor: Any, plant: Any, nodes: dict[str, str], db: Path, where: str,
-    publish: str | None, duration: float | None, on_event: Callable[[Event], None] | None,
-    on_ready: Callable[[str | None], None] | None, checkpoint_period: float,
-    users: Users | None,
-) -> LiveSummary:
-    from dpfdi.opcua.publisher import Publisher
-    from dpfdi.opcua.source import OpcUaSource
-
-    section = plant.opcua
-    period = 1.0 / plant.plant.sample_rate
-    stop = asyncio.Event()
-    loop = asyncio.get_running_loop()
-    for number in (signal.SIGTERM, signal.SIGINT):
-        loop.add_signal_handler(number, stop.set)
-    with Store(db) as store:
-        store.save_state(RUNNER_KEY, {"pid": os.getpid()})  # shelves end by its clock
-        live = LiveLoop(supervisor, store, endpoint=url, period=period,
-                        staleness=section.staleness, instruments=list(nodes), on_event=on_event,
-                        checkpoint_period=checkpoint_period)
-        live.users = users
-        publisher = None
-        if publish is not None:
-            members = live.members
-            publisher = Publisher(
-                publish,
-                {name: tuple(member.system.variables) for name, member in members.items()},
-                [group.name for group in next(iter(members.values())).system.groups],
-                live.acknowledge, comment=live.comment, shelve=live.shelve,
-                unshelve=live.unshelve, shelve_until_clear=live.shelve_until_clear,
-                certificate=section.certificate,
-                private_key=section.private_key,
-                unencrypted=section.security_policy == "None", users=users,
-                trusted_clients=section.publish_trusted_clients)
-            live.publisher = publisher
-            await publisher.start()
-            await publisher.events([], supervisor.alarms.alarms(), live.base or 0.0)
-        if on_ready is not None:
-            on_ready(publisher.url if publisher is not None else None)
-        source = OpcUaSource(url, section, nodes, period, where, live.readings, live.link)
-        tasks = [asyncio.create_task(source.run(stop)), asyncio.create_task(live.consume(stop))]
-        if duration is not None:
-            loop.call_later(duration, stop.set)
-        try:
-            done, _ = await asyncio.wait(
-                [*tasks, asyncio.create_task(stop.wait())], return_when=asyncio.FIRST_COMPLETED)
-            for task in done:
-                if task in tasks and task.exception() is not None:
-                    raise task.exception()  # type: ignore[misc]
-        finally:
-            stop.set()
-            for task in tasks:
-                task.cancel()
-            await asyncio.gather(*tasks, return_exceptions=True)
-            await live.commit(supervisor.drain())
-            if publisher is not None:
-                await publisher.stop()
-    return LiveSummary(live.samples, live.events, live.connections, live.rebased)

@@ -15,7 +15,7 @@ from dpfdi.configuration import THRUSTER
 from dpfdi.diagnosis import diagnose
 from dpfdi.errors import ConfigError
 from dpfdi.identify import IdentifiedModel, fit_least_squares
-from dpfdi.identify.model import _first_group_of_each_function, _stacked_equations
+from dpfdi.identify.fit import _first_group_of_each_function, _stacked_equations
 from dpfdi.identify.online import OnlineIdentifier
 from dpfdi.identify.process_change import ProcessChangeDetector, wald_statistic
 from dpfdi.identify.recursive import RecursiveLeastSquares

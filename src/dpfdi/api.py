@@ -192,7 +192,7 @@ def identify(
     InputDataError
         The recording is malformed or does not excite the model.
     """
-    from dpfdi.identify.model import identify as identify_model
+    from dpfdi.identify.fit import identify as identify_model
 
     config = config or default_config()
     table = recording_table(recording, config)

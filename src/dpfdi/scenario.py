@@ -9,7 +9,8 @@ import pandas as pd
 
 from dpfdi.configuration import THRUSTER
 from dpfdi.diagnosis import Diagnosis, diagnose
-from dpfdi.identify.model import IdentifiedModel, identify
+from dpfdi.identify.fit import identify
+from dpfdi.identify.model import IdentifiedModel
 from dpfdi.plant.parameters import ThrusterParameters
 from dpfdi.plant.profiles import StepTest
 from dpfdi.plant.simulate import simulate

@@ -1,39 +1,25 @@
 """The identified model: parameters, covariance, noise levels; JSON file I/O.
 
-:func:`identify` fits every model function at once by least squares on
-fault-free data such as a step test (eqs. (8)–(10)), takes each instrument's
-noise as declared or else estimates it from the difference with its twin, and
-calibrates each pair of groups' residual spread.
+:func:`~dpfdi.identify.fit.identify` makes one from fault-free data.
 """
 
 from __future__ import annotations
 
 import json
-from collections.abc import Mapping
-from dataclasses import dataclass, field, replace
-from itertools import combinations
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
 import numpy as np
-import pandas as pd
 from numpy.typing import NDArray
 
 from dpfdi.detect.decorrelate import NOISE_KINDS, Whitener
-from dpfdi.detect.freeze import repeat_probability
-from dpfdi.errors import InputDataError, ModelFileError
+from dpfdi.errors import ModelFileError
 from dpfdi.filters import GaussianSmoother
-from dpfdi.identify.equations import (
-    fit_with_priors,
-    instrument_noise,
-    integrated_correlation_time,
-    twin_noise,
-)
-from dpfdi.identify.virtual import VirtualSensor, fit_virtual_sensors
-from dpfdi.redundancy.residuals import twin_spread
-from dpfdi.redundancy.system import Group, System
+from dpfdi.identify.virtual import VirtualSensor
+from dpfdi.redundancy.system import System
 
-__all__ = ["MODEL_FORMAT", "IdentifiedModel", "PairCalibration", "identify"]
+__all__ = ["MODEL_FORMAT", "IdentifiedModel", "PairCalibration"]
 
 FloatArray = NDArray[np.float64]
 
@@ -288,152 +274,3 @@ class IdentifiedModel:
                 f"{path}: not a dpfdi model file (invalid JSON at line {error.lineno}: {error.msg})"
             ) from None
         return cls.from_dict(data, source=str(path))
-
-
-def identify(
-    table: pd.DataFrame,
-    system: System,
-    *,
-    smoother_width: float = 0.3,
-    source: str = "<data>",
-) -> IdentifiedModel:
-    """Identify every model function of ``system`` at once from fault-free data.
-
-    Each function's first group is equated with the first function's:
-    ``f_ref(x_ref; theta_ref) = f_k(x_k; theta_k)`` — for the thruster the power
-    balance ``g*(V_a·I_a) - R_a·g*(I_a²) = MVr(n)`` — and the stacked equations are
-    solved by least squares. Where each group has a twin group, the same
-    regressors built from the twins serve as instrumental variables (noise in a
-    regressor biases plain least squares; the twins' noise is independent of it).
-    The residual of filtered data is correlated in time and its spread depends on
-    the operating point, so the covariance (10) is computed in its Newey–West form.
-
-    >>> from dpfdi.configuration import THRUSTER
-    >>> from dpfdi.plant import StepTest, simulate
-    >>> from dpfdi.sensors import measure
-    >>> model = identify(measure(simulate(StepTest(), 600.0), seed=3), THRUSTER)
-    >>> shaft_inertia = model.parameters["reactive.inertia_term"] / (4 * np.pi**2)
-    >>> bool(abs(shaft_inertia - 25_000.0) < 500.0)
-    True
-    """
-    time = table["time"].to_numpy(float)
-    if len(time) < 100:
-        raise InputDataError(source, f"identification needs at least 100 samples, got {len(time)}")
-    sample_rate = float(1.0 / np.median(np.diff(time)))
-    smoother = GaussianSmoother(width=smoother_width, sample_rate=sample_rate)
-    first_groups = _first_group_of_each_function(system)
-    if len(first_groups) < 2:
-        raise InputDataError(source, "identification needs at least two different model functions")
-    regressors, target, instruments = _stacked_equations(table, system, first_groups, smoother)
-    fit = fit_with_priors(regressors, target, instruments, system, 4 * smoother.margin, source)
-    estimates = twin_noise(table, system)
-    model = IdentifiedModel(
-        parameter_names=system.parameter_names,
-        theta=fit.theta,
-        covariance=fit.covariance,
-        residual_variance=fit.residual_variance,
-        samples=fit.samples,
-        sample_rate=sample_rate,
-        smoother_width=smoother_width,
-        noise=instrument_noise(table, system, source, estimates),
-        system=system.name,
-        twin_noise=estimates,
-    )
-    return _calibrated(model, table, system, source)
-
-
-def _first_group_of_each_function(system: System) -> list[Group]:
-    seen: dict[str, Group] = {}
-    for group in system.groups:
-        seen.setdefault(group.function, group)
-    return list(seen.values())
-
-
-def _stacked_equations(
-    table: pd.DataFrame | Mapping[str, Any], system: System, groups: list[Group],
-    smoother: GaussianSmoother,
-) -> tuple[FloatArray, FloatArray, FloatArray | None]:
-    """``X·theta = y`` with one block of rows per function compared with the first."""
-    from dpfdi.redundancy.groups import group_inputs
-
-    samples = len(table["time"])  # a table, or its columns by name
-    inside = slice(smoother.margin, samples - smoother.margin)
-    count = len(system.parameter_names)
-
-    def block(group: Group) -> tuple[FloatArray, FloatArray]:
-        function = system.functions[group.function]
-        constant, regressors = function.terms(group_inputs(table, dict(group.sensors)), smoother)
-        full = np.zeros((samples, count))
-        full[:, system.parameter_slice(group.function)] = regressors
-        return constant[inside], full[inside]
-
-    twins = [t for t in (system.twin_group(g) for g in groups) if t is not None]
-    use_twins = len(twins) == len(groups)
-    reference_constant, reference = block(groups[0])
-    twin_reference = block(twins[0])[1] if use_twins else reference
-    rows, targets, instrument_rows = [], [], []
-    for k, group in enumerate(groups[1:], start=1):
-        constant, regressors = block(group)
-        rows.append(reference - regressors)
-        targets.append(constant - reference_constant)
-        if use_twins:
-            instrument_rows.append(twin_reference - block(twins[k])[1])
-    instruments = np.vstack(instrument_rows) if use_twins else None
-    return np.vstack(rows), np.concatenate(targets), instruments
-
-
-def _calibrated(
-    model: IdentifiedModel, table: pd.DataFrame, system: System, source: str = "<table>"
-) -> IdentifiedModel:
-    from dpfdi.redundancy.groups import evaluate_groups
-    from dpfdi.redundancy.residuals import normalised_pair
-
-    outputs = evaluate_groups(table, model, system)
-    calibration: dict[str, PairCalibration] = {}
-    # The noise levels come from the twins' differences over the whole record.
-    noise_error = 1.0 / np.sqrt(2.0 * len(table))
-    for i, j in combinations(range(len(system.groups)), 2):
-        normalised, weights = normalised_pair(outputs, model, i, j, 1.0)
-        # With the functions' sensitivities the spread is predicted whole (the noise and
-        # the parameters' covariance); otherwise a scale absorbs what the noise misses.
-        scale = 1.0 if weights is not None else max(
-            float(np.sqrt(np.mean(normalised[outputs.valid] ** 2))), 1.0
-        )
-        tau = integrated_correlation_time(normalised[outputs.valid] / scale)
-        key = f"{outputs.names[i]}|{outputs.names[j]}"
-        try:
-            whitener = Whitener.fit(
-                normalised / scale, tau, outputs.valid, weights=weights,
-                exact=weights is not None, noise=None if weights is None else "kernels",
-                noise_error=noise_error,
-            )
-        except ValueError as error:  # too few blocks of the residual to learn its whitening
-            seconds = len(table) / model.sample_rate
-            raise InputDataError(source, f"cannot calibrate the tests of {key} on {seconds:g} s "
-                                 f"({error}; its residual stays correlated over {tau:.0f} "
-                                 "samples): identify on a longer, fault-free step test"
-                                 ) from None
-        calibration[key] = PairCalibration(scale, tau, whitener)
-    for device in system.instruments:
-        twin = system.twins.get(device)
-        if twin is None or f"{twin}|{device}" in calibration:
-            continue
-        spread = twin_spread(model.noise, device, twin)
-        difference = (table[device].to_numpy(float) - table[twin].to_numpy(float)) / spread
-        tau = integrated_correlation_time(difference)
-        whitener = Whitener.fit(difference, tau, noise="white", exact=True,
-                                noise_error=noise_error)
-        calibration[f"{device}|{twin}"] = PairCalibration(1.0, tau, whitener)
-    repeats = {}
-    for device in system.instruments:
-        values = table[device].to_numpy(float)
-        repeated = int(np.sum(np.diff(values) == 0.0))
-        # With no repeat seen in N steps, 3/N bounds the probability at 95 % (rule of three);
-        # a declared quantum repeats readings where the data had no chance to show it (a
-        # slow signal at a low operating point), so its own probability is a floor.
-        quantised = repeat_probability(model.noise.get(device, 0.0), system.quanta.get(device, 0.0))
-        repeats[device] = max(max(repeated, 3) / max(len(values) - 1, 1), quantised)
-    virtual = fit_virtual_sensors(table, system.variables)
-    return replace(
-        model, calibration=calibration, repeat_probability=repeats, virtual=virtual
-    )

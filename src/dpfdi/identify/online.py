@@ -15,11 +15,8 @@ import numpy as np
 from numpy.typing import NDArray
 
 from dpfdi.errors import ConfigError, InputDataError
-from dpfdi.identify.model import (
-    IdentifiedModel,
-    _first_group_of_each_function,
-    _stacked_equations,
-)
+from dpfdi.identify.fit import _first_group_of_each_function, _stacked_equations
+from dpfdi.identify.model import IdentifiedModel
 from dpfdi.identify.recursive import RecursiveLeastSquares
 from dpfdi.redundancy.system import System
 

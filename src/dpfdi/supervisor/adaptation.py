@@ -20,7 +20,8 @@ import pandas as pd
 
 from dpfdi.detect.settings import DetectionSettings
 from dpfdi.errors import DpfdiError
-from dpfdi.identify.model import IdentifiedModel, identify
+from dpfdi.identify.fit import identify
+from dpfdi.identify.model import IdentifiedModel
 from dpfdi.redundancy.system import System
 from dpfdi.rules.twin_sets import twin_sets
 from dpfdi.supervisor.monitor import Monitor

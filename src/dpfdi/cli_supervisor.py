@@ -23,9 +23,11 @@ __all__ = ["check_fault_times", "register", "supervised_system"]
 
 console = Console()
 
-#: Samples between two checkpoints of a run without the operator station (a minute at
-#: 10 Hz): a run killed replays at most that much; the store's readers still see new
-#: records every second of wall clock (the runner's ``commit_period``).
+#: Samples between two checkpoints of a run at a given speed without the operator station
+#: (a minute at 10 Hz): a run killed replays at most that much; the store's readers still
+#: see new records every second of wall clock (the runner's ``commit_period``). A replay as
+#: fast as possible checkpoints by that clock alone: a run killed loses at most a second
+#: of work, and a recording of an hour is not written into the store sixty times.
 CHECKPOINT_EVERY = 600
 
 
@@ -185,7 +187,8 @@ def register(app: typer.Typer, user_errors: Callable[[Any], Any]) -> None:
         with Store(db) as store, station_beside(db, config, users, hmi):
             try:
                 summary = run(renamed, supervisor, store, speed=factor, on_event=show,
-                              checkpoint_every=live_checkpoint(factor) if hmi else CHECKPOINT_EVERY,
+                              checkpoint_every=(live_checkpoint(factor) if hmi else
+                                                None if factor is None else CHECKPOINT_EVERY),
                               on_progress=progress.update if progress else None,
                               on_sample=writer.write if writer is not None else None,
                               identity=identity, continuation=chosen["continuation"])

@@ -2,8 +2,9 @@
 
 Events, alarm changes, verdicts and the validated-signal historian are written
 together with a checkpoint of the whole supervisor in one transaction, every
-``checkpoint_every`` samples and at least every ``commit_period`` seconds of wall clock
-(so a live stream reaches the store's readers, the operator station, within that). A
+``checkpoint_every`` samples (None: by the clock alone) and at least every ``commit_period``
+seconds of wall clock (so a live stream reaches the store's readers, the operator station,
+within that). A
 run killed between two checkpoints loses only uncommitted work; restarted, it resumes
 from the last checkpoint, replays the same samples deterministically and writes the
 same events — each event's key makes a second write of it a no-op — so the store ends
@@ -62,7 +63,7 @@ def run(
     store: Store,
     *,
     speed: float | None = None,
-    checkpoint_every: int = 100,
+    checkpoint_every: int | None = 100,
     commit_period: float | None = 1.0,
     historian_period: float = 1.0,
     on_event: Callable[[Event], None] | None = None,
@@ -148,7 +149,7 @@ def run(
                 signals.extend(historian_rows(supervisor))
         pending.extend(supervisor.drain())
         due_by_clock = commit_period is not None and clock.monotonic() - committed >= commit_period
-        if count % checkpoint_every == 0 or due_by_clock:
+        if due_by_clock or (checkpoint_every is not None and count % checkpoint_every == 0):
             committed = clock.monotonic()
             written += _commit(store, supervisor, pending, signals, count, last_record, on_event,
                                prefix)

@@ -47,8 +47,7 @@ def _run(model: object, times: list[float], readings: list[dict[str, float]],
             monitor.expect(times[k : k + chunk], readings[k : k + chunk])
         pushed = dict(reading) if k == skip else reading  # another mapping: not announced
         evidence.extend(monitor.push(time, pushed))
-        ratios.append({str(key): dict(s.ratios)
-                       for key, s in [*monitor.pairs.items(), *monitor.twins.items()]})
+        ratios.append({name: dict(levels) for name, _, levels in monitor.levels()})
     return evidence, ratios
 
 
@@ -100,3 +99,50 @@ def test_a_replay_read_ahead_fails_after_the_samples_before_the_failure(
     with Store(tmp_path / "store.db") as store, pytest.raises(InputDataError, match="NUL"):
         run(samples, supervisor, store)
     assert supervisor.last_time == times[699]
+
+
+def _numbers(state: object) -> list[float]:
+    """Every number of a checkpoint, in order (packed arrays unpacked)."""
+    from dpfdi.supervisor.packed import unpack
+
+    if isinstance(state, dict):
+        if set(state) == {"shape", "float64"}:
+            return np.asarray(unpack(state), dtype=float).ravel().tolist()
+        return [x for key in sorted(state) for x in _numbers(state[key])]
+    if isinstance(state, list | tuple):
+        return [x for item in state for x in _numbers(item)]
+    if isinstance(state, bool) or state is None or isinstance(state, str):
+        return []
+    return [float(state)]  # type: ignore[arg-type]
+
+
+@pytest.mark.parametrize("stop", [599, 1003, 2000])
+def test_samples_planned_at_once_leave_the_memory_of_samples_tested_one_by_one(
+    replay: tuple[object, list[float], list[dict[str, float]]], stop: int,
+    monkeypatch: pytest.MonkeyPatch,
+) -> None:
+    """The monitor plans the announced samples up to the first evidence (the twins' alarm
+    near 150 s, the pair's after it); read at any sample, its memory is the memory of the
+    same samples pushed one by one."""
+    model, times, readings = replay
+    config = default_config()
+    planned = []
+    original = monitor_module.plan_span
+    monkeypatch.setattr(monitor_module, "plan_span",
+                        lambda *a: (span := original(*a)) and planned.append(span.stop) or span)
+
+    def memory(chunk: int | None) -> dict[str, object]:
+        monitor = Monitor(model, config.system(), config.detection(),  # type: ignore[arg-type]
+                          {"ia": (-5000.0, 5000.0)})
+        for k in range(stop):
+            if chunk is not None and k % chunk == 0:
+                monitor.expect(times[k : k + chunk], readings[k : k + chunk])
+            monitor.push(times[k], readings[k])
+        return monitor.get_state()
+
+    alone = memory(None)
+    assert not planned
+    ahead = memory(600)
+    assert sum(planned) >= 0.5 * (stop - 600)  # most samples after the first chunk
+    assert len(_numbers(ahead)) == len(_numbers(alone))
+    np.testing.assert_allclose(_numbers(ahead), _numbers(alone), rtol=1e-9, atol=1e-9)

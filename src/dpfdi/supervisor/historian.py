@@ -45,12 +45,9 @@ def historian_rows(supervisor: Any) -> list[tuple[Any, ...]]:
     monitor = supervisor.monitor
     if monitor is None:
         return rows
-    names = [g.name for g in monitor.system.groups]
-    streams = [(f"pair:{names[i]}|{names[j]}", s) for (i, j), s in monitor.pairs.items()]
-    streams += [(f"twins:{key}", s) for key, s in monitor.twins.items()]
-    for name, stream in streams:
-        quality = "alarm" if stream.alarm is not None else "good"
-        for test, ratio in stream.ratios.items():
+    for name, alarmed, ratios in monitor.levels():
+        quality = "alarm" if alarmed else "good"
+        for test, ratio in ratios.items():
             value = float(ratio) if math.isfinite(ratio) else None
             rows.append((time, source, f"{TEST_PREFIX}{name}:{test}", value, quality, "test"))
     return rows

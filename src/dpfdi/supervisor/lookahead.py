@@ -105,6 +105,21 @@ class Lookahead:
         self._size = size
         self._frames: dict[int, FrameInputs] | None = None
         self._start = anchor - len(self._before)  # global index of the first known sample
+        self._array: FloatArray | None = None
+
+    @property
+    def times(self) -> list[float]:
+        """The announced samples' times."""
+        return self._times
+
+    def array(self, devices: Sequence[str]) -> FloatArray:
+        """The announced readings, samples × ``devices`` (NaN: no reading), computed once."""
+        if self._array is None:
+            nan = math.nan
+            announced = np.array([[reading.get(device, nan) for device in devices]
+                                  for reading in self._readings], dtype=float)
+            self._array = announced.reshape(len(self._readings), len(devices))
+        return self._array
 
     @property
     def evaluated(self) -> bool:
@@ -140,9 +155,7 @@ class Lookahead:
     ) -> dict[int, FrameInputs]:
         devices = system.instruments
         nan = math.nan
-        announced = np.array([[reading.get(device, nan) for device in devices]
-                              for reading in self._readings], dtype=float)
-        announced = announced.reshape(len(self._readings), len(devices))
+        announced = self.array(devices).copy()
         for k, device in enumerate(devices):
             check = ranges.get(device)
             if check is not None:  # as the monitor takes a reading outside its range

@@ -35,6 +35,7 @@ from dpfdi.rules.twin_sets import (
     twin_sets,
 )
 from dpfdi.supervisor.lookahead import FrameInputs, Lookahead, frame_inputs
+from dpfdi.supervisor.quiet import QuietSpan, apply_span, plan_span
 from dpfdi.supervisor.set_blocks import TwinSetBlocks
 from dpfdi.supervisor.streams import ResidualStream
 
@@ -73,10 +74,16 @@ class Monitor:
         settings: DetectionSettings,
         ranges: Mapping[str, tuple[float, float]] | None = None,
     ) -> None:
-        self.model = model
+        self._model = model
         self.system = system
         self.devices = system.instruments
         self.delay = model.smoother.margin
+        self.frame_size = FRAME
+        #: Announced samples planned at once (:mod:`~dpfdi.supervisor.quiet`), how many of
+        #: them were pushed, and the sample count before which no plan is tried again.
+        self._span: QuietSpan | None = None
+        self._span_pushed = 0
+        self._plan_after: float = -1
         pairs = list(combinations(range(len(system.groups)), 2))
         #: Twin sets attributed under an unmeasured load (None: every pair is tested).
         self.sets = twin_sets(system) if settings.unmeasured_load else None
@@ -122,6 +129,39 @@ class Monitor:
         self.set_blocks = TwinSetBlocks(system, self.sets, model.sample_rate)
         self._lookahead: Lookahead | None = None
 
+    @property
+    def model(self) -> IdentifiedModel:
+        """The model the group functions are evaluated with."""
+        return self._model
+
+    @model.setter
+    def model(self, model: IdentifiedModel) -> None:
+        self._settle()  # the samples planned so far were tested with the model they met
+        self._model = model
+
+    def _settle(self) -> None:
+        """Make a planned span the memory at the sample reached (then plan again)."""
+        span, self._span = self._span, None
+        if span is not None:
+            pushed, self._span_pushed = self._span_pushed, 0
+            apply_span(self, span, pushed)
+
+    def levels(self) -> list[tuple[str, bool, dict[str, float]]]:
+        """Each residual's name (``pair:G|H``, ``twins:A|B``), whether it alarmed, and each
+        test's statistic over its threshold now."""
+        names = [g.name for g in self.system.groups]
+        streams = [(f"pair:{names[i]}|{names[j]}", s) for (i, j), s in self.pairs.items()]
+        streams += [(f"twins:{key}", s) for key, s in self.twins.items()]
+        span, at = self._span, self._span_pushed - 1
+        out = []
+        for name, stream in streams:
+            ratios = stream.ratios
+            if span is not None and at >= 0 and id(stream) in span.levels:
+                column = span.levels[id(stream)][:, at].tolist()
+                ratios = dict(zip(stream.tests, column, strict=True))
+            out.append((name, stream.alarm is not None, ratios))
+        return out
+
     def _twin_whitener(self, a: str, b: str) -> Any:
         try:
             return self.model.pair(a, b).whitener
@@ -136,6 +176,7 @@ class Monitor:
         """The latched rule matrix now (under an unmeasured load, from the twins and their
         attribution: :func:`~dpfdi.rules.attribution.attributed_matrix`)."""
         size = len(self.system.groups)
+        self._settle()
         if self.sets is not None:
             return attributed_matrix(size, self.sets, set(self.set_blocks.since),
                                      self.set_blocks.attributions())
@@ -159,6 +200,8 @@ class Monitor:
             for stream in streams:
                 if stream.alarm is not None:
                     return True
+        if self._span is not None and self._span_pushed:
+            return bool(self._span.peak[self._span_pushed - 1] > level)
         return any(max(s.ratios.values()) > level for s in self._sensor_only)
 
     def model_mismatch(self) -> bool:
@@ -181,6 +224,7 @@ class Monitor:
     def pause_model_checks(self) -> None:
         """Stop testing pairs of groups of different functions (the model is adapted
         anew); every other test goes on. Their latched alarms are dropped."""
+        self._settle()
         groups = self.system.groups
         self._paused = {(i, j) for i, j in self.pairs if groups[i].function != groups[j].function}
         for pair in self._paused:
@@ -189,6 +233,7 @@ class Monitor:
 
     def resume_model_checks(self) -> None:
         """Test the paused pairs again, from a fresh start, with the current model."""
+        self._settle()
         for pair in self._paused:
             self.pairs[pair] = self._fresh(pair)
         self._paused = set()
@@ -220,14 +265,28 @@ class Monitor:
         """Announce the next samples a replay will push (their reading mappings, the very
         objects): the group functions are evaluated over all of them at once
         (:mod:`~dpfdi.supervisor.lookahead`); the tests' numbers do not change."""
+        self._settle()
         self._lookahead = Lookahead(self.count, list(self._buffer), times, readings,
                                     self.model, self.processed, FRAME)
+        self._plan_after = -1
 
     def push(self, time: float, reading: Mapping[str, float]) -> list[Evidence]:
         """Consume one sample (``nan`` or a missing key: no reading of that instrument)."""
-        if self._lookahead is not None and not self._lookahead.announced(self.count, time,
-                                                                          reading):
+        if self._lookahead is not None and not self._lookahead.announced(
+                self.count + self._span_pushed, time, reading):
+            self._settle()
             self._lookahead = None  # not the announced sample: frame by frame again
+        if self._lookahead is not None:
+            if self._span is None and self.count > self._plan_after:
+                self._span = plan_span(self)
+                if self._span is None:  # the tests need these samples one by one
+                    self._plan_after = math.inf
+            if self._span is not None:
+                if self._span_pushed < self._span.stop:
+                    self._span_pushed += 1
+                    return []
+                self._settle()  # this sample raises evidence: it is tested alone
+                self._plan_after = self.count
         found: list[Evidence] = []
         values = []
         get, nan, isfinite = reading.get, math.nan, math.isfinite
@@ -342,6 +401,7 @@ class Monitor:
     # -- checkpoints -----------------------------------------------------------------------
     def get_state(self) -> dict[str, Any]:
         """JSON-ready memory of every test and buffer."""
+        self._settle()
         return {
             "count": self.count,
             "processed": self.processed,
@@ -363,6 +423,7 @@ class Monitor:
         self.count = int(state["count"])
         self.processed = int(state["processed"])
         self._lookahead = None
+        self._span, self._span_pushed = None, 0
         self._buffer.clear()
         for t, values in state["buffer"]:
             self._buffer.append((float(t), tuple(math.nan if v is None else v for v in values)))

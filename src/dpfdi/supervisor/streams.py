@@ -95,6 +95,16 @@ class ResidualStream:
         self._announced = deque(pieces)
         self._prepared = None
 
+    def prepare_announced(self) -> None:
+        """Stage 1 of the announced pushes' blocks, if not yet computed."""
+        if self._prepared is None and self._announced:
+            self._prepared = prepare_blocks(self._memory(), list(self._announced))
+
+    def consume_announced(self, count: int) -> None:
+        """The first ``count`` announced pushes were taken at once (a planned span)."""
+        for _ in range(min(count, len(self._announced))):
+            self._announced.popleft()
+
     def _take_announced(self, values: Any, valid: Any, weights: NoiseWeights | None) -> None:
         """Check a push against the announced one; prepare at the first."""
         expected = self._announced.popleft()

@@ -1,0 +1,213 @@
+"""The monitor over a replay's announced samples at once, up to the first evidence.
+
+Most samples of a recording raise nothing: every test moves a little and none alarms.
+Once a replay has announced its next samples (:meth:`Monitor.expect
+<dpfdi.supervisor.monitor.Monitor.expect>`), the monitor plans them all in arrays — the
+range checks, the freeze tests, the twins' streams and the frames of the group pairs
+(:mod:`~dpfdi.supervisor.stream_plan`) — and finds the first sample at which any test
+would raise evidence. The samples before it are then only counted as they are pushed;
+what the supervisor reads meanwhile (whether a fault is suspected, each test's level for
+the historian) comes from the plan's level of every test after every sample, and
+anything else first makes the plan the monitor's memory at the sample reached. The
+sample of the evidence is processed one by one, exactly as without a plan, so every
+event is raised by the same code at the same sample.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+from dpfdi.detect.block_noise import NoiseWeights
+from dpfdi.supervisor.stream_plan import StreamPlan, clone, plan
+
+__all__ = ["QuietSpan", "apply_span", "plan_span"]
+
+FloatArray = NDArray[np.float64]
+
+
+@dataclass
+class QuietSpan:
+    """The next ``stop`` samples planned; the sample after them raises evidence when
+    ``evidence``. ``peak``: after each sample, the largest level of the tests only a
+    sensor fault fails; ``levels``: each stream's levels after each sample."""
+
+    stop: int
+    evidence: bool
+    data: FloatArray
+    times: list[float]
+    streams: dict[int, tuple[Any, StreamPlan]]
+    frames: list[tuple[int, Any]]
+    peak: FloatArray
+    levels: dict[int, FloatArray] = field(default_factory=dict)
+
+
+def plan_span(monitor: Any, stop: int | None = None) -> QuietSpan | None:
+    """Plan the announced samples from the monitor's next one (the first ``stop`` of
+    them); None when they need the sample-by-sample path (the first frames of a record,
+    a block whose stage 1 was not prepared)."""
+    lookahead = monitor._lookahead
+    offset = monitor.count - lookahead.anchor
+    raw = lookahead.array(monitor.devices)[offset:]
+    times = lookahead.times[offset:]
+    total = len(raw) if stop is None else stop
+    raw, times = raw[:total], times[:total]
+    if total == 0:
+        return None
+    data = raw.copy()
+    first_evidence = total
+    for k, (device, check, freeze) in enumerate(monitor._device_tests):
+        column = data[:, k]
+        finite = np.isfinite(column)
+        if check is not None:
+            outside = finite & ~((check.low <= column) & (column <= check.high))
+            if outside.any():
+                if device not in monitor.out_of_range:
+                    first_evidence = min(first_evidence, int(np.argmax(outside)))
+                column[outside] = math.nan
+                finite &= ~outside
+        if device not in monitor.frozen:
+            seen = np.flatnonzero(finite)
+            counts = clone(freeze).run(column[seen])
+            alarmed = np.flatnonzero(counts >= freeze.repeats)
+            if alarmed.size:
+                first_evidence = min(first_evidence, int(seen[alarmed[0]]))
+    streams: dict[int, tuple[Any, StreamPlan]] = {}
+    for _, first, second, spread, stream in monitor._twin_plan():
+        a, b = data[:, first], data[:, second]
+        ok = np.isfinite(a) & np.isfinite(b)
+        z = np.where(ok, (a - b) / spread, 0.0)
+        planned = plan(stream, z, ok)
+        if planned is None:
+            return None
+        streams[id(stream)] = (stream, planned)
+        if planned.alarm is not None:
+            first_evidence = min(first_evidence, int(planned.ends[planned.alarm]))
+    frames = _frames(monitor, total)
+    if frames is None:
+        return None
+    tested = [pair for pair in monitor.pairs if pair not in monitor._paused]
+    for pair in tested:
+        stream = monitor.pairs[pair]
+        if frames:
+            stream.prepare_announced()
+            pieces = [inputs.pairs[pair] for _, inputs in frames]
+            z = np.concatenate([p[0] for p in pieces])
+            ok = np.concatenate([p[1] for p in pieces])
+            planned = plan(stream, z, ok, _joined([p[2] for p in pieces]))
+        else:
+            planned = plan(stream, np.zeros(0), np.zeros(0, dtype=bool))
+        if planned is None:
+            return None
+        streams[id(stream)] = (stream, planned)
+        if planned.alarm is not None:
+            frame = int(planned.ends[planned.alarm]) // monitor.frame_size
+            first_evidence = min(first_evidence, frames[frame][0])
+    if first_evidence < total:
+        return plan_span(monitor, first_evidence) if first_evidence else QuietSpan(
+            0, True, data[:0], [], {}, [], np.zeros(0))
+    span = QuietSpan(total, stop is not None and stop < len(lookahead.times) - offset,
+                     data, list(times), streams, frames, np.zeros(total))
+    _trace(monitor, span)
+    return span
+
+
+def _frames(monitor: Any, total: int) -> list[tuple[int, Any]] | None:
+    """The frames completed by the next ``total`` samples: (sample offset at which each
+    completes, its inputs); None when one is not announced or has no full window."""
+    size = monitor.frame_size
+    out = []
+    first = monitor.processed
+    while first + size - 1 + monitor.delay - monitor.count < total:
+        if first < monitor.delay:
+            return None  # a frame at the record's start: no full window
+        inputs = monitor._announced_frame(first)
+        if inputs is None:
+            return None
+        out.append((first + size - 1 + monitor.delay - monitor.count, inputs))
+        first += size
+    return out
+
+
+def _joined(weights: list[NoiseWeights | None]) -> NoiseWeights | None:
+    """Consecutive pushes' noise weights as one (None when a push has none)."""
+    if not weights or any(w is None for w in weights):
+        return None
+    known = [w for w in weights if w is not None]
+    head = known[0]
+    if any(w.covariance is not head.covariance or w.smoother is not head.smoother
+           for w in known):
+        return None
+    gradient = None
+    if head.gradient is not None:
+        gradient = np.concatenate([np.asarray(w.gradient) for w in known])
+    normaliser, smooth, cross, derivative = (
+        np.concatenate([getattr(w, name) for w in known])
+        for name in ("normaliser", "smooth", "cross", "derivative"))
+    return NoiseWeights(normaliser, smooth, cross, derivative, head.smoother, gradient,
+                        head.covariance)
+
+
+def _trace(monitor: Any, span: QuietSpan) -> None:
+    """Each stream's levels after every sample, and the sensor-only tests' peak."""
+    total = span.stop
+    samples = np.arange(total)
+    completions = np.array([at for at, _ in span.frames], dtype=np.int64)
+    size = monitor.frame_size
+    twins = {id(s) for s in monitor.twins.values()}
+    for key, (stream, planned) in span.streams.items():
+        ends = planned.ends
+        if key not in twins:  # a pair's blocks end with the frame that completes them
+            ends = completions[ends // size] if len(ends) else ends
+        current = np.array([[stream.ratios[name]] for name in stream.tests])
+        if not len(ends):
+            span.levels[key] = np.repeat(current, total, axis=1)
+            continue
+        last = np.searchsorted(ends, samples, side="right") - 1
+        held = planned.levels[:, np.maximum(last, 0)]
+        span.levels[key] = np.where(last >= 0, held, current)
+    peak = np.zeros(total)
+    for stream in monitor._sensor_only:
+        levels = span.levels.get(id(stream))
+        if levels is None:  # not tested now: its levels stay
+            levels = np.full((1, total), max(stream.ratios.values()))
+        peak = np.maximum(peak, levels.max(axis=0))
+    span.peak = peak
+
+
+def apply_span(monitor: Any, span: QuietSpan, pushed: int) -> None:
+    """Make the monitor's memory what it is after ``pushed`` of the planned samples."""
+    if pushed == 0:
+        return
+    if pushed < span.stop:
+        shorter = plan_span(monitor, pushed)
+        if shorter is None or shorter.stop != pushed:
+            raise ValueError("a quiet span's prefix does not plan as the span did")
+        span = shorter
+    data = span.data
+    for k, (_, check, freeze) in enumerate(monitor._device_tests):
+        column = data[:, k]
+        finite = np.isfinite(column)
+        raw = monitor._lookahead.array(monitor.devices)[
+            monitor.count - monitor._lookahead.anchor:][:pushed, k]
+        if check is not None and np.isfinite(raw).any():
+            check.run(raw[np.isfinite(raw)])
+        freeze.run(column[finite])
+    for stream, planned in span.streams.values():
+        planned.apply(stream)
+    for pair, stream in monitor.pairs.items():
+        if pair not in monitor._paused:
+            stream.consume_announced(len(span.frames))
+    size = monitor.frame_size
+    for _, inputs in span.frames:
+        if monitor.sets is not None:
+            monitor.set_blocks.accumulate(inputs.values, inputs.group_ok, monitor.processed)
+        monitor.processed += size
+    keep = monitor._buffer.maxlen or 0
+    for t, row in zip(span.times[-keep:], data[-keep:].tolist(), strict=True):
+        monitor._buffer.append((t, tuple(row)))
+    monitor.count += pushed

@@ -2,8 +2,9 @@
 
 A dpfdi store is a SQLite file marked by ``PRAGMA application_id`` (:data:`APPLICATION_ID`)
 whose schema version is ``PRAGMA user_version``. :data:`MIGRATIONS` holds, for each version
-``n``, the statements that bring a file from ``n`` to ``n + 1``; a file is brought up in one
-transaction, so a failed migration leaves it as it was.
+``n``, the statements that bring a file from ``n`` to ``n + 1`` (SQL, or a function of the
+connection where SQL alone cannot convert the data); a file is brought up in one transaction,
+so a failed migration leaves it as it was.
 """
 
 from __future__ import annotations
@@ -13,14 +14,18 @@ from collections.abc import Callable
 from contextlib import AbstractContextManager
 
 from dpfdi.errors import StoreError
+from dpfdi.store.historian import SIGNAL_TABLES, convert_signals
 
 __all__ = ["APPLICATION_ID", "MIGRATIONS", "SCHEMA_VERSION", "migrate"]
 
 #: ``PRAGMA application_id`` of a dpfdi store ("DPFD" in ASCII).
 APPLICATION_ID = 0x44504644
 
+#: One step of a migration: an SQL statement, or a function that converts the data.
+Step = str | Callable[[sqlite3.Connection], None]
+
 #: Statements that bring the schema from version ``n`` to ``n + 1``, for each ``n`` in order.
-MIGRATIONS: tuple[tuple[str, ...], ...] = (
+MIGRATIONS: tuple[tuple[Step, ...], ...] = (
     (
         """CREATE TABLE events (
             id INTEGER PRIMARY KEY, time REAL NOT NULL, kind TEXT NOT NULL, source TEXT NOT NULL,
@@ -83,6 +88,11 @@ MIGRATIONS: tuple[tuple[str, ...], ...] = (
         "ALTER TABLE alarms ADD COLUMN shelved_until_clear INTEGER NOT NULL DEFAULT 0 "
         "CHECK (shelved_until_clear IN (0, 1))",
     ),
+    (  # the historian: one row per source and time instead of one per variable
+        *SIGNAL_TABLES,
+        convert_signals,
+        "DROP TABLE signals",
+    ),
 )
 
 #: Schema version this dpfdi writes and reads.
@@ -104,7 +114,10 @@ def migrate(connection: sqlite3.Connection, path: str,
                              f"reads (version {SCHEMA_VERSION} or older); use a newer dpfdi")
         for statements in MIGRATIONS[version:]:
             for statement in statements:
-                connection.execute(statement)
+                if callable(statement):
+                    statement(connection)
+                else:
+                    connection.execute(statement)
         connection.execute(f"PRAGMA user_version = {SCHEMA_VERSION}")
         connection.execute(f"PRAGMA application_id = {APPLICATION_ID}")
 

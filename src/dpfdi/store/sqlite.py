@@ -11,7 +11,6 @@ version lives in ``PRAGMA user_version`` and is migrated forward on open
 from __future__ import annotations
 
 import json
-import math
 import os
 import sqlite3
 import time as clock
@@ -19,9 +18,10 @@ from collections.abc import Iterable, Iterator, Mapping, Sequence
 from contextlib import contextmanager
 from dataclasses import asdict, dataclass
 from datetime import UTC, datetime
-from typing import Any, NamedTuple
+from typing import Any
 
 from dpfdi.errors import ConfigError, StoreError
+from dpfdi.store.historian import Historian, SignalSample
 from dpfdi.store.migrations import APPLICATION_ID, MIGRATIONS, SCHEMA_VERSION, migrate
 from dpfdi.supervisor.alarms import STANDING_STATES, Alarm, AlarmTransition
 
@@ -90,17 +90,6 @@ class CommentRecord:
         return asdict(self)
 
 
-class SignalSample(NamedTuple):
-    """One historian sample of a validated signal; a missing value is NaN."""
-
-    time: float
-    source: str
-    variable: str
-    value: float
-    quality: str
-    origin: str
-
-
 def _json(value: Any, what: str) -> str:
     try:
         return json.dumps(value, sort_keys=True, allow_nan=False, separators=(",", ":"))
@@ -136,6 +125,7 @@ class Store:
         except sqlite3.Error as error:
             raise StoreError(f"{self.path}: cannot open the store: {error}") from error
         self._connection = connection
+        self._historian = Historian(connection)
         connection.row_factory = sqlite3.Row
         try:
             self._connection.execute("PRAGMA foreign_keys = ON")
@@ -187,9 +177,11 @@ class Store:
             raise StoreError(f"{self.path}: write refused: {error}") from error
         finally:
             self._depth = depth
-            if not committed and self._connection.in_transaction:
-                for statement in undo:
-                    self._connection.execute(statement)
+            if not committed:
+                self._historian.forget()
+                if self._connection.in_transaction:
+                    for statement in undo:
+                        self._connection.execute(statement)
 
     def append_event(
         self, time: float, kind: str, source: str, message: str, *, sensor: str | None = None,
@@ -299,31 +291,21 @@ class Store:
         """Store historian samples ``(time, source, variable, value, quality, origin)``.
 
         A sample at the same source, variable and time replaces the stored one; returns the count.
+        The samples of one source and time are kept in one row (:mod:`dpfdi.store.historian`).
         """
-        samples = [tuple(row) for row in rows]
-        if any(len(sample) != len(SignalSample._fields) for sample in samples):
-            raise StoreError("a signal sample is (time, source, variable, value, quality, origin)")
         with self.transaction():
-            self._connection.executemany(
-                "INSERT OR REPLACE INTO signals (time, source, variable, value, quality, origin) "
-                "VALUES (?, ?, ?, ?, ?, ?)", samples)
-        return len(samples)
+            return self._historian.write(rows)
 
     def has_signals(self) -> bool:
         """Whether the historian holds any sample."""
-        return self._connection.execute("SELECT 1 FROM signals LIMIT 1").fetchone() is not None
+        return self._historian.any()
 
     def signals(
         self, source: str | None = None, variable: str | None = None,
         start: float | None = None, end: float | None = None,
     ) -> list[SignalSample]:
         """Historian samples with ``start <= time <= end``, by source, variable and time."""
-        filters = [("source = ?", source), ("variable = ?", variable), ("time >= ?", start),
-                   ("time <= ?", end)]
-        rows = self._select("signals", filters, "source, variable, time", None)
-        samples = [SignalSample(*row) for row in rows]
-        return [sample._replace(value=math.nan) if sample.value is None else sample
-                for sample in samples]
+        return self._historian.read(source, variable, start, end)
 
     def save_state(self, key: str, value: Any, *, time: float | None = None) -> None:
         """Checkpoint a JSON-ready value under ``key`` (``time``: wall clock if not given)."""

@@ -54,7 +54,7 @@ def test_a_new_store_is_in_wal_mode_at_the_current_schema_version(tmp_path: Path
     connection = sqlite3.connect(path)
     try:
         assert connection.execute("PRAGMA journal_mode").fetchone()[0] == "wal"
-        assert connection.execute("PRAGMA user_version").fetchone()[0] == SCHEMA_VERSION == 4
+        assert connection.execute("PRAGMA user_version").fetchone()[0] == SCHEMA_VERSION == 5
         tables = {row[0] for row in connection.execute(
             "SELECT name FROM sqlite_master WHERE type = 'table'")}
         indexes = {row[0] for row in connection.execute(
@@ -62,8 +62,8 @@ def test_a_new_store_is_in_wal_mode_at_the_current_schema_version(tmp_path: Path
     finally:
         connection.close()
     assert tables == {"events", "alarms", "alarm_transitions", "alarm_comments", "verdicts",
-                      "signals", "state"}
-    assert {"events_by_time", "alarms_by_state", "signals_by_time"} <= indexes
+                      "signal_rows", "signal_layouts", "state"}
+    assert {"events_by_time", "alarms_by_state"} <= indexes
 
 
 def test_reopening_keeps_every_kind_of_record(tmp_path: Path) -> None:
@@ -211,7 +211,7 @@ def test_a_store_of_the_third_schema_keeps_its_shelves_and_takes_one_shot_ones(
         manager.shelve_until_clear(2, operator="dpo", time=10.0)
         store.save_alarm(manager.get(2))
     with Store(path) as reopened:
-        assert reopened._pragma("user_version") == 4
+        assert reopened._pragma("user_version") == SCHEMA_VERSION
         shelved = reopened.alarm(2)
         assert shelved is not None and shelved == manager.get(2)
         assert (shelved.state.value, shelved.shelved_until, shelved.shelved_until_clear) == (

@@ -7,6 +7,7 @@ from pathlib import Path
 import pandas as pd
 import pytest
 
+import dpfdi.application.runner as runner_module
 from dpfdi.application.runner import run
 from dpfdi.configuration import THRUSTER
 from dpfdi.identify import IdentifiedModel
@@ -120,6 +121,7 @@ def test_a_vessel_replay_read_ahead_gives_the_sample_by_sample_record(
         return evaluate(self, *args)  # type: ignore[arg-type]
 
     monkeypatch.setattr(Lookahead, "_evaluate", counted)
+    monkeypatch.setattr(runner_module, "READ_AHEAD", 600)  # several chunks in 300 s
     replayed = fleet(model, tracking)
     with Store(tmp_path / "vessel.db") as store:
         run(samples(table), replayed, store)

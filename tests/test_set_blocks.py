@@ -44,3 +44,22 @@ def test_a_checkpoint_with_the_block_means_as_numbers_is_read() -> None:
     restored = TwinSetBlocks(THRUSTER, twin_sets(THRUSTER), 10.0)
     restored.set_state(json.loads(json.dumps(state)))
     assert restored.get_state() == original.get_state()
+
+
+def test_frames_added_at_once_give_the_block_means_of_frames_added_one_by_one() -> None:
+    rng = np.random.default_rng(5)
+    groups = len(THRUSTER.groups)
+    frames = []
+    for _ in range(40):
+        ok = [rng.random(10) > 0.02 for _group in range(groups)]
+        frames.append((rng.normal(size=(groups, 10)), ok))
+    for start, size in ((0, 10), (30, 10), (0, 7)):  # aligned, and not (frames of 7)
+        one = TwinSetBlocks(THRUSTER, twin_sets(THRUSTER), 10.0)
+        many = TwinSetBlocks(THRUSTER, twin_sets(THRUSTER), 10.0)
+        cut = [(v[:, :size], [o[:size] for o in ok]) for v, ok in frames]
+        for k, (values, ok) in enumerate(cut):
+            one.accumulate(values, ok, start + k * size)
+        many.accumulate_frames(cut[:25], start)
+        many.accumulate_frames(cut[25:], start + 25 * size)
+        assert many.get_state() == one.get_state()
+        assert any(math.isnan(x) for x in one._blocks[0][0])

@@ -42,7 +42,7 @@ RUNNER_KEY = "runner"
 RUN_KEY = "run"
 
 #: Samples of a replay read ahead of the supervisor (as fast as possible only).
-READ_AHEAD = 600
+READ_AHEAD = 3000
 
 
 @dataclass(frozen=True)

@@ -19,6 +19,7 @@ from __future__ import annotations
 import math
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
+from operator import itemgetter
 
 import numpy as np
 from numpy.typing import NDArray
@@ -115,9 +116,14 @@ class Lookahead:
     def array(self, devices: Sequence[str]) -> FloatArray:
         """The announced readings, samples × ``devices`` (NaN: no reading), computed once."""
         if self._array is None:
-            nan = math.nan
-            announced = np.array([[reading.get(device, nan) for device in devices]
-                                  for reading in self._readings], dtype=float)
+            try:  # every reading names every instrument (a recording's rows)
+                pick = itemgetter(*devices)
+                announced = np.array([pick(reading) for reading in self._readings],
+                                     dtype=float)
+            except KeyError:  # some readings lack an instrument: no reading of it
+                nan = math.nan
+                announced = np.array([[reading.get(device, nan) for device in devices]
+                                      for reading in self._readings], dtype=float)
             self._array = announced.reshape(len(self._readings), len(devices))
         return self._array
 

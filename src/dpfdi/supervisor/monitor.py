@@ -44,6 +44,9 @@ __all__ = ["Evidence", "Monitor"]
 #: Samples evaluated together by the group functions.
 FRAME = 10
 
+#: Samples tested one by one after a planned span was read before its end.
+REPLAN_AFTER = 5 * FRAME
+
 
 @dataclass(frozen=True)
 class Evidence:
@@ -83,7 +86,8 @@ class Monitor:
         #: them were pushed, and the sample count before which no plan is tried again.
         self._span: QuietSpan | None = None
         self._span_pushed = 0
-        self._plan_after: float = -1
+        self._plan_after = -1
+        self._refusals = 0
         pairs = list(combinations(range(len(system.groups)), 2))
         #: Twin sets attributed under an unmeasured load (None: every pair is tested).
         self.sets = twin_sets(system) if settings.unmeasured_load else None
@@ -140,11 +144,14 @@ class Monitor:
         self._model = model
 
     def _settle(self) -> None:
-        """Make a planned span the memory at the sample reached (then plan again)."""
+        """Make a planned span the memory at the sample reached. Read while a fault is
+        being decided (the matrix at every sample), the samples are then tested one by
+        one for a while rather than planned anew at each."""
         span, self._span = self._span, None
         if span is not None:
             pushed, self._span_pushed = self._span_pushed, 0
             apply_span(self, span, pushed)
+            self._plan_after = self.count + REPLAN_AFTER
 
     def levels(self) -> list[tuple[str, bool, dict[str, float]]]:
         """Each residual's name (``pair:G|H``, ``twins:A|B``), whether it alarmed, and each
@@ -268,7 +275,7 @@ class Monitor:
         self._settle()
         self._lookahead = Lookahead(self.count, list(self._buffer), times, readings,
                                     self.model, self.processed, FRAME)
-        self._plan_after = -1
+        self._plan_after, self._refusals = -1, 0
 
     def push(self, time: float, reading: Mapping[str, float]) -> list[Evidence]:
         """Consume one sample (``nan`` or a missing key: no reading of that instrument)."""
@@ -279,8 +286,9 @@ class Monitor:
         if self._lookahead is not None:
             if self._span is None and self.count > self._plan_after:
                 self._span = plan_span(self)
-                if self._span is None:  # the tests need these samples one by one
-                    self._plan_after = math.inf
+                if self._span is None:  # one by one for now; later, less and less often
+                    self._refusals += 1
+                    self._plan_after = self.count + REPLAN_AFTER * 2 ** self._refusals
             if self._span is not None:
                 if self._span_pushed < self._span.stop:
                     self._span_pushed += 1

@@ -28,7 +28,7 @@ from dpfdi.detect.block_noise import (
 from dpfdi.detect.decorrelate import NOISE_ORDER
 from dpfdi.filters import GaussianSmoother
 
-__all__ = ["PreparedBlock", "StreamMemory", "filter_states", "prepare_blocks"]
+__all__ = ["PreparedBlock", "StreamMemory", "block_means", "filter_states", "prepare_blocks"]
 
 FloatArray = NDArray[np.float64]
 
@@ -79,17 +79,8 @@ def prepare_blocks(memory: StreamMemory, pieces: Sequence[Piece]) -> dict[int, P
     block = memory.block
     values = np.concatenate([np.asarray(z, dtype=float) for z, _, _ in pieces])
     valid = np.concatenate([np.asarray(ok, dtype=bool) for _, ok, _ in pieces])
-    # The block means exactly as the stream sums them: one sample after the other.
-    ends, means = [], []
-    total, good, index = memory.total, memory.valid, memory.index
-    for value, usable in zip(values.tolist(), valid.tolist(), strict=True):
-        total += value if usable else 0.0
-        good = good and usable and math.isfinite(value)
-        index += 1
-        if index % block == 0:
-            ends.append(index)
-            means.append(total / block if good else math.nan)
-            total, good = 0.0, True
+    ends, means, _, _ = block_means(values, valid, block, memory.index, memory.total,
+                                    memory.valid)
     if not ends:
         return {}
     weights = [w for _, _, w in pieces if w is not None]
@@ -123,6 +114,43 @@ def prepare_blocks(memory: StreamMemory, pieces: Sequence[Piece]) -> dict[int, P
                            informations[k], vectors[k])
         for k, end in enumerate(ends)
     }
+
+
+def block_means(
+    values: FloatArray, valid: NDArray[np.bool_], block: int, index: int, total: float,
+    good: bool,
+) -> tuple[list[int], list[float], float, bool]:
+    """The stream index at the end of each block the ``values`` complete and its mean,
+    summed exactly as the stream sums them, one sample after the other, from the running
+    block's ``total`` and validity at stream ``index`` (NaN: a sample not valid); then
+    the running block's total and validity after them."""
+    first = block - index % block  # samples completing the running block
+    count = len(values)
+    added = np.where(valid, values, 0.0)
+    usable = valid & np.isfinite(values)
+    if first > count:
+        for value in added.tolist():
+            total += value
+        return [], [], total, good and bool(usable.all())
+    whole = (count - first) // block
+    for value in added[:first].tolist():
+        total += value
+    sums, oks = [total], [good and bool(usable[:first].all())]
+    if whole:
+        rows = added[first : first + whole * block].reshape(whole, block)
+        column = rows[:, 0].copy()
+        for k in range(1, block):
+            column += rows[:, k]  # left to right, as the stream adds them
+        sums.extend(column.tolist())
+        complete = np.asarray(usable[first : first + whole * block]).reshape(whole, block)
+        oks.extend(np.asarray(complete.all(axis=1), dtype=bool).tolist())
+    ends = list(range(index + first, index + first + whole * block + 1, block))
+    rest = first + whole * block
+    total = 0.0
+    for value in added[rest:].tolist():
+        total += value
+    means = [s / block if ok else math.nan for s, ok in zip(sums, oks, strict=True)]
+    return ends, means, total, bool(usable[rest:].all())
 
 
 def _steady(memory: StreamMemory, pieces: Sequence[Piece]) -> bool:

@@ -58,35 +58,9 @@ def plan_span(monitor: Any, stop: int | None = None) -> QuietSpan | None:
     raw, times = raw[:total], times[:total]
     if total == 0:
         return None
-    data = raw.copy()
+    # The pairs first: a stage 1 not prepared refuses the plan before the rest is done.
     first_evidence = total
-    for k, (device, check, freeze) in enumerate(monitor._device_tests):
-        column = data[:, k]
-        finite = np.isfinite(column)
-        if check is not None:
-            outside = finite & ~((check.low <= column) & (column <= check.high))
-            if outside.any():
-                if device not in monitor.out_of_range:
-                    first_evidence = min(first_evidence, int(np.argmax(outside)))
-                column[outside] = math.nan
-                finite &= ~outside
-        if device not in monitor.frozen:
-            seen = np.flatnonzero(finite)
-            counts = clone(freeze).run(column[seen])
-            alarmed = np.flatnonzero(counts >= freeze.repeats)
-            if alarmed.size:
-                first_evidence = min(first_evidence, int(seen[alarmed[0]]))
     streams: dict[int, tuple[Any, StreamPlan]] = {}
-    for _, first, second, spread, stream in monitor._twin_plan():
-        a, b = data[:, first], data[:, second]
-        ok = np.isfinite(a) & np.isfinite(b)
-        z = np.where(ok, (a - b) / spread, 0.0)
-        planned = plan(stream, z, ok)
-        if planned is None:
-            return None
-        streams[id(stream)] = (stream, planned)
-        if planned.alarm is not None:
-            first_evidence = min(first_evidence, int(planned.ends[planned.alarm]))
     frames = _frames(monitor, total)
     if frames is None:
         return None
@@ -107,6 +81,33 @@ def plan_span(monitor: Any, stop: int | None = None) -> QuietSpan | None:
         if planned.alarm is not None:
             frame = int(planned.ends[planned.alarm]) // monitor.frame_size
             first_evidence = min(first_evidence, frames[frame][0])
+    data = raw.copy()
+    for k, (device, check, freeze) in enumerate(monitor._device_tests):
+        column = data[:, k]
+        finite = np.isfinite(column)
+        if check is not None:
+            outside = finite & ~((check.low <= column) & (column <= check.high))
+            if outside.any():
+                if device not in monitor.out_of_range:
+                    first_evidence = min(first_evidence, int(np.argmax(outside)))
+                column[outside] = math.nan
+                finite &= ~outside
+        if device not in monitor.frozen:
+            seen = np.flatnonzero(finite)
+            counts = clone(freeze).run(column[seen])
+            alarmed = np.flatnonzero(counts >= freeze.repeats)
+            if alarmed.size:
+                first_evidence = min(first_evidence, int(seen[alarmed[0]]))
+    for _, first, second, spread, stream in monitor._twin_plan():
+        a, b = data[:, first], data[:, second]
+        ok = np.isfinite(a) & np.isfinite(b)
+        z = np.where(ok, (a - b) / spread, 0.0)
+        planned = plan(stream, z, ok)
+        if planned is None:
+            return None
+        streams[id(stream)] = (stream, planned)
+        if planned.alarm is not None:
+            first_evidence = min(first_evidence, int(planned.ends[planned.alarm]))
     if first_evidence < total:
         return plan_span(monitor, first_evidence) if first_evidence else QuietSpan(
             0, True, data[:0], [], {}, [], np.zeros(0))
@@ -202,11 +203,10 @@ def apply_span(monitor: Any, span: QuietSpan, pushed: int) -> None:
     for pair, stream in monitor.pairs.items():
         if pair not in monitor._paused:
             stream.consume_announced(len(span.frames))
-    size = monitor.frame_size
-    for _, inputs in span.frames:
-        if monitor.sets is not None:
-            monitor.set_blocks.accumulate(inputs.values, inputs.group_ok, monitor.processed)
-        monitor.processed += size
+    if monitor.sets is not None:
+        monitor.set_blocks.accumulate_frames(
+            [(inputs.values, inputs.group_ok) for _, inputs in span.frames], monitor.processed)
+    monitor.processed += monitor.frame_size * len(span.frames)
     keep = monitor._buffer.maxlen or 0
     for t, row in zip(span.times[-keep:], data[-keep:].tolist(), strict=True):
         monitor._buffer.append((t, tuple(row)))

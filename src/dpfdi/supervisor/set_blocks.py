@@ -95,6 +95,39 @@ class TwinSetBlocks:
                 if s == next(iter(self._references)):
                     self._block_base += excess
 
+    def accumulate_frames(self, frames: list[tuple[np.ndarray, list[np.ndarray]]],
+                          start: int) -> None:
+        """Add consecutive frames' group values (the first from global sample ``start``):
+        whole blocks at once, in the order :meth:`accumulate` adds their samples."""
+        values = np.concatenate([v for v, _ in frames], axis=1) if frames else None
+        if values is None or start % self.block or values.shape[1] % self.block:
+            for k, (frame, ok) in enumerate(frames):
+                self.accumulate(frame, ok, start + k * frame.shape[1])
+            return
+        groups = len(frames[0][1])
+        ok = [np.concatenate([good[g] for _, good in frames]) for g in range(groups)]
+        blocks = values.shape[1] // self.block
+        for s, (a, b) in self._references.items():
+            second = next(t for f, t in self.sets or [] if f == s)
+            reference = (values[a] + values[b]) / 2.0
+            good = (ok[s] & ok[second] & ok[a] & ok[b]).reshape(blocks, self.block)
+            sums = []
+            for series in (values[s] - reference, values[second] - reference):
+                kept = np.where(good, series.reshape(blocks, self.block), 0.0)
+                total = 0.0 + kept[:, 0]
+                for column in range(1, self.block):
+                    total = total + kept[:, column]
+                sums.append(total)
+            complete = good.sum(axis=1) == self.block
+            firsts, seconds = self._blocks[s]
+            firsts.extend(np.where(complete, sums[0] / self.block, math.nan).tolist())
+            seconds.extend(np.where(complete, sums[1] / self.block, math.nan).tolist())
+            excess = len(firsts) - KEPT_BLOCKS
+            if excess > 0:
+                del firsts[:excess], seconds[:excess]
+                if s == next(iter(self._references)):
+                    self._block_base += excess
+
     def get_state(self) -> dict[str, Any]:
         """JSON-ready memory (the block means packed: thousands of them at each checkpoint)."""
         return {

@@ -23,6 +23,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from dpfdi.detect.block_noise import NoiseWeights, covariance_root
+from dpfdi.supervisor.prepared import block_means
 
 __all__ = ["StreamPlan", "clone", "plan"]
 
@@ -73,37 +74,12 @@ def plan(stream: Any, values: FloatArray, valid: NDArray[np.bool_],
     whitener = stream.whitener
     block = whitener.block
     count = len(values)
-    good = np.asarray(valid, dtype=bool)
-    x = np.asarray(values, dtype=float)
-    added = np.where(good, x, 0.0)
-    usable = good & np.isfinite(x)
-    first = block - stream.index % block  # samples completing the running block
-    ends = np.arange(first, count + 1, block, dtype=np.int64)
+    stops, listed, total, ok = block_means(np.asarray(values, dtype=float),
+                                           np.asarray(valid, dtype=bool), block, stream.index,
+                                           stream._sum, stream._valid)
+    ends = np.array(stops, dtype=np.int64) - stream.index
     blocks = len(ends)
-    sums = np.empty(blocks)
-    oks = np.empty(blocks, dtype=bool)
-    if blocks:
-        total = stream._sum
-        for value in added[:first].tolist():
-            total += value
-        sums[0] = total
-        oks[0] = stream._valid and bool(usable[:first].all())
-        whole = (blocks - 1) * block
-        if whole:
-            rows = added[first : first + whole].reshape(blocks - 1, block)
-            column = rows[:, 0].copy()
-            for k in range(1, block):
-                column += rows[:, k]  # the order the stream adds them in
-            sums[1:] = column
-            oks[1:] = usable[first : first + whole].reshape(blocks - 1, block).all(axis=1)
-        rest = int(ends[-1])
-        total, ok = 0.0, True
-    else:
-        rest, total, ok = 0, stream._sum, stream._valid
-    for value in added[rest:].tolist():
-        total += value
-    ok = ok and bool(usable[rest:].all())
-    means = np.where(oks, sums / block, math.nan)
+    means = np.array(listed, dtype=float)
     noise = whitener.noise
     used: list[int] = []
     if noise == "white":

@@ -96,8 +96,9 @@ class ResidualStream:
         self._prepared = None
 
     def prepare_announced(self) -> None:
-        """Stage 1 of the announced pushes' blocks, if not yet computed."""
-        if self._prepared is None and self._announced:
+        """Stage 1 of the announced pushes' blocks, if not yet computed (or computed when
+        the stream had not yet the history it needs)."""
+        if not self._prepared and self._announced:
             self._prepared = prepare_blocks(self._memory(), list(self._announced))
 
     def consume_announced(self, count: int) -> None:

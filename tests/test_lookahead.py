@@ -10,6 +10,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+import dpfdi.application.runner as runner_module
 import dpfdi.supervisor.monitor as monitor_module
 import dpfdi.supervisor.streams as streams_module
 from dpfdi.application.runner import run
@@ -23,6 +24,7 @@ from dpfdi.sources.stream import Sample
 from dpfdi.store.sqlite import Store
 from dpfdi.supervisor.monitor import FRAME, Monitor
 from dpfdi.supervisor.scheduler import Supervisor
+from dpfdi.supervisor.tracking import TrackingOptions
 
 
 @pytest.fixture(scope="module")
@@ -146,3 +148,77 @@ def test_samples_planned_at_once_leave_the_memory_of_samples_tested_one_by_one(
     assert sum(planned) >= 0.5 * (stop - 600)  # most samples after the first chunk
     assert len(_numbers(ahead)) == len(_numbers(alone))
     np.testing.assert_allclose(_numbers(ahead), _numbers(alone), rtol=1e-9, atol=1e-9)
+
+
+@pytest.mark.parametrize(("tracking", "chunk"), [(False, 3000), (True, 600), (True, 137)])
+def test_a_replay_read_ahead_writes_the_store_of_a_replay_sample_by_sample(
+    replay: tuple[object, list[float], list[dict[str, float]]], tmp_path: Path,
+    tracking: bool, chunk: int, monkeypatch: pytest.MonkeyPatch,
+) -> None:
+    """As fast as possible a replay reads ahead, its monitor plans the samples, and the
+    supervisor takes those that only need keeping at once; at a speed, every sample is
+    stepped alone. Both write the same events, alarms, historian and checkpoint."""
+    model, times, readings = replay
+    config = default_config()
+    monkeypatch.setattr(runner_module, "READ_AHEAD", chunk)
+    options = TrackingOptions(adaptation_time=60.0, period=10.0) if tracking else None
+
+    def samples() -> Iterator[Sample]:
+        for row, (time, reading) in enumerate(zip(times, readings, strict=True), 1):
+            yield Sample(row, time, reading)
+
+    def stored(speed: float | None) -> tuple[list[object], ...]:
+        supervisor = Supervisor.from_config(config, model, tracking=options)  # type: ignore[arg-type]
+        with Store(tmp_path / f"{speed}.db") as store:
+            run(samples, supervisor, store, speed=speed, checkpoint_every=None)
+            return ([(e.time, e.kind, e.message) for e in store.events()],
+                    [a.to_dict() for a in store.alarms()],
+                    [s[:3] + s[4:] for s in store.signals()],
+                    [s.value for s in store.signals()],
+                    _numbers(store.load_state("supervisor")["supervisor"]))
+
+    taken = []
+    original = runner_module.take_quiet
+    monkeypatch.setattr(runner_module, "take_quiet",
+                        lambda *a: taken.append(n := original(*a)) or n)
+    ahead = stored(None)
+    assert sum(taken) > 0.4 * len(times)  # many samples taken at once
+    alone = stored(1e9)  # at a speed: no reading ahead
+    assert ahead[0] == alone[0] and any(kind == "verdict" for _, kind, _ in ahead[0])
+    assert ahead[1] == alone[1] and ahead[2] == alone[2]
+    np.testing.assert_allclose(ahead[3], alone[3], rtol=1e-9, atol=1e-9)
+    assert len(ahead[4]) == len(alone[4])
+    np.testing.assert_allclose(ahead[4], alone[4], rtol=1e-9, atol=1e-9)
+
+
+def test_whether_a_fault_was_suspected_before_samples_taken_at_once(
+    replay: tuple[object, list[float], list[dict[str, float]]],
+) -> None:
+    """The tracker's question before each of the samples a supervisor takes at once is
+    answered for all of them (the planned levels), as asked before each one by one."""
+    model, times, readings = replay
+    config = default_config()
+
+    def monitor() -> Monitor:
+        return Monitor(model, config.system(), config.detection(),  # type: ignore[arg-type]
+                       {"ia": (-5000.0, 5000.0)})
+
+    alone, ahead = monitor(), monitor()
+    asked = []  # before each sample pushed one by one
+    for time, reading in zip(times, readings, strict=True):
+        asked.append(alone.suspicious(0.3))
+        alone.push(time, reading)
+    ahead.expect(times, readings)
+    k, answers = 0, []
+    while k < len(times):
+        n = min(7, ahead.quiet_ahead())
+        if n:
+            answers.append((k, n, ahead.suspicious_over(n, 0.3)))
+            assert ahead.take(times[k : k + n], readings[k : k + n])
+            k += n
+        else:
+            ahead.push(times[k], readings[k])
+            k += 1
+    assert len(answers) > 100
+    assert [any(asked[k : k + n]) for k, n, _ in answers] == [a for _, _, a in answers]
+    assert any(a for _, _, a in answers) and not all(a for _, _, a in answers)

@@ -29,6 +29,7 @@ from dpfdi.application.provenance import check_continuation
 from dpfdi.errors import DpfdiError
 from dpfdi.sources.stream import Sample
 from dpfdi.store.sqlite import Store, StoreError
+from dpfdi.supervisor.bulk import take_quiet
 from dpfdi.supervisor.events import Event
 from dpfdi.supervisor.fleet import Fleet
 from dpfdi.supervisor.historian import historian_rows
@@ -117,36 +118,50 @@ def run(
     committed = started
     first_time: float | None = None
     count = 0
-    stream = samples() if speed is not None else _read_ahead(samples(), supervisor, position)
-    for count, sample in enumerate(stream, start=1):
+    reader = None if speed is not None else _ReadAhead(samples(), supervisor, position)
+    stream: Iterator[Sample] = samples() if reader is None else reader
+    quiet = reader is not None and on_sample is None and isinstance(supervisor, Supervisor)
+    for sample in stream:
+        count += 1
         if count <= position:
             continue
-        if notice is not None:
-            supervisor.emit(sample.time, "warning", notice)
-            notice = None
-        if speed is not None:
-            first_time = sample.time if first_time is None else first_time
-            due = started + (sample.time - first_time) / speed
-            delay = due - clock.monotonic()
-            if delay > 0:
-                clock.sleep(delay)
-        for problem in sample.problems:
-            problems += 1
-            supervisor.emit(sample.time, "warning", problem)
-        if not math.isfinite(sample.time):
-            at = supervisor.last_time if supervisor.last_time is not None else 0.0
-            supervisor.emit(at, "warning", f"row {sample.row}: no valid time; row skipped")
+        taken = 0
+        if quiet and reader is not None and notice is None:
+            # The samples from this one on that only need keeping, taken at once, up to
+            # the next the historian records or a checkpoint follows.
+            room = (READ_AHEAD if checkpoint_every is None
+                    else checkpoint_every - (count - 1) % checkpoint_every)
+            taken = reader.take_quiet(last_record + historian_period - 1e-9, room)
+        if taken:
+            count += taken - 1
+            sample = reader.last or sample if reader is not None else sample
         else:
-            supervisor.step(sample.time, sample.reading)
-            if on_sample is not None:
-                on_sample(sample.time, supervisor.latest)
-            if sample.time - last_record >= historian_period - 1e-9:
-                last_record = sample.time
-                signals.extend(
-                    (s.time, supervisor.options.source, s.variable, s.value, s.quality, s.origin)
-                    for s in supervisor.latest
-                )
-                signals.extend(historian_rows(supervisor))
+            if notice is not None:
+                supervisor.emit(sample.time, "warning", notice)
+                notice = None
+            if speed is not None:
+                first_time = sample.time if first_time is None else first_time
+                due = started + (sample.time - first_time) / speed
+                delay = due - clock.monotonic()
+                if delay > 0:
+                    clock.sleep(delay)
+            for problem in sample.problems:
+                problems += 1
+                supervisor.emit(sample.time, "warning", problem)
+            if not math.isfinite(sample.time):
+                at = supervisor.last_time if supervisor.last_time is not None else 0.0
+                supervisor.emit(at, "warning", f"row {sample.row}: no valid time; row skipped")
+            else:
+                supervisor.step(sample.time, sample.reading)
+                if on_sample is not None:
+                    on_sample(sample.time, supervisor.latest)
+                if sample.time - last_record >= historian_period - 1e-9:
+                    last_record = sample.time
+                    signals.extend(
+                        (s.time, supervisor.options.source, s.variable, s.value, s.quality,
+                         s.origin) for s in supervisor.latest
+                    )
+                    signals.extend(historian_rows(supervisor))
         pending.extend(supervisor.drain())
         due_by_clock = commit_period is not None and clock.monotonic() - committed >= commit_period
         if due_by_clock or (checkpoint_every is not None and count % checkpoint_every == 0):
@@ -161,40 +176,95 @@ def run(
     return RunSummary(count, resumed_from, written, supervisor.rejected, problems, number)
 
 
-def _read_ahead(samples: Iterator[Sample], supervisor: Supervisor | Fleet,
-                skip: int) -> Iterator[Sample]:
+class _ReadAhead:
     """The samples in order, read :data:`READ_AHEAD` at a time after the first ``skip``;
     each chunk is announced to the supervisor's monitor (again to a new one), or to a
     vessel's fleet, and the group functions are evaluated over the whole chunk at once.
     A source that fails (a malformed line) fails after the samples read before it, as
-    without reading ahead."""
-    for _ in range(skip):
-        sample = next(samples, None)
-        if sample is None:
-            return
-        yield sample
-    while True:
-        chunk: list[Sample] = []
-        failure: Exception | None = None
-        try:
-            for sample in islice(samples, READ_AHEAD):
-                chunk.append(sample)
-        except Exception as error:  # raised again below, after the samples before it
-            failure = error
-        if isinstance(supervisor, Fleet):  # split by thruster, each one's monitor announced
-            supervisor.expect([s.time for s in chunk], [s.reading for s in chunk])
-        informed = None
-        for k, sample in enumerate(chunk):
-            monitor = getattr(supervisor, "monitor", None)  # a vessel's fleet has none
-            if monitor is not None and monitor is not informed:
-                informed = monitor
-                rest = chunk[k:]
-                monitor.expect([s.time for s in rest], [s.reading for s in rest])
-            yield sample
-        if failure is not None:
+    without reading ahead. :meth:`take_quiet` gives the supervisor the samples after
+    the one just read that need only keeping, at once."""
+
+    def __init__(self, samples: Iterator[Sample], supervisor: Supervisor | Fleet,
+                 skip: int) -> None:
+        self._samples = samples
+        self._supervisor = supervisor
+        self._skip = skip
+        self._chunk: list[Sample] = []
+        self._next = 0  # index in the chunk of the next sample
+        self._failure: Exception | None = None
+        self._ended = False
+        self._informed: Any = None
+        self.last: Sample | None = None
+
+    def __iter__(self) -> _ReadAhead:
+        return self
+
+    def __next__(self) -> Sample:
+        if self._skip > 0:
+            self._skip -= 1
+            sample = next(self._samples, None)
+            if sample is None:
+                self._skip, self._ended = 0, True
+                raise StopIteration
+            return sample
+        if self._next >= len(self._chunk):
+            self._fill()
+        sample = self._chunk[self._next]
+        monitor = getattr(self._supervisor, "monitor", None)  # a vessel's fleet has none
+        if monitor is not None and monitor is not self._informed:
+            self._informed = monitor
+            rest = self._chunk[self._next :]
+            monitor.expect([s.time for s in rest], [s.reading for s in rest])
+        self._next += 1
+        self.last = sample
+        return sample
+
+    def _fill(self) -> None:
+        if self._failure is not None:
+            failure, self._failure = self._failure, None
             raise failure
-        if len(chunk) < READ_AHEAD:
+        if self._ended:
+            raise StopIteration
+        self._chunk, self._next = [], 0
+        try:
+            for sample in islice(self._samples, READ_AHEAD):
+                self._chunk.append(sample)
+        except Exception as error:  # raised again at the next read, after these samples
+            self._failure = error
+        if len(self._chunk) < READ_AHEAD and self._failure is None:
+            self._ended = True
+        if not self._chunk:
+            self._fill()
             return
+        if isinstance(self._supervisor, Fleet):  # split by thruster, each one's announced
+            self._supervisor.expect([s.time for s in self._chunk],
+                                    [s.reading for s in self._chunk])
+        self._informed = None
+
+    def take_quiet(self, record_at: float, room: int) -> int:
+        """Give the supervisor the sample just read and those after it in the chunk, at
+        most ``room``, none with a problem, a time not finite, or a time from ``record_at``
+        on (the historian records it); how many it took (0: step the sample as usual)."""
+        first = self._next - 1
+        if first < 0:
+            return 0
+        stop = first
+        chunk = self._chunk
+        limit = min(len(chunk), first + room)
+        while stop < limit:
+            sample = chunk[stop]
+            if sample.problems or not sample.time < record_at:  # also a NaN time
+                break
+            stop += 1
+        if stop == first:
+            return 0
+        picked = chunk[first:stop]
+        taken = take_quiet(self._supervisor, [s.time for s in picked],
+                           [s.reading for s in picked])
+        if taken:
+            self._next = first + taken
+            self.last = chunk[first + taken - 1]
+        return taken
 
 
 def _carry_alarms(store: Store, supervisor: Supervisor | Fleet) -> None:

@@ -30,6 +30,9 @@ from dpfdi.supervisor.tracking import Tracker, TrackingUpdate
 
 __all__ = ["ModelAdaptation"]
 
+#: Phases in which a sensor fault is known: the tracker's chunk is frozen.
+_FAULT_PHASES = frozenset({Phase.FAULT_DETECTED, Phase.AWAITING_REPAIR})
+
 
 class ModelAdaptation(ABC):
     """The on-line identification of a :class:`~dpfdi.supervisor.scheduler.Supervisor`."""
@@ -70,14 +73,16 @@ class ModelAdaptation(ABC):
     def _restart(self, time: float, reason: str) -> None:
         """Start the tests afresh with the current model (a safe check)."""
 
-    def _track(self, time: float, reading: Mapping[str, float]) -> None:
+    def _track(self, time: float, reading: Mapping[str, float],
+               row: tuple[float, ...] | None = None) -> None:
+        """Give the tracker the sample (``row``: the readings in the system's order)."""
         assert self.tracker is not None
         # The chunk is frozen if a fault was suspected at any of its samples: once it is,
         # the monitor need not be asked again.
-        suspected = self.tracker.suspected or self.phase in (
-            Phase.FAULT_DETECTED, Phase.AWAITING_REPAIR
-        ) or (self.monitor is not None and self.monitor.suspicious())
-        update = self.tracker.push(time, reading, suspected=suspected)
+        tracker = self.tracker
+        suspected = tracker.suspected or self.phase in _FAULT_PHASES or (
+            self.monitor is not None and self.monitor.suspicious())
+        update = tracker.push(time, reading, suspected=suspected, row=row)
         if update is None:
             return
         self.model = update.model

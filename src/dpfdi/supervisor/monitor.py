@@ -47,6 +47,9 @@ FRAME = 10
 #: Samples tested one by one after a planned span was read before its end.
 REPLAN_AFTER = 5 * FRAME
 
+#: Plans tried a frame apart before they are tried less and less often.
+EAGER_PLANS = 40
+
 
 @dataclass(frozen=True)
 class Evidence:
@@ -169,6 +172,46 @@ class Monitor:
             out.append((name, stream.alarm is not None, ratios))
         return out
 
+    def quiet_ahead(self) -> int:
+        """Announced samples that will raise no evidence, from the next one on (those of
+        the span planned; 0 before a plan)."""
+        span = self._span
+        return 0 if span is None else span.stop - self._span_pushed
+
+    def take(self, times: Sequence[float], readings: Sequence[Mapping[str, float]]) -> bool:
+        """Take the next samples of the planned span at once, as :meth:`push` would one
+        by one (none raises evidence); false, and none taken, if one is not announced."""
+        lookahead, start = self._lookahead, self.count + self._span_pushed
+        if lookahead is None or len(times) > self.quiet_ahead():
+            return False
+        for k, (time, reading) in enumerate(zip(times, readings, strict=True)):
+            if not lookahead.announced(start + k, time, reading):
+                return False
+        self._span_pushed += len(times)
+        return True
+
+    def rows(self, count: int) -> list[tuple[float, ...]]:
+        """The readings of the last ``count`` samples taken, by instrument (NaN: none)."""
+        assert self._lookahead is not None
+        end = self.count + self._span_pushed - self._lookahead.anchor
+        return [tuple(row) for row in
+                self._lookahead.array(self.devices)[end - count : end].tolist()]
+
+    def suspicious_over(self, count: int, level: float = 0.5) -> bool:
+        """Whether :meth:`suspicious` would be true before any of the next ``count``
+        samples of the planned span."""
+        span, at = self._span, self._span_pushed
+        assert span is not None
+        if span.latched:
+            return True
+        if at == 0:
+            if self.suspicious(level):
+                return True
+            low, high = 0, count - 1
+        else:
+            low, high = at - 1, at - 1 + count
+        return high > low and bool(span.peak[low:high].max() > level)
+
     def _twin_whitener(self, a: str, b: str) -> Any:
         try:
             return self.model.pair(a, b).whitener
@@ -201,14 +244,15 @@ class Monitor:
         """Whether a sensor looks faulty: any test alarmed, or a statistic of a test that
         only a sensor can fail (twins, groups of one function) passed ``level`` of its
         threshold. Groups of different functions also part when the plant changes."""
+        span = self._span
+        if span is not None and self._span_pushed:
+            return span.latched or bool(span.peak[self._span_pushed - 1] > level)
         if self.frozen or self.out_of_range:
             return True
         for streams in (self.pairs.values(), self.twins.values()):
             for stream in streams:
                 if stream.alarm is not None:
                     return True
-        if self._span is not None and self._span_pushed:
-            return bool(self._span.peak[self._span_pushed - 1] > level)
         return any(max(s.ratios.values()) > level for s in self._sensor_only)
 
     def model_mismatch(self) -> bool:
@@ -286,9 +330,13 @@ class Monitor:
         if self._lookahead is not None:
             if self._span is None and self.count > self._plan_after:
                 self._span = plan_span(self)
-                if self._span is None:  # one by one for now; later, less and less often
+                if self._span is None:  # one by one for now: again a frame later (a
+                    # stream's stage 1 has its history within a few hundred samples), then
+                    # less and less often
                     self._refusals += 1
-                    self._plan_after = self.count + REPLAN_AFTER * 2 ** self._refusals
+                    wait = (FRAME if self._refusals <= EAGER_PLANS else
+                            REPLAN_AFTER * 2 ** min(self._refusals - EAGER_PLANS, 12))
+                    self._plan_after = self.count + wait
             if self._span is not None:
                 if self._span_pushed < self._span.stop:
                     self._span_pushed += 1

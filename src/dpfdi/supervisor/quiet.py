@@ -44,6 +44,8 @@ class QuietSpan:
     frames: list[tuple[int, Any]]
     peak: FloatArray
     levels: dict[int, FloatArray] = field(default_factory=dict)
+    #: Whether a test had alarmed before the span (none alarms within it).
+    latched: bool = False
 
 
 def plan_span(monitor: Any, stop: int | None = None) -> QuietSpan | None:
@@ -61,14 +63,20 @@ def plan_span(monitor: Any, stop: int | None = None) -> QuietSpan | None:
     # The pairs first: a stage 1 not prepared refuses the plan before the rest is done.
     first_evidence = total
     streams: dict[int, tuple[Any, StreamPlan]] = {}
+    tested = [pair for pair in monitor.pairs if pair not in monitor._paused]
+    if monitor.processed < monitor.delay or monitor._announced_frame(monitor.processed) is None:
+        return None  # the record's first frame, or the next one not announced
+    for pair in tested:  # announced now: is their stage 1 prepared?
+        stream = monitor.pairs[pair]
+        stream.prepare_announced()
+        if stream.whitener.noise == "kernels" and not stream._prepared:
+            return None
     frames = _frames(monitor, total)
     if frames is None:
         return None
-    tested = [pair for pair in monitor.pairs if pair not in monitor._paused]
     for pair in tested:
         stream = monitor.pairs[pair]
         if frames:
-            stream.prepare_announced()
             pieces = [inputs.pairs[pair] for _, inputs in frames]
             z = np.concatenate([p[0] for p in pieces])
             ok = np.concatenate([p[1] for p in pieces])
@@ -114,6 +122,9 @@ def plan_span(monitor: Any, stop: int | None = None) -> QuietSpan | None:
     span = QuietSpan(total, stop is not None and stop < len(lookahead.times) - offset,
                      data, list(times), streams, frames, np.zeros(total))
     _trace(monitor, span)
+    span.latched = bool(monitor.frozen or monitor.out_of_range) or any(
+        stream.alarm is not None for stream in (*monitor.pairs.values(),
+                                                *monitor.twins.values()))
     return span
 
 

@@ -122,6 +122,8 @@ class Supervisor(ModelAdaptation):
         self._latest: list[ValidatedSignal] = []
         #: The last sample's inputs of :func:`validate`, until :attr:`latest` is read.
         self._to_validate: tuple[Any, ...] | None = None
+        self._health_key: tuple[Any, ...] | None = None
+        self._health_sets: tuple[set[str], set[str]] = (set(), set())
         self.history: deque[tuple[float, tuple[float, ...]]] = deque()
         self.columns = tuple(system.instruments)
         self._started = False
@@ -261,33 +263,49 @@ class Supervisor(ModelAdaptation):
     def _sample(self, time: float, reading: Mapping[str, float]) -> None:
         get, nan = reading.get, math.nan
         values = tuple([float(get(c, nan)) for c in self.columns])
-        self.history.append((time, values))
-        horizon = self.options.history if self.phase is not Phase.IDENTIFYING else math.inf
-        while self.history and time - self.history[0][0] > horizon:
-            self.history.popleft()
-        if self.phase is Phase.IDENTIFYING:
+        history = self.history
+        history.append((time, values))
+        phase = self.phase
+        if phase is Phase.IDENTIFYING:
             self._identify(time)
             return
+        horizon = self.options.history
+        while time - history[0][0] > horizon:
+            history.popleft()
         if self.tracker is not None:
-            self._track(time, reading)
+            self._track(time, reading, values if self.tracker.source == self.columns else None)
             if self.phase is Phase.ADAPTING:
                 return
-        assert self.monitor is not None
-        for evidence in self.monitor.push(time, reading):
+        monitor = self.monitor
+        assert monitor is not None
+        found = monitor.push(time, reading)
+        for evidence in found:
             self._evidence(evidence)
-        self._advance(time)
-        if self.monitor is None:  # re-adapting the model: no tests, no validated signals
-            self._latest, self._to_validate = [], None
-            return
-        isolated = {d for d, _ in self.substitutions}
-        if self.fault_device is not None:
-            isolated.add(self.fault_device)
-        unhealthy = isolated | set(self.monitor.out_of_range)
+        if found or self.phase is not Phase.SUPERVISING or self.refine_at is not None:
+            self._advance(time)  # supervising, nothing found, nothing to refine: no change
+            monitor = self.monitor
+            if monitor is None:  # re-adapting the model: no tests, no validated signals
+                self._latest, self._to_validate = [], None
+                return
         # What validate needs, as it is now (the reading copied: a caller may reuse its
         # mapping); computed when :attr:`latest` is read.
+        isolated, unhealthy = self._health(monitor)
         self._to_validate = (time, self.system.variables, dict(reading), unhealthy,
                              self.phase is Phase.FAULT_DETECTED,
                              self.model.virtual if self.model else {}, isolated)
+
+    def _health(self, monitor: Monitor) -> tuple[set[str], set[str]]:
+        """The devices isolated (discarded or awaiting repair) and those unhealthy (also
+        out of range), kept while none of them changes."""
+        key = (len(self.substitutions), self.fault_device, id(monitor.out_of_range),
+               len(monitor.out_of_range))
+        if self._health_key != key:
+            isolated = {d for d, _ in self.substitutions}
+            if self.fault_device is not None:
+                isolated.add(self.fault_device)
+            self._health_key = key
+            self._health_sets = (isolated, isolated | set(monitor.out_of_range))
+        return self._health_sets
 
     def _evidence(self, evidence: Evidence) -> None:
         self.emit(evidence.time, "evidence", f"{evidence.kind} {evidence.key}: {evidence.test} "

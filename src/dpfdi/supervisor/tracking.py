@@ -123,6 +123,10 @@ class Tracker:
         )
         self.columns = self.detector.identifier.columns
         self._instruments = tuple(self.columns[1:])
+        #: The readings a row keeps: every instrument of the system, in its order (the
+        #: supervisor's own row of the sample); the identification's columns among them.
+        self.source = tuple(system.instruments)
+        self._pick = [self.source.index(c) for c in self._instruments]
         self.chunk_samples = max(int(round(options.period * model.sample_rate)), 1)
         self.adapting = not adapted
         self.started: float | None = None
@@ -142,20 +146,24 @@ class Tracker:
         return self.detector.identifier.as_model()
 
     def push(
-        self, time: float, reading: Mapping[str, float], *, suspected: bool
+        self, time: float, reading: Mapping[str, float], *, suspected: bool,
+        row: tuple[float, ...] | None = None,
     ) -> TrackingUpdate | None:
-        """Take one sample; every ``period`` seconds learn the chunk and report."""
+        """Take one sample (``row``: its readings in :attr:`source` order, if already
+        read); every ``period`` seconds learn the chunk and report."""
         if self.started is None:
             self.started = time
-        get = reading.get
-        self._rows.append((time, tuple([float(get(c, math.nan)) for c in self._instruments])))
+        if row is None:
+            get, nan = reading.get, math.nan
+            row = tuple([float(get(c, nan)) for c in self.source])
+        self._rows.append((time, row))
         self._suspected |= suspected
         if len(self._rows) < self.chunk_samples:
             return None
         # The chunk's columns by name (no table: the identification reads arrays).
         table = np.array([v for _, v in self._rows], dtype=float).reshape(len(self._rows), -1)
         chunk = {"time": np.array([t for t, _ in self._rows], dtype=float),
-                 **{c: table[:, k] for k, c in enumerate(self.columns[1:])}}
+                 **{c: table[:, k] for c, k in zip(self._instruments, self._pick, strict=True)}}
         frozen = self._suspected and not self.adapting
         self._rows, self._suspected = [], False
         change = self.detector.update(chunk, sensor_fault_suspected=frozen)
@@ -179,6 +187,16 @@ class Tracker:
             self._standing, self._quiet_since = False, None
         return TrackingUpdate(self.model, adapted, change, started, ended)
 
+    def room(self) -> int:
+        """Samples :meth:`keep` may take before the one that completes the chunk."""
+        return max(self.chunk_samples - len(self._rows) - 1, 0)
+
+    def keep(self, rows: list[tuple[float, tuple[float, ...]]], *, suspected: bool) -> None:
+        """Take samples that complete no chunk, as :meth:`push` would one by one (their
+        readings in :attr:`source` order; ``suspected`` at any of them)."""
+        self._rows.extend(rows)
+        self._suspected |= suspected
+
     def accept(self) -> None:
         """The plant did change: the tracked model becomes the reference."""
         self.detector.accept()
@@ -190,8 +208,8 @@ class Tracker:
             "detector": self.detector.get_state(),
             "adapting": self.adapting,
             "started": self.started,
-            "rows": [[t, [v if math.isfinite(v) else None for v in values]]
-                     for t, values in self._rows],
+            "rows": [[t, [values[k] if math.isfinite(values[k]) else None
+                          for k in self._pick]] for t, values in self._rows],
             "suspected": self._suspected,
             "standing": self._standing,
             "quiet_since": self._quiet_since,
@@ -202,10 +220,12 @@ class Tracker:
         self.detector.set_state(state["detector"])
         self.adapting = bool(state["adapting"])
         self.started = state["started"]
-        self._rows = [
-            (float(t), tuple(math.nan if v is None else float(v) for v in values))
-            for t, values in state["rows"]
-        ]
+        self._rows = []
+        for t, values in state["rows"]:  # kept by the identification's columns
+            row = [math.nan] * len(self.source)
+            for k, v in zip(self._pick, values, strict=True):
+                row[k] = math.nan if v is None else float(v)
+            self._rows.append((float(t), tuple(row)))
         self._suspected = bool(state["suspected"])
         self._standing = bool(state["standing"])
         self._quiet_since = state["quiet_since"]

@@ -1,0 +1,73 @@
+"""Samples a replay read ahead taken by the supervisor at once, while nothing happens.
+
+Inside a span its monitor has planned (:mod:`~dpfdi.supervisor.quiet`), a sample raises
+no evidence; supervising (or checking the safe condition before its end, or awaiting a repair), with
+nothing to refine, samples a period apart and nothing for the tracker to learn yet, the
+supervisor then only keeps the sample: its history, the tracker's row, the monitor's
+count, the time, and what the validated signals of the last one need. :func:`take_quiet`
+does that for many samples in one call, with the state :meth:`Supervisor.step
+<dpfdi.supervisor.scheduler.Supervisor.step>` leaves after each of them; any sample that
+needs more stops it, and is stepped alone.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from typing import Any
+
+from dpfdi.supervisor.options import Phase
+
+__all__ = ["take_quiet"]
+
+#: Phases in which a quiet sample changes nothing but the memory.
+_QUIET_PHASES = (Phase.SUPERVISING, Phase.SAFE_CHECK, Phase.AWAITING_REPAIR)
+
+
+def take_quiet(supervisor: Any, times: Sequence[float],
+               readings: Sequence[Any]) -> int:
+    """Take the first of these samples (announced to the monitor, their times finite) that
+    need nothing but keeping, all of them at most; return how many were taken."""
+    monitor = supervisor.monitor
+    if (monitor is None or supervisor.phase not in _QUIET_PHASES
+            or supervisor.refine_at is not None or supervisor.communication_lost
+            or supervisor.options.offsets or supervisor.last_time is None
+            or supervisor.model is None or tuple(monitor.devices) != supervisor.columns):
+        return 0
+    count = min(len(times), monitor.quiet_ahead())
+    tracker = supervisor.tracker
+    if tracker is not None:
+        if tracker.started is None or tracker.source != supervisor.columns:
+            return 0
+        count = min(count, tracker.room())  # the sample that completes a chunk: alone
+    period = 1.0 / supervisor.model.sample_rate
+    last = supervisor.last_time
+    if supervisor.phase is Phase.SAFE_CHECK:
+        ends = supervisor.phase_since + supervisor.options.confirmation_time
+    else:
+        ends = float("inf")
+    taken = 0
+    for time in times[:count]:
+        if not last < time <= last + 1.5 * period or time - ends >= 0.0:
+            break  # a gap or a repeated time, or the safe check confirmed: stepped alone
+        last = time
+        taken += 1
+    if taken == 0:
+        return 0
+    # Whether a fault was suspected before each of them (as the tracker asks at each).
+    suspected = tracker is not None and (supervisor.phase is Phase.AWAITING_REPAIR
+                                         or monitor.suspicious_over(taken))
+    if not monitor.take(times[:taken], readings[:taken]):
+        return 0
+    samples = list(zip(times[:taken], monitor.rows(taken), strict=True))
+    if tracker is not None:
+        tracker.keep(samples, suspected=suspected)
+    history = supervisor.history
+    history.extend(samples)
+    horizon = supervisor.options.history
+    while last - history[0][0] > horizon:
+        history.popleft()
+    supervisor.last_time = last
+    isolated, unhealthy = supervisor._health(monitor)
+    supervisor._to_validate = (last, supervisor.system.variables, dict(readings[taken - 1]),
+                               unhealthy, False, supervisor.model.virtual, isolated)
+    return taken

@@ -79,6 +79,12 @@ class NoiseWeights:
                             self.cross[start:stop], self.derivative[start:stop], self.smoother,
                             gradient, self.covariance)
 
+    def take(self, index: NDArray[np.int64]) -> NoiseWeights:
+        """The samples at ``index``, in its order."""
+        gradient = None if self.gradient is None else self.gradient[index]
+        return NoiseWeights(self.normaliser[index], self.smooth[index], self.cross[index],
+                            self.derivative[index], self.smoother, gradient, self.covariance)
+
 
 def lags_for(smoother: GaussianSmoother, block: int) -> int:
     """Lags over which two block means share noise: the kernels reach ``margin`` samples."""

@@ -20,6 +20,7 @@ import math
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from operator import itemgetter
+from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
@@ -31,9 +32,12 @@ from dpfdi.redundancy.groups import evaluate_groups
 from dpfdi.redundancy.system import System
 from dpfdi.rules.residuals import normalised_pair
 
-__all__ = ["FrameInputs", "Lookahead", "frame_inputs"]
+__all__ = ["FrameInputs", "FramePieces", "Lookahead", "frame_inputs"]
 
 FloatArray = NDArray[np.float64]
+
+#: One push of a residual: its values, their validity and their noise weights.
+Piece = tuple[FloatArray, NDArray[np.bool_], NoiseWeights | None]
 
 
 @dataclass(frozen=True)
@@ -57,6 +61,34 @@ class FrameInputs:
             {pair: (z[start:stop], ok[start:stop], None if w is None else w.piece(start, stop))
              for pair, (z, ok, w) in self.pairs.items()},
         )
+
+    def take(self, index: NDArray[np.int64]) -> FrameInputs:
+        """The centres at ``index``, in its order."""
+        return FrameInputs(
+            self.times[index], self.values[:, index], [ok[index] for ok in self.group_ok],
+            {pair: (z[index], ok[index], None if w is None else w.take(index))
+             for pair, (z, ok, w) in self.pairs.items()},
+        )
+
+
+class FramePieces(Sequence[Piece]):
+    """What one pair's stream receives from consecutive frames, each push made when it is
+    asked for (:meth:`joined`: all of them from one on, as one push)."""
+
+    def __init__(self, lookahead: Lookahead, pair: tuple[int, int], firsts: list[int]) -> None:
+        self._lookahead, self._pair, self._firsts = lookahead, pair, firsts
+
+    def __len__(self) -> int:
+        return len(self._firsts)
+
+    def __getitem__(self, k: Any) -> Any:
+        if isinstance(k, slice):
+            return [self[i] for i in range(len(self))[k]]
+        return self._lookahead.piece(self._firsts[k]).pairs[self._pair]
+
+    def joined(self, start: int) -> Piece:
+        """The pushes from the ``start``-th on, as one."""
+        return self._lookahead.joined(self._firsts[start:]).pairs[self._pair]
 
 
 def frame_inputs(
@@ -104,7 +136,11 @@ class Lookahead:
         self._readings = list(readings)
         self._processed = processed
         self._size = size
-        self._frames: dict[int, FrameInputs] | None = None
+        #: The evaluated centres of every frame (None: not yet evaluated), each frame's
+        #: first centre in them, and the frames asked for one by one.
+        self._inputs: FrameInputs | None = None
+        self._offsets: dict[int, int] = {}
+        self._frames: dict[int, FrameInputs] = {}
         self._start = anchor - len(self._before)  # global index of the first known sample
         self._array: FloatArray | None = None
 
@@ -130,7 +166,7 @@ class Lookahead:
     @property
     def evaluated(self) -> bool:
         """Whether the frames are evaluated (at the first one asked for)."""
-        return self._frames is not None
+        return self._inputs is not None
 
     def announced(self, index: int, time: float, reading: Mapping[str, float]) -> bool:
         """Whether the sample pushed as global ``index`` is the one announced."""
@@ -146,19 +182,38 @@ class Lookahead:
         window reaches beyond the announced samples (or the model changed)."""
         if model is not self.model:
             return None
-        if self._frames is None:
-            self._frames = self._evaluate(system, ranges, pairs, delay)
-        return self._frames.get(first)
+        if self._inputs is None:
+            self._evaluate(system, ranges, pairs, delay)
+        return self.piece(first) if first in self._offsets else None
 
-    def following(self, first: int) -> list[FrameInputs]:
-        """The evaluated frames from the one of first centre ``first`` on, in order."""
-        frames = self._frames or {}
-        return [frames[k] for k in sorted(frames) if k >= first]
+    def piece(self, first: int) -> FrameInputs:
+        """The evaluated frame of first centre ``first`` (the same object at every call)."""
+        frame = self._frames.get(first)
+        if frame is None:
+            assert self._inputs is not None
+            offset = self._offsets[first]
+            frame = self._frames[first] = self._inputs.piece(offset, offset + self._size)
+        return frame
+
+    def has(self, first: int) -> bool:
+        """Whether the frame of first centre ``first`` is evaluated."""
+        return first in self._offsets
+
+    def following(self, first: int) -> list[int]:
+        """The first centres of the evaluated frames from ``first`` on, in order."""
+        return [k for k in self._offsets if k >= first]
+
+    def joined(self, firsts: Sequence[int]) -> FrameInputs:
+        """The centres of these frames, in their order, as one."""
+        assert self._inputs is not None
+        starts = np.array([self._offsets[k] for k in firsts], dtype=np.int64)
+        index = (starts[:, None] + np.arange(self._size)[None, :]).ravel()
+        return self._inputs.take(index)
 
     def _evaluate(
         self, system: System, ranges: Mapping[str, RangeCheck],
         pairs: Sequence[tuple[int, int]], delay: int,
-    ) -> dict[int, FrameInputs]:
+    ) -> None:
         devices = system.instruments
         nan = math.nan
         announced = self.array(devices).copy()
@@ -176,17 +231,15 @@ class Lookahead:
         starts = [first - delay - self._start
                   for first in range(self._processed, self._start + len(times), size)]
         starts = [low for low in starts if low >= 0 and low + window <= len(times)]
-        if not starts:
-            return {}
+        if not starts:  # no frame's window is announced whole
+            self._inputs = FrameInputs(np.zeros(0), np.zeros((0, 0)), [], {})
+            return
         # Each window between copies of its ends, as the filters pad a frame evaluated alone.
-        layout = np.concatenate([
-            np.concatenate([np.full(margin, low), np.arange(low, low + window),
-                            np.full(margin, low + window - 1)]) for low in starts])
-        inputs = frame_inputs(times[layout], data[layout], self.model, system, pairs, delay)
+        steps = np.clip(np.arange(-margin, window + margin), 0, window - 1)
+        layout = (np.asarray(starts)[:, None] + steps[None, :]).ravel()
+        self._inputs = frame_inputs(times[layout], data[layout], self.model, system, pairs,
+                                    delay)
         stride = window + 2 * margin
-        frames = {}
-        for k, low in enumerate(starts):
-            # Centre c of ``inputs`` is laid-out sample c + delay.
-            offset = k * stride + margin
-            frames[low + delay + self._start] = inputs.piece(offset, offset + size)
-        return frames
+        # Centre c of the inputs is laid-out sample c + delay.
+        self._offsets = {low + delay + self._start: k * stride + margin
+                         for k, low in enumerate(starts)}

@@ -34,7 +34,7 @@ from dpfdi.rules.twin_sets import (
     sets_with_disagreeing_twins,
     twin_sets,
 )
-from dpfdi.supervisor.lookahead import FrameInputs, Lookahead, frame_inputs
+from dpfdi.supervisor.lookahead import FrameInputs, FramePieces, Lookahead, frame_inputs
 from dpfdi.supervisor.quiet import QuietSpan, apply_span, plan_span
 from dpfdi.supervisor.set_blocks import TwinSetBlocks
 from dpfdi.supervisor.streams import ResidualStream
@@ -449,9 +449,9 @@ class Monitor:
             self._lookahead = None  # a new model: the evaluated functions no longer hold
         elif inputs is not None and fresh:
             # Each pair's stream prepares its stage 1 for the frames it will receive.
-            frames = self._lookahead.following(first)
+            firsts = self._lookahead.following(first)
             for pair, stream in self.pairs.items():
-                stream.announce([frame.pairs[pair] for frame in frames])
+                stream.announce(FramePieces(self._lookahead, pair, firsts))
         return inputs
 
     # -- checkpoints -----------------------------------------------------------------------

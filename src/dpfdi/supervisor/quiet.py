@@ -22,7 +22,6 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from dpfdi.detect.block_noise import NoiseWeights
 from dpfdi.supervisor.stream_plan import StreamPlan, clone, plan
 
 __all__ = ["QuietSpan", "apply_span", "plan_span"]
@@ -46,6 +45,8 @@ class QuietSpan:
     levels: dict[int, FloatArray] = field(default_factory=dict)
     #: Whether a test had alarmed before the span (none alarms within it).
     latched: bool = False
+    #: The frames' inputs as one (None: no frame completes in the span).
+    joined: Any = None
 
 
 def plan_span(monitor: Any, stop: int | None = None) -> QuietSpan | None:
@@ -74,13 +75,12 @@ def plan_span(monitor: Any, stop: int | None = None) -> QuietSpan | None:
     frames = _frames(monitor, total)
     if frames is None:
         return None
+    joined = lookahead.joined([first for _, first in frames]) if frames else None
     for pair in tested:
         stream = monitor.pairs[pair]
-        if frames:
-            pieces = [inputs.pairs[pair] for _, inputs in frames]
-            z = np.concatenate([p[0] for p in pieces])
-            ok = np.concatenate([p[1] for p in pieces])
-            planned = plan(stream, z, ok, _joined([p[2] for p in pieces]))
+        if joined is not None:
+            z, ok, weights = joined.pairs[pair]
+            planned = plan(stream, z, ok, weights)
         else:
             planned = plan(stream, np.zeros(0), np.zeros(0, dtype=bool))
         if planned is None:
@@ -120,7 +120,7 @@ def plan_span(monitor: Any, stop: int | None = None) -> QuietSpan | None:
         return plan_span(monitor, first_evidence) if first_evidence else QuietSpan(
             0, True, data[:0], [], {}, [], np.zeros(0))
     span = QuietSpan(total, stop is not None and stop < len(lookahead.times) - offset,
-                     data, list(times), streams, frames, np.zeros(total))
+                     data, list(times), streams, frames, np.zeros(total), joined=joined)
     _trace(monitor, span)
     span.latched = bool(monitor.frozen or monitor.out_of_range) or any(
         stream.alarm is not None for stream in (*monitor.pairs.values(),
@@ -128,40 +128,19 @@ def plan_span(monitor: Any, stop: int | None = None) -> QuietSpan | None:
     return span
 
 
-def _frames(monitor: Any, total: int) -> list[tuple[int, Any]] | None:
+def _frames(monitor: Any, total: int) -> list[tuple[int, int]] | None:
     """The frames completed by the next ``total`` samples: (sample offset at which each
-    completes, its inputs); None when one is not announced or has no full window."""
+    completes, its first centre); None when one is not announced or has no full window."""
     size = monitor.frame_size
+    lookahead = monitor._lookahead
     out = []
     first = monitor.processed
     while first + size - 1 + monitor.delay - monitor.count < total:
-        if first < monitor.delay:
-            return None  # a frame at the record's start: no full window
-        inputs = monitor._announced_frame(first)
-        if inputs is None:
-            return None
-        out.append((first + size - 1 + monitor.delay - monitor.count, inputs))
+        if first < monitor.delay or not lookahead.has(first):
+            return None  # a frame at the record's start (no full window), or not announced
+        out.append((first + size - 1 + monitor.delay - monitor.count, first))
         first += size
     return out
-
-
-def _joined(weights: list[NoiseWeights | None]) -> NoiseWeights | None:
-    """Consecutive pushes' noise weights as one (None when a push has none)."""
-    if not weights or any(w is None for w in weights):
-        return None
-    known = [w for w in weights if w is not None]
-    head = known[0]
-    if any(w.covariance is not head.covariance or w.smoother is not head.smoother
-           for w in known):
-        return None
-    gradient = None
-    if head.gradient is not None:
-        gradient = np.concatenate([np.asarray(w.gradient) for w in known])
-    normaliser, smooth, cross, derivative = (
-        np.concatenate([getattr(w, name) for w in known])
-        for name in ("normaliser", "smooth", "cross", "derivative"))
-    return NoiseWeights(normaliser, smooth, cross, derivative, head.smoother, gradient,
-                        head.covariance)
 
 
 def _trace(monitor: Any, span: QuietSpan) -> None:
@@ -214,9 +193,9 @@ def apply_span(monitor: Any, span: QuietSpan, pushed: int) -> None:
     for pair, stream in monitor.pairs.items():
         if pair not in monitor._paused:
             stream.consume_announced(len(span.frames))
-    if monitor.sets is not None:
-        monitor.set_blocks.accumulate_frames(
-            [(inputs.values, inputs.group_ok) for _, inputs in span.frames], monitor.processed)
+    if monitor.sets is not None and span.joined is not None:
+        monitor.set_blocks.accumulate_frames([(span.joined.values, span.joined.group_ok)],
+                                             monitor.processed)
     monitor.processed += monitor.frame_size * len(span.frames)
     keep = monitor._buffer.maxlen or 0
     for t, row in zip(span.times[-keep:], data[-keep:].tolist(), strict=True):

@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import math
 from collections import deque
+from collections.abc import Sequence
 from dataclasses import dataclass
 from typing import Any
 
@@ -85,36 +86,46 @@ class ResidualStream:
         self.alarm: ResidualAlarm | None = None
         self.ratios = {name: 0.0 for name in self.tests}
         #: Announced pushes (:meth:`announce`) and the stage 1 prepared for their blocks.
-        self._announced: deque[Piece] = deque()
+        self._announced: Sequence[Piece] = ()
+        self._announced_at = 0  # the next announced push
         self._prepared: dict[int, PreparedBlock] | None = None
 
-    def announce(self, pieces: list[Piece]) -> None:
+    def announce(self, pieces: Sequence[Piece]) -> None:
         """The next pushes, the very arrays (a replay read ahead): stage 1 of the blocks
         they complete is computed for all of them at the first
         (:mod:`~dpfdi.supervisor.prepared`); another push drops them."""
-        self._announced = deque(pieces)
+        self._announced, self._announced_at = pieces, 0
         self._prepared = None
 
     def prepare_announced(self) -> None:
         """Stage 1 of the announced pushes' blocks, if not yet computed (or computed when
         the stream had not yet the history it needs)."""
-        if not self._prepared and self._announced:
-            self._prepared = prepare_blocks(self._memory(), list(self._announced))
+        if not self._prepared and self._announced_at < len(self._announced):
+            self._prepared = prepare_blocks(self._memory(), self._remaining(
+                self._announced_at))
 
     def consume_announced(self, count: int) -> None:
         """The first ``count`` announced pushes were taken at once (a planned span)."""
-        for _ in range(min(count, len(self._announced))):
-            self._announced.popleft()
+        self._announced_at = min(self._announced_at + count, len(self._announced))
+
+    def _remaining(self, start: int) -> list[Piece]:
+        """The announced pushes from the ``start``-th on (as one when they can be)."""
+        joined = getattr(self._announced, "joined", None)
+        if joined is not None:
+            return [joined(start)]
+        return list(self._announced[start:])
 
     def _take_announced(self, values: Any, valid: Any, weights: NoiseWeights | None) -> None:
         """Check a push against the announced one; prepare at the first."""
-        expected = self._announced.popleft()
+        at = self._announced_at
+        expected = self._announced[at]
+        self._announced_at = at + 1
         if values is not expected[0] or valid is not expected[1] or weights is not expected[2]:
-            self._announced.clear()
+            self._announced, self._announced_at = (), 0
             self._prepared = {}
             return
         if self._prepared is None:
-            self._prepared = prepare_blocks(self._memory(), [expected, *self._announced])
+            self._prepared = prepare_blocks(self._memory(), self._remaining(at))
 
     def _memory(self) -> StreamMemory:
         return StreamMemory(
@@ -128,7 +139,7 @@ class ResidualStream:
     ) -> ResidualAlarm | None:
         """Consume samples (with their noise ``weights`` when the whitener's stage 1 needs
         them); return the alarm if it happens in them (it latches)."""
-        if self._announced:
+        if self._announced_at < len(self._announced):
             self._take_announced(values, valid, weights)
         elif self._prepared:
             self._prepared = {}
@@ -331,7 +342,7 @@ class ResidualStream:
 
     def set_state(self, state: dict[str, Any]) -> None:
         """Restore :meth:`get_state` output."""
-        self._announced.clear()
+        self._announced, self._announced_at = (), 0
         self._prepared = None
         self.index = int(state["index"])
         self._sum = float(state["sum"])

@@ -135,6 +135,9 @@ def run(
         if taken:
             count += taken - 1
             sample = reader.last or sample if reader is not None else sample
+            if sample.time - last_record >= historian_period - 1e-9:
+                last_record = sample.time
+                signals.extend(_historian(supervisor))
         else:
             if notice is not None:
                 supervisor.emit(sample.time, "warning", notice)
@@ -157,11 +160,7 @@ def run(
                     on_sample(sample.time, supervisor.latest)
                 if sample.time - last_record >= historian_period - 1e-9:
                     last_record = sample.time
-                    signals.extend(
-                        (s.time, supervisor.options.source, s.variable, s.value, s.quality,
-                         s.origin) for s in supervisor.latest
-                    )
-                    signals.extend(historian_rows(supervisor))
+                    signals.extend(_historian(supervisor))
         pending.extend(supervisor.drain())
         due_by_clock = commit_period is not None and clock.monotonic() - committed >= commit_period
         if due_by_clock or (checkpoint_every is not None and count % checkpoint_every == 0):
@@ -174,6 +173,14 @@ def run(
     pending.extend(supervisor.drain())
     written += _commit(store, supervisor, pending, signals, count, last_record, on_event, prefix)
     return RunSummary(count, resumed_from, written, supervisor.rejected, problems, number)
+
+
+def _historian(supervisor: Supervisor | Fleet) -> list[tuple[Any, ...]]:
+    """The historian's rows of the last sample: validated signals, readings, test levels."""
+    source = supervisor.options.source
+    rows: list[tuple[Any, ...]] = [(s.time, source, s.variable, s.value, s.quality, s.origin)
+                                   for s in supervisor.latest]
+    return rows + historian_rows(supervisor)
 
 
 class _ReadAhead:
@@ -243,8 +250,9 @@ class _ReadAhead:
 
     def take_quiet(self, record_at: float, room: int) -> int:
         """Give the supervisor the sample just read and those after it in the chunk, at
-        most ``room``, none with a problem, a time not finite, or a time from ``record_at``
-        on (the historian records it); how many it took (0: step the sample as usual)."""
+        most ``room``, none with a problem or a time not finite, up to the first from
+        ``record_at`` on (the historian records it); how many it took (0: step the sample
+        as usual)."""
         first = self._next - 1
         if first < 0:
             return 0
@@ -253,9 +261,11 @@ class _ReadAhead:
         limit = min(len(chunk), first + room)
         while stop < limit:
             sample = chunk[stop]
-            if sample.problems or not sample.time < record_at:  # also a NaN time
+            if sample.problems or not math.isfinite(sample.time):
                 break
             stop += 1
+            if sample.time >= record_at:
+                break  # the historian records it: the last one taken
         if stop == first:
             return 0
         picked = chunk[first:stop]

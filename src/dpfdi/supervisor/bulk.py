@@ -1,13 +1,13 @@
 """Samples a replay read ahead taken by the supervisor at once, while nothing happens.
 
 Inside a span its monitor has planned (:mod:`~dpfdi.supervisor.quiet`), a sample raises
-no evidence; supervising (or checking the safe condition before its end, or awaiting a repair), with
-nothing to refine, samples a period apart and nothing for the tracker to learn yet, the
-supervisor then only keeps the sample: its history, the tracker's row, the monitor's
-count, the time, and what the validated signals of the last one need. :func:`take_quiet`
-does that for many samples in one call, with the state :meth:`Supervisor.step
-<dpfdi.supervisor.scheduler.Supervisor.step>` leaves after each of them; any sample that
-needs more stops it, and is stepped alone.
+no evidence; supervising, checking the safe condition before its end or awaiting a repair
+(before the fault's estimate is refined), with samples a period apart and nothing for
+the tracker to learn yet, the supervisor then only keeps the sample: its history, the
+tracker's row, the monitor's count, the time, and what the validated signals of the
+last one need. :func:`take_quiet` does that for many samples in one call, with the
+state :meth:`Supervisor.step <dpfdi.supervisor.scheduler.Supervisor.step>` leaves after
+each of them; any sample that needs more stops it, and is stepped alone.
 """
 
 from __future__ import annotations
@@ -29,7 +29,7 @@ def take_quiet(supervisor: Any, times: Sequence[float],
     need nothing but keeping, all of them at most; return how many were taken."""
     monitor = supervisor.monitor
     if (monitor is None or supervisor.phase not in _QUIET_PHASES
-            or supervisor.refine_at is not None or supervisor.communication_lost
+            or supervisor.communication_lost
             or supervisor.options.offsets or supervisor.last_time is None
             or supervisor.model is None or tuple(monitor.devices) != supervisor.columns):
         return 0
@@ -41,14 +41,14 @@ def take_quiet(supervisor: Any, times: Sequence[float],
         count = min(count, tracker.room())  # the sample that completes a chunk: alone
     period = 1.0 / supervisor.model.sample_rate
     last = supervisor.last_time
+    ends = float("inf") if supervisor.refine_at is None else supervisor.refine_at
     if supervisor.phase is Phase.SAFE_CHECK:
-        ends = supervisor.phase_since + supervisor.options.confirmation_time
-    else:
-        ends = float("inf")
+        ends = min(ends, supervisor.phase_since + supervisor.options.confirmation_time)
     taken = 0
     for time in times[:count]:
-        if not last < time <= last + 1.5 * period or time - ends >= 0.0:
-            break  # a gap or a repeated time, or the safe check confirmed: stepped alone
+        if not last < time <= last + 1.5 * period or time >= ends:
+            break  # a gap or a repeated time, the safe check confirmed or the fault's
+            # estimate due: stepped alone
         last = time
         taken += 1
     if taken == 0:

@@ -11,6 +11,7 @@ import numpy as np
 import pytest
 
 import dpfdi.application.runner as runner_module
+import dpfdi.supervisor.ahead as ahead_module
 import dpfdi.supervisor.monitor as monitor_module
 import dpfdi.supervisor.streams as streams_module
 from dpfdi.application.runner import run
@@ -129,8 +130,8 @@ def test_samples_planned_at_once_leave_the_memory_of_samples_tested_one_by_one(
     model, times, readings = replay
     config = default_config()
     planned = []
-    original = monitor_module.plan_span
-    monkeypatch.setattr(monitor_module, "plan_span",
+    original = ahead_module.plan_span
+    monkeypatch.setattr(ahead_module, "plan_span",
                         lambda *a: (span := original(*a)) and planned.append(span.stop) or span)
 
     def memory(chunk: int | None) -> dict[str, object]:
@@ -211,10 +212,10 @@ def test_whether_a_fault_was_suspected_before_samples_taken_at_once(
     ahead.expect(times, readings)
     k, answers = 0, []
     while k < len(times):
-        n = min(7, ahead.quiet_ahead())
+        n = min(7, ahead.ahead.quiet_ahead())
         if n:
-            answers.append((k, n, ahead.suspicious_over(n, 0.3)))
-            assert ahead.take(times[k : k + n], readings[k : k + n])
+            answers.append((k, n, ahead.ahead.suspicious_over(n, 0.3)))
+            assert ahead.ahead.take(times[k : k + n], readings[k : k + n])
             k += n
         else:
             ahead.push(times[k], readings[k])

@@ -12,12 +12,12 @@ each of them; any sample that needs more stops it, and is stepped alone.
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
 from typing import Any
 
 from dpfdi.supervisor.options import Phase
 
-__all__ = ["take_quiet"]
+__all__ = ["keep_for_validation", "take_quiet"]
 
 #: Phases in which a quiet sample changes nothing but the memory.
 _QUIET_PHASES = (Phase.SUPERVISING, Phase.SAFE_CHECK, Phase.AWAITING_REPAIR)
@@ -33,7 +33,7 @@ def take_quiet(supervisor: Any, times: Sequence[float],
             or supervisor.options.offsets or supervisor.last_time is None
             or supervisor.model is None or tuple(monitor.devices) != supervisor.columns):
         return 0
-    count = min(len(times), monitor.quiet_ahead())
+    count = min(len(times), monitor.ahead.quiet_ahead())
     tracker = supervisor.tracker
     if tracker is not None:
         if tracker.started is None or tracker.source != supervisor.columns:
@@ -55,10 +55,10 @@ def take_quiet(supervisor: Any, times: Sequence[float],
         return 0
     # Whether a fault was suspected before each of them (as the tracker asks at each).
     suspected = tracker is not None and (supervisor.phase is Phase.AWAITING_REPAIR
-                                         or monitor.suspicious_over(taken))
-    if not monitor.take(times[:taken], readings[:taken]):
+                                         or monitor.ahead.suspicious_over(taken))
+    if not monitor.ahead.take(times[:taken], readings[:taken]):
         return 0
-    samples = list(zip(times[:taken], monitor.rows(taken), strict=True))
+    samples = list(zip(times[:taken], monitor.ahead.rows(taken), strict=True))
     if tracker is not None:
         tracker.keep(samples, suspected=suspected)
     history = supervisor.history
@@ -67,7 +67,27 @@ def take_quiet(supervisor: Any, times: Sequence[float],
     while last - history[0][0] > horizon:
         history.popleft()
     supervisor.last_time = last
-    isolated, unhealthy = supervisor._health(monitor)
-    supervisor._to_validate = (last, supervisor.system.variables, dict(readings[taken - 1]),
-                               unhealthy, False, supervisor.model.virtual, isolated)
+    keep_for_validation(supervisor, last, readings[taken - 1], monitor)
     return taken
+
+
+def keep_for_validation(supervisor: Any, time: float, reading: Mapping[str, float],
+                        monitor: Any) -> None:
+    """Keep what the validated signals of the sample need, as it is now (the reading
+    copied: a caller may reuse its mapping); they are computed when
+    :attr:`Supervisor.latest <dpfdi.supervisor.scheduler.Supervisor.latest>` is read. The
+    devices isolated (discarded or awaiting repair) and unhealthy (also out of range)
+    are kept while none of them changes."""
+    key = (len(supervisor.substitutions), supervisor.fault_device, id(monitor.out_of_range),
+           len(monitor.out_of_range))
+    if supervisor._health_key != key:
+        isolated = {d for d, _ in supervisor.substitutions}
+        if supervisor.fault_device is not None:
+            isolated.add(supervisor.fault_device)
+        supervisor._health_key = key
+        supervisor._health_sets = (isolated, isolated | set(monitor.out_of_range))
+    isolated, unhealthy = supervisor._health_sets
+    model = supervisor.model
+    supervisor._to_validate = (time, supervisor.system.variables, dict(reading), unhealthy,
+                               supervisor.phase is Phase.FAULT_DETECTED,
+                               model.virtual if model else {}, isolated)

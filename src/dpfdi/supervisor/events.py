@@ -5,9 +5,9 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 from typing import Any
 
-from dpfdi.enums import EventKind, member
+from dpfdi.enums import EventKind, EvidenceKind, member
 
-__all__ = ["KINDS", "Event"]
+__all__ = ["KINDS", "Event", "Evidence"]
 
 #: Every kind of event, as :class:`Event` describes them.
 KINDS = tuple(kind.value for kind in EventKind)
@@ -49,3 +49,22 @@ class Event:
             "time": self.time, "kind": self.kind, "source": self.source,
             "message": self.message, "sensor": self.sensor, "data": self.data,
         }
+
+
+@dataclass(frozen=True)
+class Evidence:
+    """One test's first alarm: ``kind`` is ``pair``, ``twins``, ``frozen`` or ``range``."""
+
+    kind: str
+    key: str
+    time: float
+    test: str
+    change_time: float
+
+    def __post_init__(self) -> None:
+        if not isinstance(self.kind, EvidenceKind):
+            object.__setattr__(self, "kind", member(EvidenceKind, self.kind, "Evidence.kind"))
+
+    def to_dict(self) -> dict[str, Any]:
+        """JSON-ready representation."""
+        return dict(vars(self))

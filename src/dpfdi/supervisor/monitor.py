@@ -13,7 +13,6 @@ from __future__ import annotations
 import math
 from collections import deque
 from collections.abc import Mapping, Sequence
-from dataclasses import dataclass
 from itertools import combinations
 from typing import Any
 
@@ -22,7 +21,6 @@ import numpy as np
 from dpfdi.detect.freeze import FreezeTest, freeze_repeats
 from dpfdi.detect.range import RangeCheck
 from dpfdi.detect.settings import DetectionSettings
-from dpfdi.enums import EvidenceKind, member
 from dpfdi.identify.model import IdentifiedModel
 from dpfdi.redundancy.residuals import twin_spread
 from dpfdi.redundancy.system import System
@@ -34,8 +32,9 @@ from dpfdi.rules.twin_sets import (
     sets_with_disagreeing_twins,
     twin_sets,
 )
-from dpfdi.supervisor.lookahead import FrameInputs, FramePieces, Lookahead, frame_inputs
-from dpfdi.supervisor.quiet import QuietSpan, apply_span, plan_span
+from dpfdi.supervisor.ahead import Ahead
+from dpfdi.supervisor.events import Evidence
+from dpfdi.supervisor.lookahead import FrameInputs, FramePieces, frame_inputs
 from dpfdi.supervisor.set_blocks import TwinSetBlocks
 from dpfdi.supervisor.streams import ResidualStream
 
@@ -44,30 +43,6 @@ __all__ = ["Evidence", "Monitor"]
 #: Samples evaluated together by the group functions.
 FRAME = 10
 
-#: Samples tested one by one after a planned span was read before its end.
-REPLAN_AFTER = 5 * FRAME
-
-#: Plans tried a frame apart before they are tried less and less often.
-EAGER_PLANS = 40
-
-
-@dataclass(frozen=True)
-class Evidence:
-    """One test's first alarm: ``kind`` is ``pair``, ``twins``, ``frozen`` or ``range``."""
-
-    kind: str
-    key: str
-    time: float
-    test: str
-    change_time: float
-
-    def __post_init__(self) -> None:
-        if not isinstance(self.kind, EvidenceKind):
-            object.__setattr__(self, "kind", member(EvidenceKind, self.kind, "Evidence.kind"))
-
-    def to_dict(self) -> dict[str, Any]:
-        """JSON-ready representation."""
-        return dict(vars(self))
 
 
 class Monitor:
@@ -85,12 +60,6 @@ class Monitor:
         self.devices = system.instruments
         self.delay = model.smoother.margin
         self.frame_size = FRAME
-        #: Announced samples planned at once (:mod:`~dpfdi.supervisor.quiet`), how many of
-        #: them were pushed, and the sample count before which no plan is tried again.
-        self._span: QuietSpan | None = None
-        self._span_pushed = 0
-        self._plan_after = -1
-        self._refusals = 0
         pairs = list(combinations(range(len(system.groups)), 2))
         #: Twin sets attributed under an unmeasured load (None: every pair is tested).
         self.sets = twin_sets(system) if settings.unmeasured_load else None
@@ -134,7 +103,8 @@ class Monitor:
         self._paused: set[tuple[int, int]] = set()
         #: The twin sets' block means, first alarms and attributions.
         self.set_blocks = TwinSetBlocks(system, self.sets, model.sample_rate)
-        self._lookahead: Lookahead | None = None
+        #: The samples a replay announced, and the span planned over them.
+        self.ahead = Ahead(self)
 
     @property
     def model(self) -> IdentifiedModel:
@@ -143,18 +113,8 @@ class Monitor:
 
     @model.setter
     def model(self, model: IdentifiedModel) -> None:
-        self._settle()  # the samples planned so far were tested with the model they met
+        self.ahead.settle()  # the samples planned so far were tested with the model they met
         self._model = model
-
-    def _settle(self) -> None:
-        """Make a planned span the memory at the sample reached. Read while a fault is
-        being decided (the matrix at every sample), the samples are then tested one by
-        one for a while rather than planned anew at each."""
-        span, self._span = self._span, None
-        if span is not None:
-            pushed, self._span_pushed = self._span_pushed, 0
-            apply_span(self, span, pushed)
-            self._plan_after = self.count + REPLAN_AFTER
 
     def levels(self) -> list[tuple[str, bool, dict[str, float]]]:
         """Each residual's name (``pair:G|H``, ``twins:A|B``), whether it alarmed, and each
@@ -162,55 +122,8 @@ class Monitor:
         names = [g.name for g in self.system.groups]
         streams = [(f"pair:{names[i]}|{names[j]}", s) for (i, j), s in self.pairs.items()]
         streams += [(f"twins:{key}", s) for key, s in self.twins.items()]
-        span, at = self._span, self._span_pushed - 1
-        out = []
-        for name, stream in streams:
-            ratios = stream.ratios
-            if span is not None and at >= 0 and id(stream) in span.levels:
-                column = span.levels[id(stream)][:, at].tolist()
-                ratios = dict(zip(stream.tests, column, strict=True))
-            out.append((name, stream.alarm is not None, ratios))
-        return out
-
-    def quiet_ahead(self) -> int:
-        """Announced samples that will raise no evidence, from the next one on (those of
-        the span planned; 0 before a plan)."""
-        span = self._span
-        return 0 if span is None else span.stop - self._span_pushed
-
-    def take(self, times: Sequence[float], readings: Sequence[Mapping[str, float]]) -> bool:
-        """Take the next samples of the planned span at once, as :meth:`push` would one
-        by one (none raises evidence); false, and none taken, if one is not announced."""
-        lookahead, start = self._lookahead, self.count + self._span_pushed
-        if lookahead is None or len(times) > self.quiet_ahead():
-            return False
-        for k, (time, reading) in enumerate(zip(times, readings, strict=True)):
-            if not lookahead.announced(start + k, time, reading):
-                return False
-        self._span_pushed += len(times)
-        return True
-
-    def rows(self, count: int) -> list[tuple[float, ...]]:
-        """The readings of the last ``count`` samples taken, by instrument (NaN: none)."""
-        assert self._lookahead is not None
-        end = self.count + self._span_pushed - self._lookahead.anchor
-        return [tuple(row) for row in
-                self._lookahead.array(self.devices)[end - count : end].tolist()]
-
-    def suspicious_over(self, count: int, level: float = 0.5) -> bool:
-        """Whether :meth:`suspicious` would be true before any of the next ``count``
-        samples of the planned span."""
-        span, at = self._span, self._span_pushed
-        assert span is not None
-        if span.latched:
-            return True
-        if at == 0:
-            if self.suspicious(level):
-                return True
-            low, high = 0, count - 1
-        else:
-            low, high = at - 1, at - 1 + count
-        return high > low and bool(span.peak[low:high].max() > level)
+        return [(name, stream.alarm is not None, self.ahead.levels(stream))
+                for name, stream in streams]
 
     def _twin_whitener(self, a: str, b: str) -> Any:
         try:
@@ -226,7 +139,7 @@ class Monitor:
         """The latched rule matrix now (under an unmeasured load, from the twins and their
         attribution: :func:`~dpfdi.rules.attribution.attributed_matrix`)."""
         size = len(self.system.groups)
-        self._settle()
+        self.ahead.settle()
         if self.sets is not None:
             return attributed_matrix(size, self.sets, set(self.set_blocks.since),
                                      self.set_blocks.attributions())
@@ -244,9 +157,9 @@ class Monitor:
         """Whether a sensor looks faulty: any test alarmed, or a statistic of a test that
         only a sensor can fail (twins, groups of one function) passed ``level`` of its
         threshold. Groups of different functions also part when the plant changes."""
-        span = self._span
-        if span is not None and self._span_pushed:
-            return span.latched or bool(span.peak[self._span_pushed - 1] > level)
+        planned = self.ahead.suspicious(level)
+        if planned is not None:
+            return planned
         if self.frozen or self.out_of_range:
             return True
         for streams in (self.pairs.values(), self.twins.values()):
@@ -275,7 +188,7 @@ class Monitor:
     def pause_model_checks(self) -> None:
         """Stop testing pairs of groups of different functions (the model is adapted
         anew); every other test goes on. Their latched alarms are dropped."""
-        self._settle()
+        self.ahead.settle()
         groups = self.system.groups
         self._paused = {(i, j) for i, j in self.pairs if groups[i].function != groups[j].function}
         for pair in self._paused:
@@ -284,7 +197,7 @@ class Monitor:
 
     def resume_model_checks(self) -> None:
         """Test the paused pairs again, from a fresh start, with the current model."""
-        self._settle()
+        self.ahead.settle()
         for pair in self._paused:
             self.pairs[pair] = self._fresh(pair)
         self._paused = set()
@@ -315,34 +228,14 @@ class Monitor:
     def expect(self, times: Sequence[float], readings: Sequence[Mapping[str, float]]) -> None:
         """Announce the next samples a replay will push (their reading mappings, the very
         objects): the group functions are evaluated over all of them at once
-        (:mod:`~dpfdi.supervisor.lookahead`); the tests' numbers do not change."""
-        self._settle()
-        self._lookahead = Lookahead(self.count, list(self._buffer), times, readings,
-                                    self.model, self.processed, FRAME)
-        self._plan_after, self._refusals = -1, 0
+        (:mod:`~dpfdi.supervisor.lookahead`) and the tests planned over them
+        (:mod:`~dpfdi.supervisor.ahead`); the tests' numbers do not change."""
+        self.ahead.expect(times, readings)
 
     def push(self, time: float, reading: Mapping[str, float]) -> list[Evidence]:
         """Consume one sample (``nan`` or a missing key: no reading of that instrument)."""
-        if self._lookahead is not None and not self._lookahead.announced(
-                self.count + self._span_pushed, time, reading):
-            self._settle()
-            self._lookahead = None  # not the announced sample: frame by frame again
-        if self._lookahead is not None:
-            if self._span is None and self.count > self._plan_after:
-                self._span = plan_span(self)
-                if self._span is None:  # one by one for now: again a frame later (a
-                    # stream's stage 1 has its history within a few hundred samples), then
-                    # less and less often
-                    self._refusals += 1
-                    wait = (FRAME if self._refusals <= EAGER_PLANS else
-                            REPLAN_AFTER * 2 ** min(self._refusals - EAGER_PLANS, 12))
-                    self._plan_after = self.count + wait
-            if self._span is not None:
-                if self._span_pushed < self._span.stop:
-                    self._span_pushed += 1
-                    return []
-                self._settle()  # this sample raises evidence: it is tested alone
-                self._plan_after = self.count
+        if self.ahead.quietly(time, reading):
+            return []
         found: list[Evidence] = []
         values = []
         get, nan, isfinite = reading.get, math.nan, math.isfinite
@@ -440,24 +333,24 @@ class Monitor:
 
     def _announced_frame(self, first: int) -> FrameInputs | None:
         """The frame's inputs from the announced samples, if they cover its window."""
-        if self._lookahead is None:
+        if self.ahead.lookahead is None:
             return None
-        fresh = not self._lookahead.evaluated
-        inputs = self._lookahead.frame(first, self.delay, self.model, self.system,
+        fresh = not self.ahead.lookahead.evaluated
+        inputs = self.ahead.lookahead.frame(first, self.delay, self.model, self.system,
                                        self.ranges, list(self.pairs))
-        if inputs is None and self._lookahead.model is not self.model:
-            self._lookahead = None  # a new model: the evaluated functions no longer hold
+        if inputs is None and self.ahead.lookahead.model is not self.model:
+            self.ahead.lookahead = None  # a new model: the evaluated functions no longer hold
         elif inputs is not None and fresh:
             # Each pair's stream prepares its stage 1 for the frames it will receive.
-            firsts = self._lookahead.following(first)
+            firsts = self.ahead.lookahead.following(first)
             for pair, stream in self.pairs.items():
-                stream.announce(FramePieces(self._lookahead, pair, firsts))
+                stream.announce(FramePieces(self.ahead.lookahead, pair, firsts))
         return inputs
 
     # -- checkpoints -----------------------------------------------------------------------
     def get_state(self) -> dict[str, Any]:
         """JSON-ready memory of every test and buffer."""
-        self._settle()
+        self.ahead.settle()
         return {
             "count": self.count,
             "processed": self.processed,
@@ -478,8 +371,7 @@ class Monitor:
         """Restore :meth:`get_state` output."""
         self.count = int(state["count"])
         self.processed = int(state["processed"])
-        self._lookahead = None
-        self._span, self._span_pushed = None, 0
+        self.ahead.drop()
         self._buffer.clear()
         for t, values in state["buffer"]:
             self._buffer.append((float(t), tuple(math.nan if v is None else v for v in values)))

@@ -53,7 +53,7 @@ def plan_span(monitor: Any, stop: int | None = None) -> QuietSpan | None:
     """Plan the announced samples from the monitor's next one (the first ``stop`` of
     them); None when they need the sample-by-sample path (the first frames of a record,
     a block whose stage 1 was not prepared)."""
-    lookahead = monitor._lookahead
+    lookahead = monitor.ahead.lookahead
     offset = monitor.count - lookahead.anchor
     raw = lookahead.array(monitor.devices)[offset:]
     times = lookahead.times[offset:]
@@ -132,7 +132,7 @@ def _frames(monitor: Any, total: int) -> list[tuple[int, int]] | None:
     """The frames completed by the next ``total`` samples: (sample offset at which each
     completes, its first centre); None when one is not announced or has no full window."""
     size = monitor.frame_size
-    lookahead = monitor._lookahead
+    lookahead = monitor.ahead.lookahead
     out = []
     first = monitor.processed
     while first + size - 1 + monitor.delay - monitor.count < total:
@@ -183,8 +183,8 @@ def apply_span(monitor: Any, span: QuietSpan, pushed: int) -> None:
     for k, (_, check, freeze) in enumerate(monitor._device_tests):
         column = data[:, k]
         finite = np.isfinite(column)
-        raw = monitor._lookahead.array(monitor.devices)[
-            monitor.count - monitor._lookahead.anchor:][:pushed, k]
+        raw = monitor.ahead.lookahead.array(monitor.devices)[
+            monitor.count - monitor.ahead.lookahead.anchor:][:pushed, k]
         if check is not None and np.isfinite(raw).any():
             check.run(raw[np.isfinite(raw)])
         freeze.run(column[finite])

@@ -26,10 +26,11 @@ from dpfdi.redundancy.system import System
 from dpfdi.rules.decision import decide
 from dpfdi.supervisor.adaptation import ModelAdaptation
 from dpfdi.supervisor.alarms import AlarmManager, Priority
+from dpfdi.supervisor.bulk import keep_for_validation
 from dpfdi.supervisor.checkpoint import restore_supervisor, supervisor_state
 from dpfdi.supervisor.estimate import estimate_fault
-from dpfdi.supervisor.events import Event
-from dpfdi.supervisor.monitor import Evidence, Monitor
+from dpfdi.supervisor.events import Event, Evidence
+from dpfdi.supervisor.monitor import Monitor
 from dpfdi.supervisor.options import (
     DEFAULT_PRIORITIES,
     Phase,
@@ -287,25 +288,7 @@ class Supervisor(ModelAdaptation):
             if monitor is None:  # re-adapting the model: no tests, no validated signals
                 self._latest, self._to_validate = [], None
                 return
-        # What validate needs, as it is now (the reading copied: a caller may reuse its
-        # mapping); computed when :attr:`latest` is read.
-        isolated, unhealthy = self._health(monitor)
-        self._to_validate = (time, self.system.variables, dict(reading), unhealthy,
-                             self.phase is Phase.FAULT_DETECTED,
-                             self.model.virtual if self.model else {}, isolated)
-
-    def _health(self, monitor: Monitor) -> tuple[set[str], set[str]]:
-        """The devices isolated (discarded or awaiting repair) and those unhealthy (also
-        out of range), kept while none of them changes."""
-        key = (len(self.substitutions), self.fault_device, id(monitor.out_of_range),
-               len(monitor.out_of_range))
-        if self._health_key != key:
-            isolated = {d for d, _ in self.substitutions}
-            if self.fault_device is not None:
-                isolated.add(self.fault_device)
-            self._health_key = key
-            self._health_sets = (isolated, isolated | set(monitor.out_of_range))
-        return self._health_sets
+        keep_for_validation(self, time, reading, monitor)
 
     def _evidence(self, evidence: Evidence) -> None:
         self.emit(evidence.time, "evidence", f"{evidence.kind} {evidence.key}: {evidence.test} "

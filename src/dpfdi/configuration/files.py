@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+from functools import cache
 from importlib.resources import files
 from pathlib import Path
 
@@ -44,8 +45,9 @@ def example_text(name: str) -> str:
     return (files("dpfdi") / "configs" / f"{name}.toml").read_text(encoding="utf-8")
 
 
+@cache
 def example_config(name: str) -> PlantConfig:
-    """A shipped configuration, parsed and checked.
+    """A shipped configuration, parsed and checked (once: a configuration is immutable).
 
     >>> [group.name for group in example_config("pump").groups]
     ['P_el', 'P_hyd1', 'P_hyd2']

@@ -48,6 +48,13 @@ def historian_rows(supervisor: Any) -> list[tuple[Any, ...]]:
     for name, alarmed, ratios in monitor.levels():
         quality = "alarm" if alarmed else "good"
         for test, ratio in ratios.items():
+            variable = _VARIABLES.get((name, test))
+            if variable is None:
+                variable = _VARIABLES[name, test] = f"{TEST_PREFIX}{name}:{test}"
             value = float(ratio) if math.isfinite(ratio) else None
-            rows.append((time, source, f"{TEST_PREFIX}{name}:{test}", value, quality, "test"))
+            rows.append((time, source, variable, value, quality, "test"))
     return rows
+
+
+#: Each test level's variable name, made once.
+_VARIABLES: dict[tuple[str, str], str] = {}

@@ -141,6 +141,7 @@ class Lookahead:
         self._inputs: FrameInputs | None = None
         self._offsets: dict[int, int] = {}
         self._frames: dict[int, FrameInputs] = {}
+        self._joined: tuple[int, list[int], FrameInputs] | None = None
         self._start = anchor - len(self._before)  # global index of the first known sample
         self._array: FloatArray | None = None
 
@@ -204,11 +205,18 @@ class Lookahead:
         return [k for k in self._offsets if k >= first]
 
     def joined(self, firsts: Sequence[int]) -> FrameInputs:
-        """The centres of these frames, in their order, as one."""
+        """The centres of these consecutive frames, in their order, as one (gathered once
+        from the first on: a span planned again to a shorter stop takes a part of it)."""
         assert self._inputs is not None
-        starts = np.array([self._offsets[k] for k in firsts], dtype=np.int64)
-        index = (starts[:, None] + np.arange(self._size)[None, :]).ravel()
-        return self._inputs.take(index)
+        cached = self._joined
+        if cached is None or cached[0] != firsts[0] or len(cached[1]) < len(firsts):
+            following = self.following(firsts[0])
+            starts = np.array([self._offsets[k] for k in following], dtype=np.int64)
+            index = (starts[:, None] + np.arange(self._size)[None, :]).ravel()
+            cached = self._joined = (firsts[0], following, self._inputs.take(index))
+        if list(cached[1][: len(firsts)]) != list(firsts):
+            raise ValueError("joined frames must be consecutive from the first")
+        return cached[2].piece(0, len(firsts) * self._size)
 
     def _evaluate(
         self, system: System, ranges: Mapping[str, RangeCheck],

@@ -105,6 +105,7 @@ class Monitor:
         self.set_blocks = TwinSetBlocks(system, self.sets, model.sample_rate)
         #: The samples a replay announced, and the span planned over them.
         self.ahead = Ahead(self)
+        self._labels: tuple[list[tuple[str, Any]], list[tuple[str, Any]]] | None = None
 
     @property
     def model(self) -> IdentifiedModel:
@@ -119,9 +120,13 @@ class Monitor:
     def levels(self) -> list[tuple[str, bool, dict[str, float]]]:
         """Each residual's name (``pair:G|H``, ``twins:A|B``), whether it alarmed, and each
         test's statistic over its threshold now."""
-        names = [g.name for g in self.system.groups]
-        streams = [(f"pair:{names[i]}|{names[j]}", s) for (i, j), s in self.pairs.items()]
-        streams += [(f"twins:{key}", s) for key, s in self.twins.items()]
+        if self._labels is None:
+            names = [g.name for g in self.system.groups]
+            self._labels = ([(f"pair:{names[i]}|{names[j]}", (i, j)) for i, j in self.pairs],
+                            [(f"twins:{key}", key) for key in self.twins])
+        pairs, twins = self._labels
+        streams = [(name, self.pairs[key]) for name, key in pairs]
+        streams += [(name, self.twins[key]) for name, key in twins]
         return [(name, stream.alarm is not None, self.ahead.levels(stream))
                 for name, stream in streams]
 

@@ -61,7 +61,7 @@ def plan_span(monitor: Any, stop: int | None = None) -> QuietSpan | None:
     raw, times = raw[:total], times[:total]
     if total == 0:
         return None
-    # The pairs first: a stage 1 not prepared refuses the plan before the rest is done.
+    # Is the pairs' stage 1 prepared? If not, the plan is refused before anything is done.
     first_evidence = total
     streams: dict[int, tuple[Any, StreamPlan]] = {}
     tested = [pair for pair in monitor.pairs if pair not in monitor._paused]
@@ -75,20 +75,6 @@ def plan_span(monitor: Any, stop: int | None = None) -> QuietSpan | None:
     frames = _frames(monitor, total)
     if frames is None:
         return None
-    joined = lookahead.joined([first for _, first in frames]) if frames else None
-    for pair in tested:
-        stream = monitor.pairs[pair]
-        if joined is not None:
-            z, ok, weights = joined.pairs[pair]
-            planned = plan(stream, z, ok, weights)
-        else:
-            planned = plan(stream, np.zeros(0), np.zeros(0, dtype=bool))
-        if planned is None:
-            return None
-        streams[id(stream)] = (stream, planned)
-        if planned.alarm is not None:
-            frame = int(planned.ends[planned.alarm]) // monitor.frame_size
-            first_evidence = min(first_evidence, frames[frame][0])
     data = raw.copy()
     for k, (device, check, freeze) in enumerate(monitor._device_tests):
         column = data[:, k]
@@ -116,6 +102,23 @@ def plan_span(monitor: Any, stop: int | None = None) -> QuietSpan | None:
         streams[id(stream)] = (stream, planned)
         if planned.alarm is not None:
             first_evidence = min(first_evidence, int(planned.ends[planned.alarm]))
+    # The pairs' frames up to the samples' first evidence: past it, the span is planned
+    # again to the first evidence of all.
+    used = [first for at, first in frames if at < first_evidence]
+    joined = lookahead.joined(used) if used else None
+    for pair in tested:
+        stream = monitor.pairs[pair]
+        if joined is not None:
+            z, ok, weights = joined.pairs[pair]
+            planned = plan(stream, z, ok, weights)
+        else:
+            planned = plan(stream, np.zeros(0), np.zeros(0, dtype=bool))
+        if planned is None:
+            return None
+        streams[id(stream)] = (stream, planned)
+        if planned.alarm is not None:
+            frame = int(planned.ends[planned.alarm]) // monitor.frame_size
+            first_evidence = min(first_evidence, frames[frame][0])
     if first_evidence < total:
         return plan_span(monitor, first_evidence) if first_evidence else QuietSpan(
             0, True, data[:0], [], {}, [], np.zeros(0))

@@ -10,7 +10,6 @@ import json
 import math
 import sys
 from collections.abc import Callable, Iterator
-from dataclasses import replace
 from pathlib import Path
 from typing import Annotated, Any
 
@@ -167,7 +166,7 @@ def register(app: typer.Typer, user_errors: Callable[[Any], Any]) -> None:
                 return
             for sample in raw():
                 reading = {columns.get(k, k): v for k, v in sample.reading.items()}
-                yield replace(sample, reading=reading)
+                yield sample._replace(reading=reading)
 
         def show(event: Any) -> None:
             if json_events:

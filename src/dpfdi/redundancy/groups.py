@@ -99,8 +99,8 @@ def evaluate_groups(
     values = []
     variances = []
     sensitivities: list[dict[str, tuple[FloatArray, FloatArray]] | None] = []
-    gradients = []
-    for group in system.groups:
+    gradients = np.zeros((len(system.groups), samples, len(model.theta)))
+    for k, group in enumerate(system.groups):
         function = system.functions[group.function]
         where = system.parameter_slice(group.function)
         theta = model.theta[where]
@@ -113,9 +113,7 @@ def evaluate_groups(
         sensitivities.append(None if response is None else {
             _device_source(group.sensors, source): value for source, value in response.items()
         })
-        gradient = np.zeros((samples, len(model.theta)))
-        gradient[:, where] = regressors
-        gradients.append(gradient)
+        gradients[k][:, where] = regressors
     valid = np.ones(samples, dtype=bool)
     valid[: smoother.margin] = False
     valid[samples - smoother.margin :] = False
@@ -127,7 +125,7 @@ def evaluate_groups(
     return GroupOutputs(
         names=tuple(g.name for g in system.groups), time=time,
         values=np.vstack(values), variances=np.vstack(variances),
-        gradients=np.stack(gradients), valid=valid, shared_variances=shared,
+        gradients=gradients, valid=valid, shared_variances=shared,
         sensitivities=tuple(sensitivities),
     )
 

@@ -11,24 +11,23 @@ from __future__ import annotations
 import csv
 import math
 from collections.abc import Callable, Iterator, Sequence
-from dataclasses import dataclass, field
 from datetime import datetime
 from pathlib import Path
-from typing import Any, Protocol
+from typing import Any, NamedTuple, Protocol
 
 from dpfdi.errors import ConfigError, InputDataError
 
 __all__ = ["Sample", "csv_samples", "open_source", "parquet_samples", "table_samples"]
 
 
-@dataclass(frozen=True)
-class Sample:
-    """One row: its position (1-based line or row number), time and readings."""
+class Sample(NamedTuple):
+    """One row: its position (1-based line or row number), time and readings (immutable,
+    and cheap to make: a recording replayed as fast as possible makes one per row)."""
 
     row: int
     time: float
     reading: dict[str, float]
-    problems: tuple[str, ...] = field(default_factory=tuple)
+    problems: tuple[str, ...] = ()
 
 
 class RecordingFormat(Protocol):

@@ -208,18 +208,24 @@ class ProcessChangeDetector:
         self._since: dict[str, float | None] = dict.fromkeys(self._slices)
         self._change: ProcessChange | None = None
         self._standing: tuple[str, float] | None = None  # the change's function and onset
+        self._statistics: tuple[tuple[Any, ...], dict[str, float]] | None = None
 
     @property
     def statistics(self) -> dict[str, float]:
-        """Each function's current Wald statistic."""
-        theta, covariance = self.identifier.estimator.theta, self.identifier.estimator.covariance
-        total = covariance + self.reference.covariance
-        return {
-            name: wald_statistic(
-                theta[where] - self.reference.theta[where], total[where, where]
-            )
-            for name, where in self._slices.items()
-        }
+        """Each function's current Wald statistic (computed again only once the estimate
+        learnt a frame, the reference changed or the estimator froze or thawed)."""
+        estimator = self.identifier.estimator
+        key = (self.identifier.time, id(self.reference), estimator.frozen)
+        if self._statistics is None or self._statistics[0] != key:
+            theta, covariance = estimator.theta, estimator.covariance
+            total = covariance + self.reference.covariance
+            self._statistics = (key, {
+                name: wald_statistic(
+                    theta[where] - self.reference.theta[where], total[where, where]
+                )
+                for name, where in self._slices.items()
+            })
+        return dict(self._statistics[1])
 
     @property
     def change(self) -> ProcessChange | None:
@@ -268,6 +274,7 @@ class ProcessChangeDetector:
 
     def accept(self) -> IdentifiedModel:
         """Make the on-line estimate the reference (the plant did change); return it."""
+        self._statistics = None
         self.reference = self.identifier.as_model()
         self._since = dict.fromkeys(self._slices)
         self._change = self._standing = None
@@ -286,6 +293,7 @@ class ProcessChangeDetector:
     def set_state(self, state: dict[str, Any]) -> None:
         """Resume from :meth:`get_state` (the standing change is described again by the next
         update)."""
+        self._statistics = None
         self.identifier.set_state(state["identifier"])
         self._since = {
             name: None if state["since"][name] is None else float(state["since"][name])

@@ -114,6 +114,8 @@ class Monitor:
 
     @model.setter
     def model(self, model: IdentifiedModel) -> None:
+        if model is self._model:
+            return
         self.ahead.settle()  # the samples planned so far were tested with the model they met
         self._model = model
 

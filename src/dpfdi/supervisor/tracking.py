@@ -134,6 +134,7 @@ class Tracker:
         self._suspected = False
         self._standing = False
         self._quiet_since: float | None = None
+        self._model: tuple[float, IdentifiedModel] | None = None
 
     @property
     def suspected(self) -> bool:
@@ -142,8 +143,11 @@ class Tracker:
 
     @property
     def model(self) -> IdentifiedModel:
-        """The tracked model."""
-        return self.detector.identifier.as_model()
+        """The tracked model (the same object until the estimate learns again)."""
+        identifier = self.detector.identifier
+        if self._model is None or self._model[0] != identifier.time:  # NaN: never kept
+            self._model = (identifier.time, identifier.as_model())
+        return self._model[1]
 
     def push(
         self, time: float, reading: Mapping[str, float], *, suspected: bool,
@@ -199,6 +203,7 @@ class Tracker:
 
     def accept(self) -> None:
         """The plant did change: the tracked model becomes the reference."""
+        self._model = None
         self.detector.accept()
         self._standing, self._quiet_since = False, None
 
@@ -217,6 +222,7 @@ class Tracker:
 
     def set_state(self, state: dict[str, Any]) -> None:
         """Resume from :meth:`get_state`."""
+        self._model = None
         self.detector.set_state(state["detector"])
         self.adapting = bool(state["adapting"])
         self.started = state["started"]

@@ -98,12 +98,10 @@ class Ahead:
         """Take the next samples of the planned span at once, as the monitor's ``push``
         would one by one (none raises evidence); false, and none taken, if one is not
         announced."""
-        lookahead, start = self.lookahead, self.monitor.count + self.pushed
-        if lookahead is None or len(times) > self.quiet_ahead():
+        lookahead = self.lookahead
+        if lookahead is None or len(times) > self.quiet_ahead() or not (
+                lookahead.announced_run(self.monitor.count + self.pushed, times, readings)):
             return False
-        for k, (time, reading) in enumerate(zip(times, readings, strict=True)):
-            if not lookahead.announced(start + k, time, reading):
-                return False
         self.pushed += len(times)
         return True
 
@@ -111,8 +109,8 @@ class Ahead:
         """The readings of the last ``count`` samples taken, by instrument (NaN: none)."""
         assert self.lookahead is not None
         end = self.monitor.count + self.pushed - self.lookahead.anchor
-        return [tuple(row) for row in
-                self.lookahead.array(self.monitor.devices)[end - count : end].tolist()]
+        return list(map(tuple, self.lookahead.array(self.monitor.devices)[end - count : end]
+                        .tolist()))
 
     def suspicious(self, level: float) -> bool | None:
         """Whether a sensor looks faulty after the last sample of the span pushed (None:

@@ -19,7 +19,7 @@ from __future__ import annotations
 import math
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
-from operator import itemgetter
+from operator import is_, itemgetter
 from typing import Any
 
 import numpy as np
@@ -174,6 +174,14 @@ class Lookahead:
         k = index - self.anchor
         return 0 <= k < len(self._times) and self._readings[k] is reading and (
             self._times[k] == time)
+
+    def announced_run(self, index: int, times: Sequence[float],
+                      readings: Sequence[Mapping[str, float]]) -> bool:
+        """Whether the samples pushed from global ``index`` on are the ones announced."""
+        k = index - self.anchor
+        stop = k + len(times)
+        return 0 <= k and stop <= len(self._times) and self._times[k:stop] == list(times) and (
+            all(map(is_, self._readings[k:stop], readings)))
 
     def frame(
         self, first: int, delay: int, model: IdentifiedModel, system: System,

@@ -135,9 +135,18 @@ class Ahead:
             low, high = at - 1, at - 1 + count
         return high > low and bool(span.peak[low:high].max() > level)
 
-    def levels(self, stream: Any) -> dict[str, float]:
-        """Each test's statistic over its threshold of ``stream`` after the last sample."""
+    def levels(self, streams: list[Any]) -> list[dict[str, float]]:
+        """Each test's statistic over its threshold of each stream after the last sample."""
         span, at = self.span, self.pushed - 1
-        if span is None or at < 0 or id(stream) not in span.levels:
-            return dict(stream.ratios)
-        return dict(zip(stream.tests, span.levels[id(stream)][:, at].tolist(), strict=True))
+        if span is None or at < 0:
+            return [dict(stream.ratios) for stream in streams]
+        column = span.table[:, at].tolist()
+        out = []
+        for stream in streams:
+            first = span.rows.get(id(stream))
+            if first is None:
+                out.append(dict(stream.ratios))
+            else:
+                values = column[first : first + len(stream.tests)]
+                out.append(dict(zip(stream.tests, values, strict=True)))
+        return out

@@ -127,10 +127,11 @@ class Monitor:
             self._labels = ([(f"pair:{names[i]}|{names[j]}", (i, j)) for i, j in self.pairs],
                             [(f"twins:{key}", key) for key in self.twins])
         pairs, twins = self._labels
-        streams = [(name, self.pairs[key]) for name, key in pairs]
-        streams += [(name, self.twins[key]) for name, key in twins]
-        return [(name, stream.alarm is not None, self.ahead.levels(stream))
-                for name, stream in streams]
+        named = [(name, self.pairs[key]) for name, key in pairs]
+        named += [(name, self.twins[key]) for name, key in twins]
+        streams = [stream for _, stream in named]
+        return [(name, stream.alarm is not None, levels) for (name, stream), levels
+                in zip(named, self.ahead.levels(streams), strict=True)]
 
     def _twin_whitener(self, a: str, b: str) -> Any:
         try:

@@ -43,6 +43,10 @@ class QuietSpan:
     frames: list[tuple[int, Any]]
     peak: FloatArray
     levels: dict[int, FloatArray] = field(default_factory=dict)
+    #: The same, one row per stream and test (samples along the rows), with each
+    #: stream's first row: one look-up gives every level at a sample.
+    table: FloatArray = field(default_factory=lambda: np.zeros((0, 0)))
+    rows: dict[int, int] = field(default_factory=dict)
     #: Whether a test had alarmed before the span (none alarms within it).
     latched: bool = False
     #: The frames' inputs as one (None: no frame completes in the span).
@@ -164,6 +168,10 @@ def _trace(monitor: Any, span: QuietSpan) -> None:
         last = np.searchsorted(ends, samples, side="right") - 1
         held = planned.levels[:, np.maximum(last, 0)]
         span.levels[key] = np.where(last >= 0, held, current)
+    if span.levels:
+        span.table = np.vstack(list(span.levels.values()))
+        starts = np.cumsum([0, *(len(levels) for levels in span.levels.values())])
+        span.rows = dict(zip(span.levels, starts.tolist(), strict=False))
     peak = np.zeros(total)
     for stream in monitor._sensor_only:
         levels = span.levels.get(id(stream))

@@ -22,9 +22,12 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from dpfdi.supervisor.stream_plan import StreamPlan, clone, plan
+from dpfdi.supervisor.stream_plan import FramePlan, StreamPlan, clone, plan, push_frames
 
 __all__ = ["QuietSpan", "apply_span", "plan_span"]
+
+#: Samples of a span while a pair's stage 1 is not prepared (before its window is full).
+UNPREPARED_SPAN = 200
 
 FloatArray = NDArray[np.float64]
 
@@ -39,7 +42,7 @@ class QuietSpan:
     evidence: bool
     data: FloatArray
     times: list[float]
-    streams: dict[int, tuple[Any, StreamPlan]]
+    streams: dict[int, tuple[Any, StreamPlan | FramePlan]]
     frames: list[tuple[int, Any]]
     peak: FloatArray
     levels: dict[int, FloatArray] = field(default_factory=dict)
@@ -56,7 +59,8 @@ class QuietSpan:
 def plan_span(monitor: Any, stop: int | None = None) -> QuietSpan | None:
     """Plan the announced samples from the monitor's next one (the first ``stop`` of
     them); None when they need the sample-by-sample path (the first frames of a record,
-    a block whose stage 1 was not prepared)."""
+    a frame not announced). A pair whose stage 1 is not prepared (its first blocks) is
+    pushed frame by frame on a copy of its memory."""
     lookahead = monitor.ahead.lookahead
     offset = monitor.count - lookahead.anchor
     raw = lookahead.array(monitor.devices)[offset:]
@@ -65,21 +69,23 @@ def plan_span(monitor: Any, stop: int | None = None) -> QuietSpan | None:
     raw, times = raw[:total], times[:total]
     if total == 0:
         return None
-    # Is the pairs' stage 1 prepared? If not, the plan is refused before anything is done.
     first_evidence = total
-    streams: dict[int, tuple[Any, StreamPlan]] = {}
+    streams: dict[int, tuple[Any, StreamPlan | FramePlan]] = {}
     tested = [pair for pair in monitor.pairs if pair not in monitor._paused]
     if monitor.processed < monitor.delay or monitor._announced_frame(monitor.processed) is None:
         return None  # the record's first frame, or the next one not announced
-    for pair in tested:  # announced now: is their stage 1 prepared?
-        stream = monitor.pairs[pair]
-        stream.prepare_announced()
-        if stream.whitener.noise == "kernels" and not stream._prepared:
-            return None
+    for pair in tested:  # announced now: their stage 1 prepared, if it can be
+        monitor.pairs[pair].prepare_announced()
+    if any(monitor.pairs[pair].whitener.noise == "kernels" and not monitor.pairs[pair]._prepared
+           for pair in tested):
+        # A stream's first blocks, frame by frame: a short span, then its stage 1 again.
+        total = min(total, UNPREPARED_SPAN)
+        raw, times = raw[:total], times[:total]
     frames = _frames(monitor, total)
     if frames is None:
         return None
     data = raw.copy()
+    planned: StreamPlan | FramePlan | None
     for k, (device, check, freeze) in enumerate(monitor._device_tests):
         column = data[:, k]
         finite = np.isfinite(column)
@@ -112,7 +118,11 @@ def plan_span(monitor: Any, stop: int | None = None) -> QuietSpan | None:
     joined = lookahead.joined(used) if used else None
     for pair in tested:
         stream = monitor.pairs[pair]
-        if joined is not None:
+        if stream.whitener.noise == "kernels" and not stream._prepared:
+            # Stage 1 not prepared (the stream's first blocks): frame by frame, on a copy.
+            planned = push_frames(stream, [lookahead.piece(first).pairs[pair]
+                                           for first in used], monitor.frame_size)
+        elif joined is not None:
             z, ok, weights = joined.pairs[pair]
             planned = plan(stream, z, ok, weights)
         else:
@@ -201,8 +211,9 @@ def apply_span(monitor: Any, span: QuietSpan, pushed: int) -> None:
         freeze.run(column[finite])
     for stream, planned in span.streams.values():
         planned.apply(stream)
-    for pair, stream in monitor.pairs.items():
-        if pair not in monitor._paused:
+    for pair, stream in monitor.pairs.items():  # those pushed frame by frame took theirs
+        frame_by_frame = isinstance(span.streams.get(id(stream), (None, None))[1], FramePlan)
+        if pair not in monitor._paused and not frame_by_frame:
             stream.consume_announced(len(span.frames))
     if monitor.sets is not None and span.joined is not None:
         monitor.set_blocks.accumulate_frames([(span.joined.values, span.joined.group_ok)],

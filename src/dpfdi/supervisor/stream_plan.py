@@ -25,7 +25,7 @@ from numpy.typing import NDArray
 from dpfdi.detect.block_noise import NoiseWeights, covariance_root
 from dpfdi.supervisor.prepared import block_means
 
-__all__ = ["StreamPlan", "clone", "plan"]
+__all__ = ["FramePlan", "StreamPlan", "clone", "plan", "push_frames"]
 
 FloatArray = NDArray[np.float64]
 
@@ -65,6 +65,38 @@ class StreamPlan:
         stream._sum, stream._valid = self.total, self.valid
         if stream.whitener.noise == "kernels":
             _apply_kernels(self, stream)
+
+
+@dataclass
+class FramePlan:
+    """A stream pushed frame by frame on a copy of its memory (its stage 1 not prepared):
+    ``ends`` and ``alarm`` as :class:`StreamPlan`'s, a frame's last sample for a block."""
+
+    ends: NDArray[np.int64]
+    levels: FloatArray
+    alarm: int | None
+    copy: Any
+
+    def apply(self, stream: Any) -> None:
+        """Make the copy's memory the stream's."""
+        vars(stream).update(vars(self.copy))
+
+
+def push_frames(stream: Any, pieces: list[Any], size: int) -> FramePlan:
+    """Push ``pieces`` (one frame of ``size`` samples each) into a copy of ``stream``, as
+    the monitor pushes them, up to the first that alarms."""
+    shared = (stream.whitener, stream._smoother, stream._covariance, stream._announced)
+    twin = copy.deepcopy(stream, {id(item): item for item in shared if item is not None})
+    levels, alarm = [], None
+    for k, (values, valid, weights) in enumerate(pieces):
+        raised = twin.push(values, valid, weights)
+        levels.append([twin.ratios[name] for name in twin.tests])
+        if raised is not None:
+            alarm = k
+            break
+    ends = (np.arange(len(levels), dtype=np.int64) + 1) * size - 1
+    table = np.array(levels, dtype=float).reshape(len(levels), len(stream.tests)).T
+    return FramePlan(ends, table, alarm, twin)
 
 
 def plan(stream: Any, values: FloatArray, valid: NDArray[np.bool_],

@@ -34,16 +34,15 @@ FloatArray = NDArray[np.float64]
 
 @dataclass
 class QuietSpan:
-    """The next ``stop`` samples planned; the sample after them raises evidence when
-    ``evidence``. ``peak``: after each sample, the largest level of the tests only a
-    sensor fault fails; ``levels``: each stream's levels after each sample."""
+    """The next ``stop`` samples planned (the sample after them may raise evidence).
+    ``peak``: after each sample, the largest level of the tests only a sensor fault fails;
+    ``levels``: each stream's levels after each sample."""
 
     stop: int
-    evidence: bool
     data: FloatArray
     times: list[float]
     streams: dict[int, tuple[Any, StreamPlan | FramePlan]]
-    frames: list[tuple[int, Any]]
+    frames: list[tuple[int, int]]
     peak: FloatArray
     levels: dict[int, FloatArray] = field(default_factory=dict)
     #: The same, one row per stream and test (samples along the rows), with each
@@ -135,9 +134,9 @@ def plan_span(monitor: Any, stop: int | None = None) -> QuietSpan | None:
             first_evidence = min(first_evidence, frames[frame][0])
     if first_evidence < total:
         return plan_span(monitor, first_evidence) if first_evidence else QuietSpan(
-            0, True, data[:0], [], {}, [], np.zeros(0))
-    span = QuietSpan(total, stop is not None and stop < len(lookahead.times) - offset,
-                     data, list(times), streams, frames, np.zeros(total), joined=joined)
+            0, data[:0], [], {}, [], np.zeros(0))
+    span = QuietSpan(total, data, list(times), streams, frames, np.zeros(total),
+                     joined=joined)
     _trace(monitor, span)
     span.latched = bool(monitor.frozen or monitor.out_of_range) or any(
         stream.alarm is not None for stream in (*monitor.pairs.values(),

@@ -131,10 +131,10 @@ def run(
             # the next the historian records or a checkpoint follows.
             room = (READ_AHEAD if checkpoint_every is None
                     else checkpoint_every - (count - 1) % checkpoint_every)
-            taken = reader.take_quiet(last_record + historian_period - 1e-9, room)
+            taken, sample = reader.take_quiet(sample, last_record + historian_period - 1e-9,
+                                              room)
         if taken:
             count += taken - 1
-            sample = reader.last or sample if reader is not None else sample
             if sample.time - last_record >= historian_period - 1e-9:
                 last_record = sample.time
                 signals.extend(_historian(supervisor))
@@ -188,8 +188,8 @@ class _ReadAhead:
     each chunk is announced to the supervisor's monitor (again to a new one), or to a
     vessel's fleet, and the group functions are evaluated over the whole chunk at once.
     A source that fails (a malformed line) fails after the samples read before it, as
-    without reading ahead. :meth:`take_quiet` gives the supervisor the samples after
-    the one just read that need only keeping, at once."""
+    without reading ahead. :meth:`take_quiet` gives the supervisor the one just read and
+    those after it that need only keeping, at once."""
 
     def __init__(self, samples: Iterator[Sample], supervisor: Supervisor | Fleet,
                  skip: int) -> None:
@@ -201,7 +201,6 @@ class _ReadAhead:
         self._failure: Exception | None = None
         self._ended = False
         self._informed: Any = None
-        self.last: Sample | None = None
 
     def __iter__(self) -> _ReadAhead:
         return self
@@ -223,7 +222,6 @@ class _ReadAhead:
             rest = self._chunk[self._next :]
             monitor.expect([s.time for s in rest], [s.reading for s in rest])
         self._next += 1
-        self.last = sample
         return sample
 
     def _fill(self) -> None:
@@ -248,33 +246,33 @@ class _ReadAhead:
                                     [s.reading for s in self._chunk])
         self._informed = None
 
-    def take_quiet(self, record_at: float, room: int) -> int:
-        """Give the supervisor the sample just read and those after it in the chunk, at
-        most ``room``, none with a problem or a time not finite, up to the first from
-        ``record_at`` on (the historian records it); how many it took (0: step the sample
-        as usual)."""
+    def take_quiet(self, sample: Sample, record_at: float, room: int) -> tuple[int, Sample]:
+        """Give the supervisor ``sample``, the one just read, and those after it in the
+        chunk, at most ``room``, none with a problem or a time not finite, up to the first
+        from ``record_at`` on (the historian records it); how many it took (0: step the
+        sample as usual) and the last one."""
         first = self._next - 1
-        if first < 0:
-            return 0
+        if first < 0 or self._chunk[first] is not sample:
+            return 0, sample
         stop = first
         chunk = self._chunk
         limit = min(len(chunk), first + room)
         while stop < limit:
-            sample = chunk[stop]
-            if sample.problems or not math.isfinite(sample.time):
+            candidate = chunk[stop]
+            if candidate.problems or not math.isfinite(candidate.time):
                 break
             stop += 1
-            if sample.time >= record_at:
+            if candidate.time >= record_at:
                 break  # the historian records it: the last one taken
         if stop == first:
-            return 0
+            return 0, sample
         picked = chunk[first:stop]
         taken = take_quiet(self._supervisor, [s.time for s in picked],
                            [s.reading for s in picked])
-        if taken:
-            self._next = first + taken
-            self.last = chunk[first + taken - 1]
-        return taken
+        if not taken:
+            return 0, sample
+        self._next = first + taken
+        return taken, chunk[first + taken - 1]
 
 
 def _carry_alarms(store: Store, supervisor: Supervisor | Fleet) -> None:

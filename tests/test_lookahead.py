@@ -4,15 +4,19 @@
 from __future__ import annotations
 
 import math
+import os
 from collections.abc import Iterator
 from pathlib import Path
 
 import numpy as np
 import pytest
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
 
 import dpfdi.application.runner as runner_module
 import dpfdi.supervisor.ahead as ahead_module
 import dpfdi.supervisor.monitor as monitor_module
+import dpfdi.supervisor.quiet as quiet_module
 import dpfdi.supervisor.streams as streams_module
 from dpfdi.application.runner import run
 from dpfdi.configuration import THRUSTER, default_config
@@ -126,13 +130,18 @@ def test_samples_planned_at_once_leave_the_memory_of_samples_tested_one_by_one(
 ) -> None:
     """The monitor plans the announced samples up to the first evidence (the twins' alarm
     near 150 s, the pair's after it); read at any sample, its memory is the memory of the
-    same samples pushed one by one."""
+    same samples pushed one by one. At the record's start the pairs' stage 1 cannot be
+    prepared yet: they are pushed frame by frame on a copy."""
     model, times, readings = replay
     config = default_config()
     planned = []
     original = ahead_module.plan_span
     monkeypatch.setattr(ahead_module, "plan_span",
                         lambda *a: (span := original(*a)) and planned.append(span.stop) or span)
+    frame_by_frame = []
+    push_frames = quiet_module.push_frames
+    monkeypatch.setattr(quiet_module, "push_frames",
+                        lambda *a: frame_by_frame.append(len(a[1])) or push_frames(*a))
 
     def memory(chunk: int | None) -> dict[str, object]:
         monitor = Monitor(model, config.system(), config.detection(),  # type: ignore[arg-type]
@@ -146,7 +155,10 @@ def test_samples_planned_at_once_leave_the_memory_of_samples_tested_one_by_one(
     alone = memory(None)
     assert not planned
     ahead = memory(600)
-    assert sum(planned) >= 0.5 * (stop - 600)  # most samples after the first chunk
+    assert sum(planned) >= 0.5 * stop  # most samples, from the fourth frame on
+    # The first few seconds only: one short span for each pair.
+    assert 0 < len(frame_by_frame) <= 2 and max(frame_by_frame) <= (
+        quiet_module.UNPREPARED_SPAN // FRAME)
     assert len(_numbers(ahead)) == len(_numbers(alone))
     np.testing.assert_allclose(_numbers(ahead), _numbers(alone), rtol=1e-9, atol=1e-9)
 
@@ -223,3 +235,64 @@ def test_whether_a_fault_was_suspected_before_samples_taken_at_once(
     assert len(answers) > 100
     assert [any(asked[k : k + n]) for k, n, _ in answers] == [a for _, _, a in answers]
     assert any(a for _, _, a in answers) and not all(a for _, _, a in answers)
+
+
+@st.composite
+def damaged(draw: st.DrawFn, base: list[tuple[float, dict[str, float]]]
+            ) -> list[tuple[float, dict[str, float]]]:
+    """The replay's samples with what a logger and a sensor do to them."""
+    samples = [(t, dict(r)) for t, r in base]
+    columns = sorted(samples[0][1])
+    for _ in range(draw(st.integers(0, 3))):
+        kind = draw(st.sampled_from(["nan", "frozen", "bias", "gap", "repeat"]))
+        row = draw(st.integers(1, len(samples) - 60))
+        column = draw(st.sampled_from(columns))
+        if kind == "nan":
+            samples[row][1][column] = math.nan
+        elif kind == "frozen":
+            for _, reading in samples[row : row + draw(st.integers(2, 60))]:
+                reading[column] = samples[row][1][column]
+        elif kind == "bias":
+            size = draw(st.sampled_from([0.5, 0.05])) * abs(samples[row][1][column]) + 1.0
+            for _, reading in samples[row:]:
+                reading[column] += size
+        elif kind == "gap":
+            del samples[row : row + draw(st.sampled_from([3, 25]))]
+        else:
+            samples.insert(row, (samples[row - 1][0], dict(samples[row][1])))
+    return samples
+
+
+@settings(max_examples=int(os.environ.get("DPFDI_PROPERTY_EXAMPLES", "6")), deadline=None,
+          suppress_health_check=[HealthCheck.too_slow])
+@given(data=st.data(), tracking=st.booleans(), chunk=st.sampled_from([3000, 600, 97]))
+def test_any_replay_read_ahead_writes_the_store_of_the_replay_sample_by_sample(
+    replay: tuple[object, list[float], list[dict[str, float]]], data: st.DataObject,
+    tracking: bool, chunk: int, tmp_path_factory: pytest.TempPathFactory,
+) -> None:
+    """Faults, frozen readings, missing readings, gaps and repeated times: whatever the
+    recording, reading ahead changes no event, alarm, historian value or checkpoint."""
+    model, times, readings = replay
+    samples = data.draw(damaged(list(zip(times, readings, strict=True))))
+    config = default_config()
+    options = TrackingOptions(adaptation_time=60.0) if tracking else None
+    folder = tmp_path_factory.mktemp("replay")
+
+    def stored(speed: float | None) -> tuple[list[object], ...]:
+        supervisor = Supervisor.from_config(config, model, tracking=options)  # type: ignore[arg-type]
+        with Store(folder / f"{speed}.db") as store:
+            run(lambda: (Sample(k, t, r) for k, (t, r) in enumerate(samples, 1)),
+                supervisor, store, speed=speed, checkpoint_every=None)
+            return ([(e.time, e.kind, e.message) for e in store.events()],
+                    [a.to_dict() for a in store.alarms()],
+                    [s[:3] + s[4:] for s in store.signals()],
+                    [s.value for s in store.signals()],
+                    _numbers(store.load_state("supervisor")["supervisor"]))
+
+    with pytest.MonkeyPatch.context() as patch:
+        patch.setattr(runner_module, "READ_AHEAD", chunk)
+        ahead = stored(None)
+    alone = stored(1e9)
+    assert ahead[0] == alone[0] and ahead[1] == alone[1] and ahead[2] == alone[2]
+    np.testing.assert_allclose(ahead[3], alone[3], rtol=1e-9, atol=1e-9)
+    np.testing.assert_allclose(ahead[4], alone[4], rtol=1e-9, atol=1e-9)

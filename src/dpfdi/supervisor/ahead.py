@@ -5,9 +5,9 @@ Lookahead`); :class:`Ahead` plans them (:func:`~dpfdi.supervisor.quiet.plan_span
 the first push, counts the samples of the span as they are pushed or taken at once
 (:meth:`take`), answers what the supervisor reads meanwhile from the plan's levels, and
 makes the plan the monitor's memory when anything else is read (:meth:`settle`). A plan
-refused (the record's first frames, a stage 1 not yet prepared) is tried again a frame
-later, then less and less often; a span read before its end leaves the samples after it
-to the sample-by-sample path for a while.
+refused (the record's first frames, a frame not announced) is tried again a frame later,
+then less and less often; a span read before its end leaves the samples after it to the
+sample-by-sample path for a while.
 """
 
 from __future__ import annotations
@@ -74,8 +74,8 @@ class Ahead:
             return False
         if self.span is None and monitor.count > self._after:
             self.span = plan_span(monitor)
-            if self.span is None:  # one by one for now: again a frame later (a stream's
-                # stage 1 has its history within a few hundred samples), then less often
+            if self.span is None:  # one by one for now: again a frame later, then less
+                # and less often
                 self._refusals += 1
                 frames = 1 if self._refusals <= EAGER_PLANS else (
                     REPLAN_FRAMES * 2 ** min(self._refusals - EAGER_PLANS, 12))

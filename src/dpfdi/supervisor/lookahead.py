@@ -25,19 +25,16 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from dpfdi.detect.block_noise import NoiseWeights
 from dpfdi.detect.range import RangeCheck
 from dpfdi.identify.model import IdentifiedModel
 from dpfdi.redundancy.groups import evaluate_groups
 from dpfdi.redundancy.system import System
 from dpfdi.rules.residuals import normalised_pair
+from dpfdi.supervisor.prepared import Piece
 
 __all__ = ["FrameInputs", "FramePieces", "Lookahead", "frame_inputs"]
 
 FloatArray = NDArray[np.float64]
-
-#: One push of a residual: its values, their validity and their noise weights.
-Piece = tuple[FloatArray, NDArray[np.bool_], NoiseWeights | None]
 
 
 @dataclass(frozen=True)
@@ -51,7 +48,7 @@ class FrameInputs:
     group_ok: list[NDArray[np.bool_]]
     #: Per pair: the normalised residual, whether both groups are valid, and its noise
     #: weights (None without them).
-    pairs: dict[tuple[int, int], tuple[FloatArray, NDArray[np.bool_], NoiseWeights | None]]
+    pairs: dict[tuple[int, int], Piece]
 
     def piece(self, start: int, stop: int) -> FrameInputs:
         """Centres ``start`` to ``stop - 1`` of these."""

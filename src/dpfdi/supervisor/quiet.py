@@ -36,7 +36,8 @@ FloatArray = NDArray[np.float64]
 class QuietSpan:
     """The next ``stop`` samples planned (the sample after them may raise evidence).
     ``peak``: after each sample, the largest level of the tests only a sensor fault fails;
-    ``levels``: each stream's levels after each sample."""
+    ``table``: every planned stream's levels after each sample, a row per stream and test,
+    ``rows`` giving each stream's first row (one look-up gives every level at a sample)."""
 
     stop: int
     data: FloatArray
@@ -44,9 +45,6 @@ class QuietSpan:
     streams: dict[int, tuple[Any, StreamPlan | FramePlan]]
     frames: list[tuple[int, int]]
     peak: FloatArray
-    levels: dict[int, FloatArray] = field(default_factory=dict)
-    #: The same, one row per stream and test (samples along the rows), with each
-    #: stream's first row: one look-up gives every level at a sample.
     table: FloatArray = field(default_factory=lambda: np.zeros((0, 0)))
     rows: dict[int, int] = field(default_factory=dict)
     #: Whether a test had alarmed before the span (none alarms within it).
@@ -166,24 +164,25 @@ def _trace(monitor: Any, span: QuietSpan) -> None:
     completions = np.array([at for at, _ in span.frames], dtype=np.int64)
     size = monitor.frame_size
     twins = {id(s) for s in monitor.twins.values()}
+    levels_of: dict[int, FloatArray] = {}
     for key, (stream, planned) in span.streams.items():
         ends = planned.ends
         if key not in twins:  # a pair's blocks end with the frame that completes them
             ends = completions[ends // size] if len(ends) else ends
         current = np.array([[stream.ratios[name]] for name in stream.tests])
         if not len(ends):
-            span.levels[key] = np.repeat(current, total, axis=1)
+            levels_of[key] = np.repeat(current, total, axis=1)
             continue
         last = np.searchsorted(ends, samples, side="right") - 1
         held = planned.levels[:, np.maximum(last, 0)]
-        span.levels[key] = np.where(last >= 0, held, current)
-    if span.levels:
-        span.table = np.vstack(list(span.levels.values()))
-        starts = np.cumsum([0, *(len(levels) for levels in span.levels.values())])
-        span.rows = dict(zip(span.levels, starts.tolist(), strict=False))
+        levels_of[key] = np.where(last >= 0, held, current)
+    if levels_of:
+        span.table = np.vstack(list(levels_of.values()))
+        starts = np.cumsum([0, *(len(levels) for levels in levels_of.values())])
+        span.rows = dict(zip(levels_of, starts.tolist(), strict=False))
     peak = np.zeros(total)
     for stream in monitor._sensor_only:
-        levels = span.levels.get(id(stream))
+        levels = levels_of.get(id(stream))
         if levels is None:  # not tested now: its levels stay
             levels = np.full((1, total), max(stream.ratios.values()))
         peak = np.maximum(peak, levels.max(axis=0))

@@ -45,8 +45,8 @@ from numpy.typing import NDArray
 from dpfdi.filters import GaussianSmoother
 
 __all__ = [
-    "NoiseWeights", "covariance_root", "covariance_rows", "gradient_means", "lags_for",
-    "parameter_filter", "predict", "window_blocks",
+    "NoiseWeights", "covariance_root", "covariance_rows", "finite", "gradient_means",
+    "lags_for", "parameter_filter", "predict", "residue_kernels", "window_blocks",
 ]
 
 FloatArray = NDArray[np.float64]
@@ -97,11 +97,11 @@ def window_blocks(smoother: GaussianSmoother, block: int, lags: int) -> int:
 
 
 def covariance_rows(
-    weights: NoiseWeights, block: int, lags: int | None = None, *, last: bool = False
+    weights: NoiseWeights, block: int, lags: int | None = None
 ) -> FloatArray:
     """``rows[m, L] = Cov(x_m, x_(m-L))`` for every whole block ``m``, ``L = 0..lags``
-    (by default the lags over which the noise reaches); ``last``: the last block's row
-    alone (shape (1, lags + 1)), as a stream needs it.
+    (by default the lags over which the noise reaches); a stream's row of the block that
+    just ended is :func:`~dpfdi.detect.last_block.last_row`.
 
     Samples before the first are taken as absent; beyond block ``m``'s end, row ``m``
     holds the sensitivities of its last sample.
@@ -112,8 +112,6 @@ def covariance_rows(
     >>> rows = covariance_rows(w, 10)
     >>> round(float(rows[20, 0] / s.smoothing_gain), 3), round(float(rows[20, 1] / rows[20, 0]), 3)
     (0.708, 0.249)
-    >>> bool(np.allclose(covariance_rows(w, 10, last=True), rows[-1:]))
-    True
     """
     smoother = weights.smoother
     margin = smoother.margin
@@ -123,12 +121,7 @@ def covariance_rows(
     if count == 0:
         return np.zeros((0, lags + 1))
     inside = count * block
-    if last:
-        # The last row needs the samples from 2·margin before the last block on.
-        if inside - block - 2 * margin >= 0:
-            return _last_row(weights, inside, block, lags)[None, :]
-        return covariance_rows(weights, block, lags)[-1:]
-    normaliser = _finite(weights.normaliser[:inside]) / block
+    normaliser = finite(weights.normaliser[:inside]) / block
     u = np.arange(-margin, inside + margin)
     u_block = u // block
     p, q = _spread(normaliser, u, block, smoother)
@@ -164,68 +157,10 @@ def covariance_rows(
     return rows
 
 
-def _last_row(weights: NoiseWeights, inside: int, block: int, lags: int) -> FloatArray:
-    """Row of the block ending at sample ``inside`` of :func:`covariance_rows`, on the
-    samples near it alone."""
-    smoother = weights.smoother
-    margin = smoother.margin
-    first = inside - block - margin  # the first u, 2·margin or more samples in
-    plan = _last_row_plan(smoother, block, lags)
-    near = _finite(weights.normaliser[inside - block - 2 * margin : inside]) / block
-    # Every P and Q the row needs, as one product with the samples near the last block.
-    spread = plan @ near
-    size = block + 2 * margin
-    pm, qm = spread[:size], spread[size : 2 * size]
-    po = spread[2 * size : 2 * size + size * (lags + 1)].reshape(size, lags + 1)
-    qo = spread[2 * size + size * (lags + 1) :].reshape(size, lags + 1)
-
-    # The sensitivities from ``first`` on, those beyond the end held at its last sample.
-    series = _finite(np.array([weights.smooth[first:inside], weights.cross[first:inside],
-                               weights.derivative[first:inside]], dtype=float))
-    a, c, d = np.concatenate([series, np.repeat(series[:, -1:], margin, axis=1)], axis=1)
-    return np.asarray((a * pm + c * qm) @ po + (c * pm + d * qm) @ qo)
-
-
-def _finite(values: FloatArray) -> FloatArray:
+def finite(values: FloatArray) -> FloatArray:
     """``values`` with NaN and infinities as zeros (no copy when all are finite)."""
     values = np.asarray(values, dtype=float)
     return values if np.isfinite(values).all() else np.nan_to_num(values)
-
-
-@lru_cache(maxsize=64)
-def _last_row_plan(smoother: GaussianSmoother, block: int, lags: int) -> FloatArray:
-    """What :func:`_last_row` reuses at every block: the matrix that turns the normaliser
-    of the ``block + 2·margin`` samples up to the last block's end into, at each ``u`` near
-    the last block (from ``margin`` before its start to ``margin`` after its end), ``P``
-    and ``Q`` of the last block, then of the blocks 0 to ``lags`` before it (zero where
-    that block shares no noise with ``u``)."""
-    margin = smoother.margin
-    reach = math.ceil(margin / block)
-    size = block + 2 * margin  # u from margin before the last block to margin after it
-    relative = np.arange(-margin, block + margin)  # u minus the last block's start
-    smooth, derivative = _residue_kernels(smoother, block)
-    residues = relative % block
-    mine = reach - relative // block
-    other = mine[:, None] - np.arange(lags + 1)[None, :]
-    usable = (other >= 0) & (mine[:, None] <= 2 * reach)
-    other = np.clip(other, 0, None)
-    # u's window of normaliser samples starts at index u' (its position) of the samples
-    # near the block and is 2·margin + 1 long; the part past the last sample is zero.
-    width = 2 * margin + 1
-    columns = np.arange(width)
-    matrices = []
-    for kernels in (smooth, derivative):
-        per_u = kernels[residues]  # (u, window, block columns)
-        full = np.zeros((size, size + width, per_u.shape[2]))
-        full[np.arange(size)[:, None], np.arange(size)[:, None] + columns[None, :]] = per_u
-        full = full[:, :size]  # (u, sample, block column)
-        at = np.arange(size)
-        matrices.append((full[at, :, mine], np.where(
-            usable[:, :, None], full[at[:, None], :, other], 0.0)))
-    (pm, po), (qm, qo) = matrices
-    plan = np.concatenate([pm, qm, po.reshape(-1, size), qo.reshape(-1, size)])
-    plan.setflags(write=False)
-    return plan
 
 
 def gradient_means(weights: NoiseWeights, block: int) -> FloatArray | None:
@@ -234,8 +169,8 @@ def gradient_means(weights: NoiseWeights, block: int) -> FloatArray | None:
         return None
     count = len(weights) // block
     inside = count * block
-    normaliser = _finite(weights.normaliser[:inside]) / block
-    gradient = _finite(weights.gradient[:inside])
+    normaliser = finite(weights.normaliser[:inside]) / block
+    gradient = finite(weights.gradient[:inside])
     return np.asarray((normaliser[:, None] * gradient).reshape(count, block, -1).sum(axis=1))
 
 
@@ -253,8 +188,6 @@ def parameter_filter(
     """
     size = root.shape[1]
     h = np.asarray(regressors, dtype=float) @ root
-    if len(h) == 1:
-        return _filter_step(float(np.asarray(values)[0]), h[0], information, vector)
     usable = np.isfinite(values) & np.all(np.isfinite(h), axis=1)
     h = np.where(usable[:, None], h, 0.0)
     y = np.where(usable, values, 0.0)
@@ -267,20 +200,6 @@ def parameter_filter(
     spread = np.einsum("mi,mi->m", h, np.linalg.solve(before, h[..., None])[..., 0])
     out = np.where(usable, (y - np.sum(h * estimate, axis=1)) / np.sqrt(1.0 + spread), np.nan)
     return out, before[-1] + steps[-1], learnt[-1] + h[-1] * y[-1]
-
-
-def _filter_step(
-    value: float, h: FloatArray, information: FloatArray | None, vector: FloatArray | None
-) -> tuple[FloatArray, FloatArray, FloatArray]:
-    """:func:`parameter_filter` of one block."""
-    size = len(h)
-    before = np.eye(size) if information is None else np.asarray(information, dtype=float)
-    known = np.zeros(size) if vector is None else np.asarray(vector, dtype=float)
-    if not (math.isfinite(value) and np.isfinite(h).all()):
-        return np.full(1, np.nan), before, known
-    solved = np.linalg.solve(before, np.column_stack([known, h]))
-    innovation = (value - h @ solved[:, 0]) / math.sqrt(1.0 + h @ solved[:, 1])
-    return np.array([innovation]), before + np.outer(h, h), known + h * value
 
 
 def covariance_root(covariance: FloatArray) -> FloatArray:
@@ -306,7 +225,7 @@ def _spread(
     extended[2 * margin : 2 * margin + inside] = normaliser
     windows = np.lib.stride_tricks.sliding_window_view(extended, 2 * margin + 1)
     rows = windows[u + margin]  # rows[., i] = w(u - margin + i), i.e. j = margin - i
-    smooth, derivative = _residue_kernels(smoother, block)
+    smooth, derivative = residue_kernels(smoother, block)
     if len(u) <= 4 * block + 4 * margin:  # a stream's few samples: one product
         residues = u % block
         return (np.einsum("ui,uic->uc", rows, smooth[residues]),
@@ -325,7 +244,7 @@ def _spread(
 
 
 @lru_cache(maxsize=64)
-def _residue_kernels(smoother: GaussianSmoother, block: int) -> tuple[FloatArray, FloatArray]:
+def residue_kernels(smoother: GaussianSmoother, block: int) -> tuple[FloatArray, FloatArray]:
     """For each residue, the (window × columns) matrices of ``g`` and ``g'``."""
     margin = smoother.margin
     reach = math.ceil(margin / block)
@@ -343,18 +262,15 @@ def _residue_kernels(smoother: GaussianSmoother, block: int) -> tuple[FloatArray
 
 def predict(
     rows: FloatArray, means: FloatArray, order: int, extra: FloatArray | None = None,
-    *, last: bool = False,
 ) -> tuple[FloatArray, FloatArray | None]:
     """Stage-1 innovations: each block mean minus its best linear prediction from the
     ``order`` previous ones under the covariance ``rows``, over the prediction error's
     standard deviation; and ``extra`` (blocks, k) through the same filter. NaN where a
-    mean in the history is missing or the covariance is degenerate. ``last``: the last
-    block alone (a stream's step)."""
+    mean in the history is missing or the covariance is degenerate (a stream's last block
+    alone: :func:`~dpfdi.detect.last_block.predict_last`)."""
     count = len(means)
     lags = rows.shape[1] - 1
-    if last and count == order + 1 and lags >= order:
-        return _predict_last(rows, means, order, extra)
-    blocks = np.arange(count - 1 if last else 0, count)
+    blocks = np.arange(count)
     # Entry (i, j), i <= j, of block m's matrix is row m - i at lag j - i.
     first, second = np.triu_indices(order + 1)
     near = second - first <= lags
@@ -386,44 +302,3 @@ def predict(
         residual = recent[usable, 0] - np.einsum("mk,mkc->mc", phi, recent[usable, 1:])
         out[np.flatnonzero(usable)[good]] = residual[good] / np.sqrt(variance[good])[:, None]
     return out[:, 0], None if extra is None else out[:, 1:]
-
-
-@lru_cache(maxsize=16)
-def _symmetric_plan(order: int) -> tuple[NDArray[np.int64], NDArray[np.int64]]:
-    """Entry (i, j) of the last block's matrix is row ``order - min(i, j)`` at lag ``|i - j|``."""
-    i, j = np.indices((order + 1, order + 1))
-    return order - np.minimum(i, j), np.abs(i - j)
-
-
-def _predict_last(
-    rows: FloatArray, means: FloatArray, order: int, extra: FloatArray | None
-) -> tuple[FloatArray, FloatArray | None]:
-    """:func:`predict` of the last block when exactly ``order + 1`` blocks are given."""
-    source, lag = _symmetric_plan(order)
-    sigma = np.asarray(rows, dtype=float)[source, lag]
-    newest = np.asarray(means, dtype=float)[::-1]
-    if extra is None:
-        series = newest[:, None]
-    else:
-        series = np.empty((order + 1, 1 + np.shape(extra)[1]))
-        series[:, 0] = newest
-        series[:, 1:] = np.asarray(extra, dtype=float)[::-1]
-    width = series.shape[1]
-    nothing = np.full(1, np.nan), None if extra is None else np.full((1, width - 1), np.nan)
-    if not (np.isfinite(newest).all() and np.isfinite(sigma).all() and sigma[0, 0] > 0.0):
-        return nothing
-    past, cross = sigma[1:, 1:], sigma[1:, 0]
-    ridged = past + 1e-12 * np.trace(past) * _identity(order)
-    phi = np.linalg.solve(ridged, cross)
-    variance = sigma[0, 0] - phi @ cross
-    if not variance > 1e-12 * sigma[0, 0]:
-        return nothing
-    out = (series[0] - phi @ series[1:]) / math.sqrt(variance)
-    return out[:1], None if extra is None else out[None, 1:]
-
-
-@lru_cache(maxsize=16)
-def _identity(size: int) -> FloatArray:
-    identity = np.eye(size)
-    identity.setflags(write=False)
-    return identity

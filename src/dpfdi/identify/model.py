@@ -7,6 +7,7 @@ from __future__ import annotations
 
 import json
 from dataclasses import dataclass, field
+from functools import lru_cache
 from pathlib import Path
 from typing import Any
 
@@ -77,6 +78,11 @@ def _noise_kind(value: Any) -> str | None:
     raise ValueError(f"noise must be one of {', '.join(NOISE_KINDS)} or null, got {value!r}")
 
 
+@lru_cache(maxsize=16)
+def _smoother(width: float, sample_rate: float) -> GaussianSmoother:
+    return GaussianSmoother(width=width, sample_rate=sample_rate)
+
+
 @dataclass(frozen=True)
 class IdentifiedModel:
     """Identified model functions of one thruster.
@@ -117,8 +123,9 @@ class IdentifiedModel:
 
     @property
     def smoother(self) -> GaussianSmoother:
-        """The filter used to build the regressors."""
-        return GaussianSmoother(width=self.smoother_width, sample_rate=self.sample_rate)
+        """The filter used to build the regressors (one object per width and rate, its
+        kernels computed once)."""
+        return _smoother(self.smoother_width, self.sample_rate)
 
     @property
     def parameters(self) -> dict[str, float]:

@@ -16,16 +16,9 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from dpfdi.detect.block_noise import (
-    NoiseWeights,
-    covariance_root,
-    covariance_rows,
-    gradient_means,
-    parameter_filter,
-    predict,
-    window_blocks,
-)
+from dpfdi.detect.block_noise import NoiseWeights, covariance_root, covariance_rows, window_blocks
 from dpfdi.detect.decorrelate import NOISE_ORDER, Whitener
+from dpfdi.detect.last_block import filter_step, last_gradient_mean, last_row, predict_last
 from dpfdi.filters import GaussianSmoother
 from dpfdi.rules.sequential import residual_tests
 from dpfdi.supervisor.packed import pack, unpack
@@ -239,33 +232,35 @@ class ResidualStream:
             self._means.append(mean)
             self._gradients.append(None)
             return math.nan
-        normaliser, smooth, cross, derivative = self._weights
-        gradient = None
-        if self._covariance is not None:
-            gradient = (np.zeros((len(normaliser), len(self._covariance)))
-                        if self._gradient is None else self._gradient)
-        weights = NoiseWeights(normaliser, smooth, cross, derivative, self._smoother,
-                               gradient, self._covariance)
         block = self.whitener.block
-        self._rows.append(covariance_rows(weights, block, NOISE_ORDER, last=True)[-1])
+        inside = self._weights.shape[1] // block * block
+        recent = self._weights[:, :inside]
+        if inside >= block + 2 * self._smoother.margin:
+            row = last_row(recent, self._smoother, block, NOISE_ORDER)
+        else:  # the record's first blocks: the rows of all of them
+            row = covariance_rows(NoiseWeights(*recent, self._smoother), block, NOISE_ORDER)[-1]
+        self._rows.append(row)
         self._means.append(mean)
-        means = gradient_means(weights.piece(len(weights) - block, len(weights)), block)
-        self._gradients.append(None if means is None else means[0])
+        if self._covariance is None:
+            self._gradients.append(None)
+        elif self._gradient is None:
+            self._gradients.append(np.zeros(len(self._covariance)))
+        else:
+            self._gradients.append(last_gradient_mean(self._weights[0], self._gradient, block))
         if len(self._rows) <= NOISE_ORDER:
             return math.nan
         extra = None
         if self._covariance is not None and all(g is not None for g in self._gradients):
             extra = np.array(self._gradients, dtype=float)
-        stage, regressor = predict(np.array(self._rows), np.array(self._means), NOISE_ORDER,
-                                   extra, last=True)
+        stage, regressor = predict_last(np.array(self._rows), np.array(self._means),
+                                        NOISE_ORDER, extra)
         if regressor is None or self._covariance is None:
-            return float(stage[0])
+            return stage
         if self._root is None:
             self._root = covariance_root(self._covariance)
-        out, self._information, self._vector = parameter_filter(
-            stage, regressor, self._root, self._information, self._vector
-        )
-        return float(out[0])
+        out, self._information, self._vector = filter_step(
+            stage, regressor @ self._root, self._information, self._vector)
+        return out
 
     def _block(self, mean: float) -> ResidualAlarm | None:
         scale = self._white_scale

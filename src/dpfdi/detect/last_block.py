@@ -142,7 +142,7 @@ def filter_step(
     sides[:, 0] = known
     sides[:, 1] = h
     solved = np.linalg.solve(before, sides)
-    innovation = (value - h @ solved[:, 0]) / math.sqrt(1.0 + h @ solved[:, 1])
+    innovation = float((value - h @ solved[:, 0]) / math.sqrt(1.0 + h @ solved[:, 1]))
     return innovation, before + h[:, None] * h[None, :], known + h * value
 
 

@@ -238,7 +238,9 @@ class ResidualStream:
         if inside >= block + 2 * self._smoother.margin:
             row = last_row(recent, self._smoother, block, NOISE_ORDER)
         else:  # the record's first blocks: the rows of all of them
-            row = covariance_rows(NoiseWeights(*recent, self._smoother), block, NOISE_ORDER)[-1]
+            normaliser, smooth, cross, derivative = recent
+            row = covariance_rows(NoiseWeights(normaliser, smooth, cross, derivative,
+                                               self._smoother), block, NOISE_ORDER)[-1]
         self._rows.append(row)
         self._means.append(mean)
         if self._covariance is None:

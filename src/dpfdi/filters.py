@@ -9,6 +9,7 @@ would multiply its noise by ``1/dt``; the kernel derivative keeps it small.
 
 from __future__ import annotations
 
+from collections.abc import Iterable
 from dataclasses import dataclass
 from functools import cached_property, lru_cache
 
@@ -93,32 +94,91 @@ class GaussianSmoother:
         ``a`` (``smooth_weight``) and ``b`` (``derivative_weight``) are per-sample
         sensitivities; the result at t is ``sum_k (g_k·a_(t+k) + g'_k·b_(t+k))²``.
         """
-        a = np.asarray(smooth_weight, dtype=float)
-        g = self.smoothing_kernel
-        total = self._convolve(a**2, g**2)
-        if derivative_weight is not None:
-            b = np.asarray(derivative_weight, dtype=float)
-            w = self.derivative_kernel
-            total += 2.0 * self._convolve(a * b, g * w) + self._convolve(b**2, w**2)
+        return self.noise_variance([(smooth_weight, derivative_weight)])
+
+    def noise_variance(
+        self, sources: Iterable[tuple[FloatArray, FloatArray | None]]
+    ) -> FloatArray:
+        """Variance of ``Σ_s g*(a_s·e_s) + g'*(b_s·e_s)`` for independent unit white noises
+        ``e_s``: :meth:`propagate` of every source (``(a_s, b_s)``, ``b_s`` None for none
+        through ``g'``), summed before it is filtered."""
+        smooth = cross = derivative = None
+        for a, b in sources:
+            a = np.asarray(a, dtype=float)
+            smooth = a * a if smooth is None else smooth + a * a
+            if b is not None:
+                b = np.asarray(b, dtype=float)
+                cross = a * b if cross is None else cross + a * b
+                derivative = b * b if derivative is None else derivative + b * b
+        if smooth is None:
+            raise ValueError("noise_variance needs at least one source")
+        total = self._filter(smooth, "g²")
+        if cross is not None and derivative is not None:
+            total += 2.0 * self._filter(cross, "g·g'") + self._filter(derivative, "g'²")
         return np.maximum(total, 0.0)
 
     def smooth(self, signal: FloatArray) -> FloatArray:
-        """Smoothed signal, same length; the ``margin`` end samples are edge-affected."""
-        return self._convolve(signal, self.smoothing_kernel)
+        """Smoothed signal, same length; the ``margin`` end samples are edge-affected.
+
+        A 2-D ``signal`` holds one signal per row, each filtered alone."""
+        return self._filter(signal, "g")
 
     def derivative(self, signal: FloatArray) -> FloatArray:
-        """Time derivative [unit/s], same length; the ``margin`` end samples are edge-affected."""
-        return self._convolve(signal, self.derivative_kernel)
+        """Time derivative [unit/s], same length; the ``margin`` end samples are edge-affected.
 
-    def _convolve(self, signal: FloatArray, kernel: FloatArray) -> FloatArray:
+        A 2-D ``signal`` holds one signal per row, each filtered alone."""
+        return self._filter(signal, "g'")
+
+    @cached_property
+    def _kernels(self) -> dict[str, FloatArray]:
+        """The kernels by name: ``g``, ``g'`` and those of the noise variance."""
+        g, w = self.smoothing_kernel, self.derivative_kernel
+        return {"g": g, "g'": w, "g²": g**2, "g·g'": g * w, "g'²": w**2}
+
+    @cached_property
+    def _matrices(self) -> dict[tuple[str, int], FloatArray]:
+        """The filters of short signals as matrices, by kernel and length (made as needed)."""
+        return {}
+
+    def _filter(self, signal: FloatArray, kernel_name: str) -> FloatArray:
+        """``signal`` (its last axis: time) through the kernel, its ends padded by copies."""
         values = np.asarray(signal, dtype=float)
-        if values.size < kernel.size:
-            raise ValueError(
-                f"need at least {kernel.size} samples to filter, got {values.size}"
-            )
+        kernel = self._kernels[kernel_name]
+        size = values.shape[-1] if values.ndim else 0
+        if size < kernel.size:
+            raise ValueError(f"need at least {kernel.size} samples to filter, got {size}")
+        if size <= _MATRIX_SAMPLES and np.isfinite(values).all():
+            # A frame's window: one product filters every signal of it.
+            matrix = self._matrices.get((kernel_name, size))
+            if matrix is None:
+                matrix = self._matrices[(kernel_name, size)] = _filter_matrix(
+                    kernel, size, self.margin)
+            return np.asarray(values @ matrix)
         # Edge padding by a cached index: np.pad costs more than the convolution of a frame.
-        padded = values[_edge_index(values.size, self.margin)]
-        return np.convolve(padded, kernel[::-1], mode="valid")
+        padded = values[..., _edge_index(size, self.margin)]
+        if padded.ndim == 1:
+            return np.convolve(padded, kernel[::-1], mode="valid")
+        rows = padded.reshape(-1, padded.shape[-1])
+        return np.array([np.convolve(row, kernel[::-1], mode="valid") for row in rows]
+                        ).reshape(values.shape)
+
+
+#: Longest signal filtered by a matrix product rather than a convolution: a product
+#: filters many short signals in one call, a convolution costs a call per signal.
+#: Non-finite values are convolved, so that they reach only the kernel's neighbours.
+_MATRIX_SAMPLES = 96
+
+
+def _filter_matrix(kernel: FloatArray, size: int, margin: int) -> FloatArray:
+    """``M`` with ``x @ M`` the correlation of ``x`` (``size`` samples, its ends padded by
+    ``margin`` copies) with ``kernel``."""
+    taps = np.arange(len(kernel))
+    at = np.arange(size)
+    source = np.clip(at[:, None] + taps[None, :] - margin, 0, size - 1)
+    matrix = np.zeros((size, size))
+    np.add.at(matrix, (source.ravel(), np.repeat(at, len(kernel))), np.tile(kernel, size))
+    matrix.setflags(write=False)
+    return matrix
 
 
 @lru_cache(maxsize=32)

@@ -32,6 +32,7 @@ __all__ = [
     "ThrusterReactive",
     "active_power",
     "active_power_variance",
+    "active_sensitivities",
     "active_terms",
     "reactive_power",
     "reactive_power_variance",
@@ -57,7 +58,8 @@ def active_terms(
     """Filtered electrical power ``g*(V_a·I_a)`` and filtered ``g*(I_a²)``."""
     current = np.asarray(current, dtype=float)
     voltage = np.asarray(voltage, dtype=float)
-    return smoother.smooth(voltage * current), smoother.smooth(current**2)
+    power, copper = smoother.smooth(np.stack([voltage * current, current**2]))
+    return power, copper
 
 
 def active_power(
@@ -77,15 +79,11 @@ def active_power(
 def reactive_regressors(speed: FloatArray, smoother: GaussianSmoother) -> FloatArray:
     """Regressor matrix of MVr, one row per sample, four columns."""
     n = np.asarray(speed, dtype=float)
-    cubic = n**2 * np.abs(n)
-    return np.column_stack(
-        [
-            smoother.derivative(n**2 / 2.0),
-            smoother.smooth(n**2),
-            smoother.smooth(np.where(n >= 0, cubic, 0.0)),
-            smoother.smooth(np.where(n < 0, cubic, 0.0)),
-        ]
-    )
+    square = n**2
+    cubic = square * np.abs(n)
+    ahead, astern = np.where(n >= 0, cubic, 0.0), np.where(n < 0, cubic, 0.0)
+    return np.stack([smoother.derivative(square / 2.0), *smoother.smooth(
+        np.stack([square, ahead, astern]))], axis=-1)
 
 
 def reactive_power(speed: FloatArray, theta: FloatArray, smoother: GaussianSmoother) -> FloatArray:
@@ -108,11 +106,20 @@ def active_power_variance(
 
     Linearised: ``d(MVa) = g*((V_a - 2·R_a·I_a)·dI_a) + g*(I_a·dV_a)``.
     """
+    sources = active_sensitivities(current, voltage, theta, current_noise, voltage_noise)
+    return smoother.noise_variance(sources.values())
+
+
+def active_sensitivities(
+    current: FloatArray, voltage: FloatArray, theta: FloatArray, current_noise: float,
+    voltage_noise: float,
+) -> dict[str, tuple[FloatArray, FloatArray | None]]:
+    """The sensitivities of MVa to the current's and the voltage's noise through ``g``
+    (the terms of :func:`active_power_variance`; none through ``g'``)."""
     i = np.asarray(current, dtype=float)
     v = np.asarray(voltage, dtype=float)
-    current_part = smoother.propagate((v - 2.0 * theta[0] * i) * current_noise)
-    voltage_part = smoother.propagate(i * voltage_noise)
-    return current_part + voltage_part
+    return {"current": ((v - 2.0 * theta[0] * i) * current_noise, None),
+            "voltage": (i * voltage_noise, None)}
 
 
 def reactive_power_variance(
@@ -123,8 +130,8 @@ def reactive_power_variance(
     Linearised: ``d(MVr) = g*(s·dn) + g'*(th1·n·dn)`` with ``s`` the slope of the
     static terms, plus the second-order term that dominates near ``n = 0``.
     """
-    sources = reactive_sensitivities(speed, theta, speed_noise, smoother).values()
-    return np.asarray(sum(smoother.propagate(a, b) for a, b in sources))
+    sources = reactive_sensitivities(speed, theta, speed_noise, smoother)
+    return smoother.noise_variance(sources.values())
 
 
 def reactive_sensitivities(
@@ -136,7 +143,7 @@ def reactive_sensitivities(
     n = smoother.smooth(np.asarray(speed, dtype=float))
     load = np.where(n >= 0, theta[3], theta[4])
     static = 2.0 * theta[2] * n + 3.0 * load * n * np.abs(n)
-    square = np.full_like(n, speed_noise**2)
+    square = np.zeros_like(n) + speed_noise**2
     return {
         "speed": (static * speed_noise, theta[1] * n * speed_noise),
         "speed²": (np.sqrt(2.0) * theta[2] * square, theta[1] / np.sqrt(2.0) * square),
@@ -148,12 +155,13 @@ class ThrusterActive(ModelFunction):
 
     roles = ("current", "voltage")
     parameters = ("armature_resistance",)
+    stacks = True
 
     def terms(
         self, inputs: Mapping[str, FloatArray], smoother: GaussianSmoother
     ) -> tuple[FloatArray, FloatArray]:
         power, copper = active_terms(inputs["current"], inputs["voltage"], smoother)
-        return power, -copper[:, None]
+        return power, -copper[..., None]
 
     def variance(
         self,
@@ -162,10 +170,7 @@ class ThrusterActive(ModelFunction):
         noise: Mapping[str, float],
         smoother: GaussianSmoother,
     ) -> FloatArray:
-        full = np.concatenate([theta, np.zeros(4)])
-        return active_power_variance(
-            inputs["current"], inputs["voltage"], full, noise["current"], noise["voltage"], smoother
-        )
+        return self.noise_response(inputs, theta, noise, smoother)[0]
 
     def sensitivities(
         self,
@@ -174,13 +179,20 @@ class ThrusterActive(ModelFunction):
         noise: Mapping[str, float],
         smoother: GaussianSmoother,
     ) -> dict[str, tuple[FloatArray, FloatArray]]:
-        i = np.asarray(inputs["current"], dtype=float)
-        v = np.asarray(inputs["voltage"], dtype=float)
-        zero = np.zeros_like(i)
-        return {
-            "current": ((v - 2.0 * theta[0] * i) * noise["current"], zero),
-            "voltage": (i * noise["voltage"], zero),
-        }
+        return self.noise_response(inputs, theta, noise, smoother)[1]
+
+    def noise_response(
+        self,
+        inputs: Mapping[str, FloatArray],
+        theta: FloatArray,
+        noise: Mapping[str, float],
+        smoother: GaussianSmoother,
+    ) -> tuple[FloatArray, dict[str, tuple[FloatArray, FloatArray]]]:
+        sources = active_sensitivities(inputs["current"], inputs["voltage"], theta,
+                                       noise["current"], noise["voltage"])
+        zero = np.zeros_like(sources["current"][0])
+        return (smoother.noise_variance(sources.values()),
+                {source: (a, zero) for source, (a, _) in sources.items()})
 
 
 class ThrusterReactive(ModelFunction):
@@ -188,12 +200,13 @@ class ThrusterReactive(ModelFunction):
 
     roles = ("speed",)
     parameters = ("inertia_term", "friction_term", "load_ahead", "load_astern")
+    stacks = True
 
     def terms(
         self, inputs: Mapping[str, FloatArray], smoother: GaussianSmoother
     ) -> tuple[FloatArray, FloatArray]:
         regressors = reactive_regressors(inputs["speed"], smoother)
-        return np.zeros(len(regressors)), regressors
+        return np.zeros(regressors.shape[:-1]), regressors
 
     def variance(
         self,
@@ -202,8 +215,7 @@ class ThrusterReactive(ModelFunction):
         noise: Mapping[str, float],
         smoother: GaussianSmoother,
     ) -> FloatArray:
-        full = np.concatenate([[0.0], theta])
-        return reactive_power_variance(inputs["speed"], full, noise["speed"], smoother)
+        return self.noise_response(inputs, theta, noise, smoother)[0]
 
     def sensitivities(
         self,
@@ -212,5 +224,15 @@ class ThrusterReactive(ModelFunction):
         noise: Mapping[str, float],
         smoother: GaussianSmoother,
     ) -> dict[str, tuple[FloatArray, FloatArray]]:
+        return self.noise_response(inputs, theta, noise, smoother)[1]
+
+    def noise_response(
+        self,
+        inputs: Mapping[str, FloatArray],
+        theta: FloatArray,
+        noise: Mapping[str, float],
+        smoother: GaussianSmoother,
+    ) -> tuple[FloatArray, dict[str, tuple[FloatArray, FloatArray]]]:
         full = np.concatenate([[0.0], theta])
-        return reactive_sensitivities(inputs["speed"], full, noise["speed"], smoother)
+        sources = reactive_sensitivities(inputs["speed"], full, noise["speed"], smoother)
+        return smoother.noise_variance(sources.values()), sources

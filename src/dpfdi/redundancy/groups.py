@@ -96,24 +96,36 @@ def evaluate_groups(
     smoother = model.smoother
     time = np.asarray(table["time"], dtype=float)
     samples = len(time)
-    values = []
-    variances = []
-    sensitivities: list[dict[str, tuple[FloatArray, FloatArray]] | None] = []
-    gradients = np.zeros((len(system.groups), samples, len(model.theta)))
-    for k, group in enumerate(system.groups):
-        function = system.functions[group.function]
-        where = system.parameter_slice(group.function)
+    count = len(system.groups)
+    values = np.empty((count, samples))
+    variances = np.empty((count, samples))
+    sensitivities: list[dict[str, tuple[FloatArray, FloatArray]] | None] = [None] * count
+    gradients = np.zeros((count, samples, len(model.theta)))
+    for name, members in _stacks(system):
+        function = system.functions[name]
+        where = system.parameter_slice(name)
         theta = model.theta[where]
-        inputs = group_inputs(table, dict(group.sensors))
+        groups = [system.groups[k] for k in members]
+        if len(members) > 1:  # every group of the function in one call
+            inputs = {role: np.stack([np.asarray(table[g.sensors[role]], dtype=float)
+                                      for g in groups]) for role in function.roles}
+            noise: Mapping[str, Any] = {
+                role: np.array([[model.noise[g.sensors[role]]] for g in groups])
+                for role in function.roles}
+        else:
+            inputs = group_inputs(table, dict(groups[0].sensors))
+            noise = {role: model.noise[device] for role, device in groups[0].sensors.items()}
         constant, regressors = function.terms(inputs, smoother)
-        values.append(constant + regressors @ theta if theta.size else constant)
-        noise = {role: model.noise[device] for role, device in group.sensors.items()}
-        variances.append(function.variance(inputs, theta, noise, smoother))
-        response = function.sensitivities(inputs, theta, noise, smoother)
-        sensitivities.append(None if response is None else {
-            _device_source(group.sensors, source): value for source, value in response.items()
-        })
-        gradients[k][:, where] = regressors
+        variance, response = function.noise_response(inputs, theta, noise, smoother)
+        values[members] = constant + regressors @ theta if theta.size else constant
+        variances[members] = variance
+        stacked = len(members) > 1
+        for i, (k, group) in enumerate(zip(members, groups, strict=True)):
+            gradients[k][:, where] = regressors[i] if stacked else regressors
+            if response is not None:
+                sensitivities[k] = {
+                    _device_source(group.sensors, source): (a[i], b[i]) if stacked else (a, b)
+                    for source, (a, b) in response.items()}
     valid = np.ones(samples, dtype=bool)
     valid[: smoother.margin] = False
     valid[samples - smoother.margin :] = False
@@ -124,10 +136,28 @@ def evaluate_groups(
     }
     return GroupOutputs(
         names=tuple(g.name for g in system.groups), time=time,
-        values=np.vstack(values), variances=np.vstack(variances),
+        values=values, variances=variances,
         gradients=gradients, valid=valid, shared_variances=shared,
         sensitivities=tuple(sensitivities),
     )
+
+
+def _stacks(system: System) -> list[tuple[str, list[int]]]:
+    """Each function with the groups it is evaluated for in one call: all of them when it
+    :attr:`~dpfdi.redundancy.model_function.ModelFunction.stacks`, else one by one."""
+    out: list[tuple[str, list[int]]] = []
+    for k, group in enumerate(system.groups):
+        function = system.functions[group.function]
+        if function.stacks:
+            for name, members in out:
+                if name == group.function:
+                    members.append(k)
+                    break
+            else:
+                out.append((group.function, [k]))
+        else:
+            out.append((group.function, [k]))
+    return out
 
 
 def _device_source(sensors: Mapping[str, str], source: str) -> str:

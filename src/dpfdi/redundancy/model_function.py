@@ -33,6 +33,10 @@ class ModelFunction(ABC):
     roles: tuple[str, ...] = ()
     #: Parameter names, in the order of ``theta``.
     parameters: tuple[str, ...] = ()
+    #: Whether :meth:`terms` and :meth:`noise_response` take the inputs of several groups
+    #: at once: each input (groups, samples), each noise level (groups, 1), every result
+    #: with the groups along its first axis (one call for all the groups of a function).
+    stacks: bool = False
 
     @abstractmethod
     def terms(
@@ -98,3 +102,15 @@ class ModelFunction(ABC):
         on the identification data, for every operating point alike.
         """
         return None
+
+    def noise_response(
+        self,
+        inputs: Mapping[str, FloatArray],
+        theta: FloatArray,
+        noise: Mapping[str, float],
+        smoother: GaussianSmoother,
+    ) -> tuple[FloatArray, dict[str, tuple[FloatArray, FloatArray]] | None]:
+        """:meth:`variance` and :meth:`sensitivities` together (a function that derives
+        one from the other computes it once)."""
+        return (self.variance(inputs, theta, noise, smoother),
+                self.sensitivities(inputs, theta, noise, smoother))

@@ -4,7 +4,6 @@ from __future__ import annotations
 
 from collections.abc import Mapping
 from dataclasses import dataclass, field
-from itertools import combinations
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
@@ -49,27 +48,37 @@ class GroupOutputs:
     sensitivities: tuple[dict[str, tuple[FloatArray, FloatArray]] | None, ...] = ()
 
     def noise_weights(
-        self, first: int, second: int, normaliser: FloatArray, smoother: GaussianSmoother
+        self, first: int, second: int, normaliser: FloatArray, smoother: GaussianSmoother,
+        covariance: FloatArray | None = None,
     ) -> NoiseWeights | None:
         """The noise of ``normaliser·(MV_first - MV_second)``, from both groups'
         sensitivities (an instrument they share cancels), or None when a function
-        cannot give them."""
+        cannot give them; with the parameters' ``covariance``, also the residual's
+        gradient with respect to them."""
         if len(self.sensitivities) <= max(first, second):
             return None
         one, other = self.sensitivities[first], self.sensitivities[second]
         if one is None or other is None:
             return None
-        zero = np.zeros(len(self.time))
-        smooth, cross, derivative = zero.copy(), zero.copy(), zero.copy()
+        smooth = cross = derivative = None
         for source in set(one) | set(other):
-            a1, b1 = one.get(source, (zero, zero))
-            a2, b2 = other.get(source, (zero, zero))
-            a, b = a1 - a2, b1 - b2
-            smooth += a * a
-            cross += a * b
-            derivative += b * b
+            if source not in other:
+                a, b = one[source]
+            elif source not in one:
+                a, b = other[source]  # its sign does not change the noise
+            else:
+                a = one[source][0] - other[source][0]
+                b = one[source][1] - other[source][1]
+            smooth = a * a if smooth is None else smooth + a * a
+            cross = a * b if cross is None else cross + a * b
+            derivative = b * b if derivative is None else derivative + b * b
+        if smooth is None or cross is None or derivative is None:
+            smooth = cross = derivative = np.zeros(len(self.time))
+        gradient = None
+        if covariance is not None:
+            gradient = self.gradients[first] - self.gradients[second]
         return NoiseWeights(np.asarray(normaliser, dtype=float), smooth, cross, derivative,
-                            smoother)
+                            smoother, gradient, covariance)
 
 
 def group_inputs(
@@ -101,7 +110,8 @@ def evaluate_groups(
     variances = np.empty((count, samples))
     sensitivities: list[dict[str, tuple[FloatArray, FloatArray]] | None] = [None] * count
     gradients = np.zeros((count, samples, len(model.theta)))
-    for name, members in _stacks(system):
+    for name, stack in system.stacks:
+        members = list(stack)
         function = system.functions[name]
         where = system.parameter_slice(name)
         theta = model.theta[where]
@@ -129,35 +139,14 @@ def evaluate_groups(
     valid = np.ones(samples, dtype=bool)
     valid[: smoother.margin] = False
     valid[samples - smoother.margin :] = False
-    shared = {
-        (i, j): _joint_variance(table, model, system, i, j)
-        for i, j in combinations(range(len(system.groups)), 2)
-        if set(system.groups[i].devices) & set(system.groups[j].devices)
-    }
+    shared = {(i, j): _joint_variance(table, model, system, i, j)
+              for i, j in system.sharing_pairs}
     return GroupOutputs(
         names=tuple(g.name for g in system.groups), time=time,
         values=values, variances=variances,
         gradients=gradients, valid=valid, shared_variances=shared,
         sensitivities=tuple(sensitivities),
     )
-
-
-def _stacks(system: System) -> list[tuple[str, list[int]]]:
-    """Each function with the groups it is evaluated for in one call: all of them when it
-    :attr:`~dpfdi.redundancy.model_function.ModelFunction.stacks`, else one by one."""
-    out: list[tuple[str, list[int]]] = []
-    for k, group in enumerate(system.groups):
-        function = system.functions[group.function]
-        if function.stacks:
-            for name, members in out:
-                if name == group.function:
-                    members.append(k)
-                    break
-            else:
-                out.append((group.function, [k]))
-        else:
-            out.append((group.function, [k]))
-    return out
 
 
 def _device_source(sensors: Mapping[str, str], source: str) -> str:

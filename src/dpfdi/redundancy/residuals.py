@@ -8,7 +8,6 @@ from __future__ import annotations
 
 import math
 from collections.abc import Mapping
-from dataclasses import replace
 
 import numpy as np
 from numpy.typing import NDArray
@@ -31,7 +30,7 @@ def pair_residuals(
     noise_variance = outputs.shared_variances.get(
         (first, second), outputs.variances[first] + outputs.variances[second]
     )
-    floor = 1e-12 * max(float(np.max(noise_variance)), 1.0)
+    floor = 1e-12 * max(float(noise_variance.max()), 1.0)
     return residual, np.maximum(noise_variance, floor)
 
 
@@ -42,10 +41,7 @@ def normalised_pair(
     for the whitener (None when a function cannot give its sensitivities)."""
     residual, noise_variance = pair_residuals(outputs, first, second)
     normaliser = 1.0 / (scale * np.sqrt(noise_variance))
-    weights = outputs.noise_weights(first, second, normaliser, model.smoother)
-    if weights is not None:
-        gradient = outputs.gradients[first] - outputs.gradients[second]
-        weights = replace(weights, gradient=gradient, covariance=model.covariance)
+    weights = outputs.noise_weights(first, second, normaliser, model.smoother, model.covariance)
     return residual * normaliser, weights
 
 

@@ -10,6 +10,8 @@ from __future__ import annotations
 
 from collections.abc import Mapping
 from dataclasses import dataclass, field, replace
+from functools import cached_property
+from itertools import combinations
 
 from dpfdi.redundancy.model_function import ModelFunction
 
@@ -102,14 +104,17 @@ class System:
 
     def parameter_slice(self, function: str) -> slice:
         """Where a function's parameters sit in the full ``theta``."""
-        start = 0
-        for name, candidate in self.functions.items():
-            if name == function:
-                return slice(start, start + len(candidate.parameters))
-            start += len(candidate.parameters)
-        raise KeyError(function)
+        return self._slices[function]
 
-    @property
+    @cached_property
+    def _slices(self) -> dict[str, slice]:
+        slices, start = {}, 0
+        for name, candidate in self.functions.items():
+            slices[name] = slice(start, start + len(candidate.parameters))
+            start += len(candidate.parameters)
+        return slices
+
+    @cached_property
     def instruments(self) -> tuple[str, ...]:
         """Every instrument a group reads, in order of first use, then the spares."""
         seen: dict[str, None] = {}
@@ -120,6 +125,25 @@ class System:
             for device in sensors:
                 seen.setdefault(device, None)
         return tuple(seen)
+
+    @cached_property
+    def stacks(self) -> tuple[tuple[str, tuple[int, ...]], ...]:
+        """Each function with the groups evaluated in one call: all of its groups when it
+        :attr:`~dpfdi.redundancy.model_function.ModelFunction.stacks`, else one by one."""
+        out: dict[str, list[int]] = {}
+        alone: list[tuple[str, tuple[int, ...]]] = []
+        for k, group in enumerate(self.groups):
+            if self.functions[group.function].stacks:
+                out.setdefault(group.function, []).append(k)
+            else:
+                alone.append((group.function, (k,)))
+        return tuple((name, tuple(members)) for name, members in out.items()) + tuple(alone)
+
+    @cached_property
+    def sharing_pairs(self) -> tuple[tuple[int, int], ...]:
+        """The pairs of groups (by index, in order) that read a common instrument."""
+        return tuple((i, j) for i, j in combinations(range(len(self.groups)), 2)
+                     if set(self.groups[i].devices) & set(self.groups[j].devices))
 
     def variable_of(self, device: str) -> str | None:
         """The physical variable an instrument measures (``None`` if not declared)."""

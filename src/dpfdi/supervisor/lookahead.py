@@ -95,17 +95,23 @@ def frame_inputs(
     """The tests' inputs at every centre of ``data`` (samples × instruments, NaN: no
     reading) with ``delay`` samples on both sides: ``len(data) - 2·delay`` centres."""
     devices = system.instruments
-    readings = np.nan_to_num(data)
-    table = {"time": times, **{d: readings[:, k] for k, d in enumerate(devices)}}
+    missing = ~np.isfinite(data)
+    absent = bool(missing.any())
+    columns = (np.nan_to_num(data) if absent else data).T  # one row per instrument
+    table = {"time": times, **{d: columns[k] for k, d in enumerate(devices)}}
     outputs = evaluate_groups(table, model, system)
     inner = slice(delay, len(times) - delay)
-    missing = ~np.isfinite(data)
-    kernel = np.ones(2 * delay + 1)
-    group_ok = []
-    for group in system.groups:
-        columns = [devices.index(d) for d in group.devices]
-        bad = missing[:, columns].any(axis=1).astype(float)
-        group_ok.append(np.convolve(bad, kernel, mode="valid") == 0)
+    if absent:
+        kernel = np.ones(2 * delay + 1)
+        group_ok = []
+        for group in system.groups:
+            read = [devices.index(d) for d in group.devices]
+            bad = missing[:, read].any(axis=1).astype(float)
+            group_ok.append(np.convolve(bad, kernel, mode="valid") == 0)
+    else:  # every reading present: every group valid at every centre
+        everywhere = np.ones(len(times) - 2 * delay, dtype=bool)
+        everywhere.setflags(write=False)
+        group_ok = [everywhere] * len(system.groups)
     names = outputs.names
     evaluated = {}
     for i, j in pairs:

@@ -339,9 +339,10 @@ class Expression:
             raise ConfigError(f"{quoted} needs values for {', '.join(missing)}")
         arrays = {name: np.asarray(values[name], dtype=float) for name in names}
         shapes = {name: array.shape for name, array in arrays.items() if array.ndim}
-        if any(len(shape) > 1 for shape in shapes.values()) or len(set(shapes.values())) > 1:
+        if len(set(shapes.values())) > 1:
             found = ", ".join(f"{name} has shape {shape}" for name, shape in shapes.items())
-            raise ValueError(f"{quoted} needs numbers or 1-D arrays of one length; {found}")
+            raise ValueError(f"{quoted} needs numbers or arrays of one shape (time along the "
+                             f"last axis); {found}")
         shape = next(iter(shapes.values()), ())
         with np.errstate(all="ignore"):
             result = self._root(_Context(arrays, smoother, shape))

@@ -129,11 +129,16 @@ class GaussianSmoother:
         A 2-D ``signal`` holds one signal per row, each filtered alone."""
         return self._filter(signal, "g'")
 
+    def average(self, signal: FloatArray) -> FloatArray:
+        """The mean over the kernel's length, centred, ends padded by copies."""
+        return self._filter(signal, "mean")
+
     @cached_property
     def _kernels(self) -> dict[str, FloatArray]:
-        """The kernels by name: ``g``, ``g'`` and those of the noise variance."""
+        """The kernels by name: ``g``, ``g'``, those of the noise variance and the mean."""
         g, w = self.smoothing_kernel, self.derivative_kernel
-        return {"g": g, "g'": w, "g²": g**2, "g·g'": g * w, "g'²": w**2}
+        return {"g": g, "g'": w, "g²": g**2, "g·g'": g * w, "g'²": w**2,
+                "mean": np.ones(len(g)) / len(g)}
 
     @cached_property
     def _matrices(self) -> dict[tuple[str, int], FloatArray]:

@@ -113,10 +113,9 @@ class ExpressionFunction(ModelFunction):
         """The value at zero parameters, one regressor per parameter."""
         values = {role: np.asarray(inputs[role], dtype=float) for role in self.roles}
         constant, regressors = self.expression.linear_decomposition(values, smoother=smoother)
-        samples = len(constant)
         if not self.parameters:
-            return constant, np.zeros((samples, 0))
-        return constant, np.column_stack([regressors[name] for name in self.parameters])
+            return constant, np.zeros((*np.shape(constant), 0))
+        return constant, np.stack([regressors[name] for name in self.parameters], axis=-1)
 
 
 def _names(names: Sequence[str], kind: str, field: str) -> tuple[str, ...]:

@@ -73,7 +73,7 @@ class GroupOutputs:
             cross = a * b if cross is None else cross + a * b
             derivative = b * b if derivative is None else derivative + b * b
         if smooth is None or cross is None or derivative is None:
-            smooth = cross = derivative = np.zeros(len(self.time))
+            smooth = cross = derivative = np.zeros(self.time.shape)
         gradient = None
         if covariance is not None:
             gradient = self.gradients[first] - self.gradients[second]
@@ -93,6 +93,9 @@ def evaluate_groups(
 ) -> GroupOutputs:
     """Evaluate every group's function on a recording (a table, or its columns by name).
 
+    The columns may also hold a batch of windows (windows × samples, time along the last
+    axis): each window is then evaluated as it is alone, its ends padded by the filters.
+
     >>> from dpfdi.plant import StepTest, simulate
     >>> from dpfdi.sensors import measure
     >>> from dpfdi.configuration import THRUSTER
@@ -104,12 +107,14 @@ def evaluate_groups(
     """
     smoother = model.smoother
     time = np.asarray(table["time"], dtype=float)
-    samples = len(time)
+    shape = time.shape
+    samples = shape[-1]
     count = len(system.groups)
-    values = np.empty((count, samples))
-    variances = np.empty((count, samples))
+    values = np.empty((count, *shape))
+    variances = np.empty((count, *shape))
     sensitivities: list[dict[str, tuple[FloatArray, FloatArray]] | None] = [None] * count
-    gradients = np.zeros((count, samples, len(model.theta)))
+    gradients = np.zeros((count, *shape, len(model.theta)))
+    level = (-1,) + (1,) * len(shape)  # a group's noise level against its samples
     for name, stack in system.stacks:
         members = list(stack)
         function = system.functions[name]
@@ -120,7 +125,7 @@ def evaluate_groups(
             inputs = {role: np.stack([np.asarray(table[g.sensors[role]], dtype=float)
                                       for g in groups]) for role in function.roles}
             noise: Mapping[str, Any] = {
-                role: np.array([[model.noise[g.sensors[role]]] for g in groups])
+                role: np.array([model.noise[g.sensors[role]] for g in groups]).reshape(level)
                 for role in function.roles}
         else:
             inputs = group_inputs(table, dict(groups[0].sensors))
@@ -131,14 +136,14 @@ def evaluate_groups(
         variances[members] = variance
         stacked = len(members) > 1
         for i, (k, group) in enumerate(zip(members, groups, strict=True)):
-            gradients[k][:, where] = regressors[i] if stacked else regressors
+            gradients[k][..., where] = regressors[i] if stacked else regressors
             if response is not None:
                 sensitivities[k] = {
                     _device_source(group.sensors, source): (a[i], b[i]) if stacked else (a, b)
                     for source, (a, b) in response.items()}
-    valid = np.ones(samples, dtype=bool)
-    valid[: smoother.margin] = False
-    valid[samples - smoother.margin :] = False
+    valid = np.ones(shape, dtype=bool)
+    valid[..., : smoother.margin] = False
+    valid[..., samples - smoother.margin :] = False
     shared = {(i, j): _joint_variance(table, model, system, i, j)
               for i, j in system.sharing_pairs}
     return GroupOutputs(
@@ -184,8 +189,7 @@ def _joint_variance(
         noisy = dict(table.items()) if isinstance(table, Mapping) else table.copy()
         for device in devices:
             values = np.asarray(noisy[device], dtype=float)
-            noisy[device] = values + model.noise[device] * rng.standard_normal(values.shape)
+            # One realisation along time, as for windows evaluated alone.
+            noisy[device] = values + model.noise[device] * rng.standard_normal(values.shape[-1])
         total += (difference(noisy) - base) ** 2 / _REALISATIONS
-    width = 2 * smoother.margin + 1
-    padded = np.pad(total, smoother.margin, mode="edge")
-    return np.convolve(padded, np.ones(width) / width, mode="valid")
+    return smoother.average(total)

@@ -76,13 +76,12 @@ class ModelFunction(ABC):
             for _ in range(_REALISATIONS):
                 perturbed = dict(inputs)
                 values = np.asarray(inputs[role], dtype=float)
-                perturbed[role] = values + sigma * rng.standard_normal(values.shape)
+                # One realisation along time: windows evaluated together each see the one
+                # they see alone.
+                perturbed[role] = values + sigma * rng.standard_normal(values.shape[-1])
                 change = self.evaluate(perturbed, theta, smoother) - base
                 total += change**2 / _REALISATIONS
-        width = 2 * smoother.margin + 1
-        kernel = np.ones(width) / width
-        padded = np.pad(total, smoother.margin, mode="edge")
-        return np.convolve(padded, kernel, mode="valid")
+        return smoother.average(total)
 
     def sensitivities(
         self,

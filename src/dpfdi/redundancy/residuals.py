@@ -30,7 +30,8 @@ def pair_residuals(
     noise_variance = outputs.shared_variances.get(
         (first, second), outputs.variances[first] + outputs.variances[second]
     )
-    floor = 1e-12 * max(float(noise_variance.max()), 1.0)
+    # Per window of a batch (time along the last axis), as each is evaluated alone.
+    floor = 1e-12 * np.maximum(noise_variance.max(axis=-1, keepdims=True), 1.0)
     return residual, np.maximum(noise_variance, floor)
 
 

@@ -4,10 +4,11 @@ A recording is read ahead of the supervisor: :meth:`Monitor.expect
 <dpfdi.supervisor.monitor.Monitor.expect>` receives the next samples, and the group
 functions and normalised pair residuals of all their frames are evaluated in one call
 instead of one call a frame (most of a frame's cost is the calls, not the arithmetic).
-Each frame's window is laid out as it is evaluated alone — its readings between
-``margin`` copies of its first and last — so its numbers are the frame's own, edge
-effects of its window included, to rounding: the filters reach no further than a
-frame's window from its centres. Each frame still reaches the tests when its last
+The frames' windows are evaluated as one batch (windows × samples), each as it is
+evaluated alone — the filters pad each window's ends with copies of its first and last
+reading, and a function whose variance is propagated numerically draws the same noise
+for every window — so its numbers are the frame's own, edge effects of its window
+included, to rounding. Each frame still reaches the tests when its last
 sample arrives, as on line: the tests, their alarms and the scheduler see the same
 numbers at the same samples. A sample that is not the one announced (a gap the
 scheduler fills, a rejected time) or a new model ends the look-ahead, and frames are
@@ -25,6 +26,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
+from dpfdi.detect.block_noise import NoiseWeights
 from dpfdi.detect.range import RangeCheck
 from dpfdi.identify.model import IdentifiedModel
 from dpfdi.redundancy.groups import evaluate_groups
@@ -93,33 +95,52 @@ def frame_inputs(
     pairs: Sequence[tuple[int, int]], delay: int,
 ) -> FrameInputs:
     """The tests' inputs at every centre of ``data`` (samples × instruments, NaN: no
-    reading) with ``delay`` samples on both sides: ``len(data) - 2·delay`` centres."""
+    reading) with ``delay`` samples on both sides: ``len(data) - 2·delay`` centres.
+
+    ``times`` (windows × samples) and ``data`` (windows × samples × instruments) give a
+    batch of windows instead, each evaluated as it is alone; their centres follow each
+    other in window order.
+    """
     devices = system.instruments
     missing = ~np.isfinite(data)
     absent = bool(missing.any())
-    columns = (np.nan_to_num(data) if absent else data).T  # one row per instrument
+    columns = np.moveaxis(np.nan_to_num(data) if absent else data, -1, 0)  # by instrument
     table = {"time": times, **{d: columns[k] for k, d in enumerate(devices)}}
     outputs = evaluate_groups(table, model, system)
-    inner = slice(delay, len(times) - delay)
+    samples = times.shape[-1]
+    centres = samples - 2 * delay
+    flat = (*times.shape[:-1], centres)
     if absent:
-        kernel = np.ones(2 * delay + 1)
         group_ok = []
         for group in system.groups:
             read = [devices.index(d) for d in group.devices]
-            bad = missing[:, read].any(axis=1).astype(float)
-            group_ok.append(np.convolve(bad, kernel, mode="valid") == 0)
+            bad = missing[..., read].any(axis=-1)
+            near = np.lib.stride_tricks.sliding_window_view(bad, 2 * delay + 1, axis=-1)
+            group_ok.append(~near.any(axis=-1).reshape(-1))
     else:  # every reading present: every group valid at every centre
-        everywhere = np.ones(len(times) - 2 * delay, dtype=bool)
+        everywhere = np.ones(int(np.prod(flat)), dtype=bool)
         everywhere.setflags(write=False)
         group_ok = [everywhere] * len(system.groups)
+
+    def inner(series: FloatArray) -> FloatArray:
+        """The centres of every window, one after the other (time along the last axis)."""
+        return series[..., delay : samples - delay].reshape(*series.shape[: -times.ndim], -1)
+
     names = outputs.names
     evaluated = {}
     for i, j in pairs:
         scale = model.pair(names[i], names[j]).scale
         normalised, weights = normalised_pair(outputs, model, i, j, scale)
-        evaluated[(i, j)] = (normalised[inner], group_ok[i] & group_ok[j], None if weights is None
-                             else weights.piece(inner.start, inner.stop))
-    return FrameInputs(times[inner], outputs.values[:, inner], group_ok, evaluated)
+        if weights is not None:
+            gradient = weights.gradient
+            weights = NoiseWeights(
+                inner(weights.normaliser), inner(weights.smooth), inner(weights.cross),
+                inner(weights.derivative), weights.smoother,
+                None if gradient is None else np.moveaxis(
+                    inner(np.moveaxis(gradient, -1, 0)), 0, -1),
+                weights.covariance)
+        evaluated[(i, j)] = (inner(normalised), group_ok[i] & group_ok[j], weights)
+    return FrameInputs(inner(times), inner(outputs.values), group_ok, evaluated)
 
 
 class Lookahead:
@@ -245,7 +266,7 @@ class Lookahead:
         before = np.array([values for _, values in self._before], dtype=float)
         data = np.concatenate([before.reshape(len(self._before), len(devices)), announced])
         times = np.array([t for t, _ in self._before] + self._times, dtype=float)
-        size, margin = self._size, self.model.smoother.margin
+        size = self._size
         window = size + 2 * delay
         starts = [first - delay - self._start
                   for first in range(self._processed, self._start + len(times), size)]
@@ -253,12 +274,9 @@ class Lookahead:
         if not starts:  # no frame's window is announced whole
             self._inputs = FrameInputs(np.zeros(0), np.zeros((0, 0)), [], {})
             return
-        # Each window between copies of its ends, as the filters pad a frame evaluated alone.
-        steps = np.clip(np.arange(-margin, window + margin), 0, window - 1)
-        layout = (np.asarray(starts)[:, None] + steps[None, :]).ravel()
+        # Every frame's window, evaluated together as each is alone.
+        layout = np.asarray(starts)[:, None] + np.arange(window)[None, :]
         self._inputs = frame_inputs(times[layout], data[layout], self.model, system, pairs,
                                     delay)
-        stride = window + 2 * margin
-        # Centre c of the inputs is laid-out sample c + delay.
-        self._offsets = {low + delay + self._start: k * stride + margin
-                         for k, low in enumerate(starts)}
+        # Frame k's centres follow those of the frames before it.
+        self._offsets = {low + delay + self._start: k * size for k, low in enumerate(starts)}

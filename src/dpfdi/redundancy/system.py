@@ -93,7 +93,7 @@ class System:
                     f"{', '.join(sorted(roles))}, got {', '.join(sorted(group.sensors))}"
                 )
 
-    @property
+    @cached_property
     def parameter_names(self) -> tuple[str, ...]:
         """Qualified ``function.parameter`` names, in the order of the full ``theta``."""
         return tuple(

@@ -18,6 +18,7 @@ together by least squares from ``g*(V_a·I_a) = R_a·g*(I_a²) + MVr``.
 
 from __future__ import annotations
 
+from abc import abstractmethod
 from collections.abc import Mapping
 
 import numpy as np
@@ -150,18 +151,21 @@ def reactive_sensitivities(
     }
 
 
-class ThrusterActive(ModelFunction):
-    """MVa: mechanical power from the drive's electrical side, ``g*(V_a·I_a) - R_a·g*(I_a²)``."""
+class _ClosedForm(ModelFunction):
+    """A thruster function whose spread is its linearised noise response in closed form:
+    the variance and the sensitivities both come from :meth:`noise_response`."""
 
-    roles = ("current", "voltage")
-    parameters = ("armature_resistance",)
     stacks = True
 
-    def terms(
-        self, inputs: Mapping[str, FloatArray], smoother: GaussianSmoother
-    ) -> tuple[FloatArray, FloatArray]:
-        power, copper = active_terms(inputs["current"], inputs["voltage"], smoother)
-        return power, -copper[..., None]
+    @abstractmethod
+    def noise_response(
+        self,
+        inputs: Mapping[str, FloatArray],
+        theta: FloatArray,
+        noise: Mapping[str, float],
+        smoother: GaussianSmoother,
+    ) -> tuple[FloatArray, dict[str, tuple[FloatArray, FloatArray]]]:
+        """The variance and the sensitivities, both from the linearised noise response."""
 
     def variance(
         self,
@@ -180,6 +184,19 @@ class ThrusterActive(ModelFunction):
         smoother: GaussianSmoother,
     ) -> dict[str, tuple[FloatArray, FloatArray]]:
         return self.noise_response(inputs, theta, noise, smoother)[1]
+
+
+class ThrusterActive(_ClosedForm):
+    """MVa: mechanical power from the drive's electrical side, ``g*(V_a·I_a) - R_a·g*(I_a²)``."""
+
+    roles = ("current", "voltage")
+    parameters = ("armature_resistance",)
+
+    def terms(
+        self, inputs: Mapping[str, FloatArray], smoother: GaussianSmoother
+    ) -> tuple[FloatArray, FloatArray]:
+        power, copper = active_terms(inputs["current"], inputs["voltage"], smoother)
+        return power, -copper[..., None]
 
     def noise_response(
         self,
@@ -195,36 +212,17 @@ class ThrusterActive(ModelFunction):
                 {source: (a, zero) for source, (a, _) in sources.items()})
 
 
-class ThrusterReactive(ModelFunction):
+class ThrusterReactive(_ClosedForm):
     """MVr: power the shaft and propeller absorb at the measured speed n."""
 
     roles = ("speed",)
     parameters = ("inertia_term", "friction_term", "load_ahead", "load_astern")
-    stacks = True
 
     def terms(
         self, inputs: Mapping[str, FloatArray], smoother: GaussianSmoother
     ) -> tuple[FloatArray, FloatArray]:
         regressors = reactive_regressors(inputs["speed"], smoother)
         return np.zeros(regressors.shape[:-1]), regressors
-
-    def variance(
-        self,
-        inputs: Mapping[str, FloatArray],
-        theta: FloatArray,
-        noise: Mapping[str, float],
-        smoother: GaussianSmoother,
-    ) -> FloatArray:
-        return self.noise_response(inputs, theta, noise, smoother)[0]
-
-    def sensitivities(
-        self,
-        inputs: Mapping[str, FloatArray],
-        theta: FloatArray,
-        noise: Mapping[str, float],
-        smoother: GaussianSmoother,
-    ) -> dict[str, tuple[FloatArray, FloatArray]]:
-        return self.noise_response(inputs, theta, noise, smoother)[1]
 
     def noise_response(
         self,

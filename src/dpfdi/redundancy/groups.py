@@ -121,7 +121,8 @@ def evaluate_groups(
         where = system.parameter_slice(name)
         theta = model.theta[where]
         groups = [system.groups[k] for k in members]
-        if len(members) > 1:  # every group of the function in one call
+        stacked = len(members) > 1
+        if stacked:  # every group of the function in one call
             inputs = {role: np.stack([np.asarray(table[g.sensors[role]], dtype=float)
                                       for g in groups]) for role in function.roles}
             noise: Mapping[str, Any] = {
@@ -134,7 +135,6 @@ def evaluate_groups(
         variance, response = function.noise_response(inputs, theta, noise, smoother)
         values[members] = constant + regressors @ theta if theta.size else constant
         variances[members] = variance
-        stacked = len(members) > 1
         for i, (k, group) in enumerate(zip(members, groups, strict=True)):
             gradients[k][..., where] = regressors[i] if stacked else regressors
             if response is not None:

@@ -286,3 +286,37 @@ def test_any_sequence_of_writes_reads_back_as_the_last_write_per_sample(
         assert comparable(store.signals()) == reference(batches)
         assert comparable(store.signals(**filters)) == reference(batches, **filters)
         assert store.has_signals() == any(batches)
+
+
+frames = st.builds(
+    lambda time, source, variables: (time, source, tuple((v, q, o) for v, _, q, o in variables),
+                                     [value for _, value, _, _ in variables]),
+    st.sampled_from([0.0, 1.0, 2.0, 2.5]), st.sampled_from(["T1", "T2"]),
+    st.lists(st.tuples(st.sampled_from(["ia", "n", "sensor:ia", "test:pair:a|b:mean"]),
+                       st.one_of(st.none(), st.floats(allow_nan=True, allow_infinity=True)),
+                       st.sampled_from(["good", "alarm"]), st.sampled_from(["raw", "test"])),
+             max_size=5),
+)
+
+
+@settings(max_examples=150, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(batches=st.lists(st.lists(frames, max_size=6), max_size=5))
+def test_frames_are_stored_as_their_samples(batches: list[list[Any]]) -> None:
+    """A source's samples at one time written as one frame (the supervisor's way) are
+    stored as written one by one: over stored rows, beside another frame at the same
+    time, or naming a variable twice."""
+    with Store(":memory:") as by_frame, Store(":memory:") as by_sample:
+        for batch in batches:
+            rows = [(time, source, name, value, quality, origin)
+                    for time, source, layout, values in batch
+                    for (name, quality, origin), value in zip(layout, values, strict=True)]
+            assert by_frame.record_frames(batch) == by_sample.record_signals(rows) == len(rows)
+        assert comparable(by_frame.signals()) == comparable(by_sample.signals())
+
+
+def test_a_frame_without_one_value_per_variable_writes_nothing(tmp_path: Path) -> None:
+    with Store(tmp_path / "s.db") as store:
+        with pytest.raises(StoreError, match="one value per variable"):
+            store.record_frames([(1.0, "T1", (("ia", "good", "raw"),), [1.0]),
+                                 (2.0, "T1", (("ia", "good", "raw"),), [1.0, 2.0])])
+        assert not store.has_signals()

@@ -120,7 +120,7 @@ def register(app: typer.Typer, user_errors: Callable[[Any], Any]) -> None:
         """
         from dpfdi.application.runner import run
         from dpfdi.cli_fleet import fleet_columns, load_models, thruster_names, vessel_samples
-        from dpfdi.sources.stream import open_source
+        from dpfdi.sources.stream import Samples, open_source
         from dpfdi.store.sqlite import Store
         from dpfdi.supervisor.fleet import Fleet
         from dpfdi.supervisor.scheduler import Supervisor
@@ -161,12 +161,14 @@ def register(app: typer.Typer, user_errors: Callable[[Any], Any]) -> None:
         unchanged = all(column == name for column, name in columns.items())
 
         def renamed() -> Iterator[Any]:
+            stream = raw()
             if unchanged:  # the recording names the instruments as the configuration does
-                yield from raw()
-                return
-            for sample in raw():
-                reading = {columns.get(k, k): v for k, v in sample.reading.items()}
-                yield sample._replace(reading=reading)
+                return stream
+            if isinstance(stream, Samples):  # a recording read in blocks
+                return stream.renamed(columns)
+            return (sample._replace(reading={columns.get(k, k): v
+                                             for k, v in sample.reading.items()})
+                    for sample in stream)
 
         def show(event: Any) -> None:
             if json_events:

@@ -21,18 +21,17 @@ import os
 import time as clock
 from collections.abc import Callable, Iterator, Mapping
 from dataclasses import dataclass
-from itertools import islice
 from typing import Any
 
 from dpfdi.application.commands import apply_command, expire_shelves
 from dpfdi.application.provenance import check_continuation
 from dpfdi.errors import DpfdiError
-from dpfdi.sources.stream import Sample
+from dpfdi.sources.blocks import Block, Sample, in_blocks
 from dpfdi.store.sqlite import Store, StoreError
 from dpfdi.supervisor.bulk import take_quiet
 from dpfdi.supervisor.events import Event
 from dpfdi.supervisor.fleet import Fleet
-from dpfdi.supervisor.historian import historian_rows
+from dpfdi.supervisor.historian import HistorianFrame, historian_frames
 from dpfdi.supervisor.scheduler import Supervisor
 
 __all__ = ["RunSummary", "run"]
@@ -111,7 +110,7 @@ def run(
     resumed_from = position
     pending: list[Event] = []
     last_record = -math.inf if saved is None else float(saved.get("last_record", -math.inf))
-    signals: list[tuple[Any, ...]] = []
+    signals: list[HistorianFrame] = []
     problems = 0
     written = 0
     started = clock.monotonic()
@@ -137,7 +136,7 @@ def run(
             count += taken - 1
             if sample.time - last_record >= historian_period - 1e-9:
                 last_record = sample.time
-                signals.extend(_historian(supervisor))
+                signals.extend(historian_frames(supervisor))
         else:
             if notice is not None:
                 supervisor.emit(sample.time, "warning", notice)
@@ -160,7 +159,7 @@ def run(
                     on_sample(sample.time, supervisor.latest)
                 if sample.time - last_record >= historian_period - 1e-9:
                     last_record = sample.time
-                    signals.extend(_historian(supervisor))
+                    signals.extend(historian_frames(supervisor))
         pending.extend(supervisor.drain())
         due_by_clock = commit_period is not None and clock.monotonic() - committed >= commit_period
         if due_by_clock or (checkpoint_every is not None and count % checkpoint_every == 0):
@@ -175,16 +174,9 @@ def run(
     return RunSummary(count, resumed_from, written, supervisor.rejected, problems, number)
 
 
-def _historian(supervisor: Supervisor | Fleet) -> list[tuple[Any, ...]]:
-    """The historian's rows of the last sample: validated signals, readings, test levels."""
-    source = supervisor.options.source
-    rows: list[tuple[Any, ...]] = [(s.time, source, s.variable, s.value, s.quality, s.origin)
-                                   for s in supervisor.latest]
-    return rows + historian_rows(supervisor)
-
-
 class _ReadAhead:
-    """The samples in order, read :data:`READ_AHEAD` at a time after the first ``skip``;
+    """The samples in order, read :data:`READ_AHEAD` at a time after the first ``skip``
+    (in blocks: a chunk's readings stay one array until a sample is stepped alone);
     each chunk is announced to the supervisor's monitor (again to a new one), or to a
     vessel's fleet, and the group functions are evaluated over the whole chunk at once.
     A source that fails (a malformed line) fails after the samples read before it, as
@@ -193,11 +185,12 @@ class _ReadAhead:
 
     def __init__(self, samples: Iterator[Sample], supervisor: Supervisor | Fleet,
                  skip: int) -> None:
-        self._samples = samples
+        self._samples = in_blocks(samples)
         self._supervisor = supervisor
         self._skip = skip
-        self._chunk: list[Sample] = []
+        self._chunk = Block.of([])
         self._next = 0  # index in the chunk of the next sample
+        self._last: Sample | None = None  # the one given last
         self._failure: Exception | None = None
         self._ended = False
         self._informed: Any = None
@@ -215,14 +208,14 @@ class _ReadAhead:
             return sample
         if self._next >= len(self._chunk):
             self._fill()
-        sample = self._chunk[self._next]
+        chunk = self._chunk
         monitor = getattr(self._supervisor, "monitor", None)  # a vessel's fleet has none
         if monitor is not None and monitor is not self._informed:
             self._informed = monitor
-            rest = self._chunk[self._next :]
-            monitor.expect([s.time for s in rest], [s.reading for s in rest])
+            monitor.expect(chunk.times[self._next :], chunk.readings[self._next :])
+        self._last = chunk.sample(self._next)
         self._next += 1
-        return sample
+        return self._last
 
     def _fill(self) -> None:
         if self._failure is not None:
@@ -230,20 +223,25 @@ class _ReadAhead:
             raise failure
         if self._ended:
             raise StopIteration
-        self._chunk, self._next = [], 0
+        blocks: list[Block] = []
+        read = 0
         try:
-            for sample in islice(self._samples, READ_AHEAD):
-                self._chunk.append(sample)
+            while read < READ_AHEAD:
+                block = self._samples.block(READ_AHEAD - read)
+                if block is None:
+                    break
+                blocks.append(block)
+                read += len(block)
         except Exception as error:  # raised again at the next read, after these samples
             self._failure = error
-        if len(self._chunk) < READ_AHEAD and self._failure is None:
+        if read < READ_AHEAD and self._failure is None:
             self._ended = True
-        if not self._chunk:
+        if not blocks:
             self._fill()
             return
+        self._chunk, self._next = Block.joined(blocks), 0
         if isinstance(self._supervisor, Fleet):  # split by thruster, each one's announced
-            self._supervisor.expect([s.time for s in self._chunk],
-                                    [s.reading for s in self._chunk])
+            self._supervisor.expect(self._chunk.times, self._chunk.readings)
         self._informed = None
 
     def take_quiet(self, sample: Sample, record_at: float, room: int) -> tuple[int, Sample]:
@@ -252,27 +250,27 @@ class _ReadAhead:
         from ``record_at`` on (the historian records it); how many it took (0: step the
         sample as usual) and the last one."""
         first = self._next - 1
-        if first < 0 or self._chunk[first] is not sample:
+        if first < 0 or self._last is not sample:
             return 0, sample
-        stop = first
         chunk = self._chunk
+        times, problems = chunk.times, chunk.problems
+        stop = first
         limit = min(len(chunk), first + room)
         while stop < limit:
-            candidate = chunk[stop]
-            if candidate.problems or not math.isfinite(candidate.time):
+            time = times[stop]
+            if (problems and stop in problems) or not math.isfinite(time):
                 break
             stop += 1
-            if candidate.time >= record_at:
+            if time >= record_at:
                 break  # the historian records it: the last one taken
         if stop == first:
             return 0, sample
-        picked = chunk[first:stop]
-        taken = take_quiet(self._supervisor, [s.time for s in picked],
-                           [s.reading for s in picked])
+        taken = take_quiet(self._supervisor, times[first:stop], chunk.readings[first:stop])
         if not taken:
             return 0, sample
         self._next = first + taken
-        return taken, chunk[first + taken - 1]
+        self._last = chunk.sample(first + taken - 1)
+        return taken, self._last
 
 
 def _carry_alarms(store: Store, supervisor: Supervisor | Fleet) -> None:
@@ -291,7 +289,7 @@ def _carry_alarms(store: Store, supervisor: Supervisor | Fleet) -> None:
 
 def _commit(
     store: Store, supervisor: Supervisor | Fleet, events: list[Event],
-    signals: list[tuple[Any, ...]],
+    signals: list[HistorianFrame],
     position: int, last_record: float, on_event: Callable[[Event], None] | None,
     prefix: str = "",
 ) -> int:
@@ -322,7 +320,7 @@ def _commit(
 
                 store.record_transition(AlarmTransition.from_dict(transition),
                                         dedupe_key=prefix + event.key)
-        store.record_signals(signals)
+        store.record_frames(signals)
         store.save_state(CHECKPOINT_KEY, {
             "position": position,
             "last_record": last_record if math.isfinite(last_record) else None,

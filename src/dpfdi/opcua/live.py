@@ -93,7 +93,7 @@ class LiveLoop:
         self.last_record = -math.inf
         self.commit_soon = False
         self.latencies: list[float] = []
-        self._signals: list[tuple[Any, ...]] = []
+        self._signals: list[Any] = []  # historian frames
         self._written: list[Event] = []
         self._queue: asyncio.Queue[list[tuple[float, dict[str, float]]]] = asyncio.Queue()
         self.alarms = LinkAlarms.adopt(supervisor.alarms, endpoint)
@@ -156,7 +156,7 @@ class LiveLoop:
 
     async def sample(self, stamp: float, values: Mapping[str, float]) -> None:
         """One aligned sample at source time ``stamp`` [s, epoch]."""
-        from dpfdi.supervisor.historian import historian_rows
+        from dpfdi.supervisor.historian import historian_frames
 
         supervisor = self.supervisor
         now = clock.monotonic()
@@ -180,10 +180,7 @@ class LiveLoop:
         self.samples += 1
         if time - self.last_record >= self.historian_period - 1e-9:
             self.last_record = time
-            self._signals.extend(
-                (s.time, supervisor.options.source, s.variable, s.value, s.quality, s.origin)
-                for s in supervisor.latest)
-            self._signals.extend(historian_rows(supervisor))
+            self._signals.extend(historian_frames(supervisor))
         if self.publisher is not None:
             await self._publish(self.publisher.sample(stamp, self.members))
             self.latencies.append(clock.time() - stamp)

@@ -121,6 +121,52 @@ class Historian:
             "VALUES (?, ?, ?, ?)", records)
         return count
 
+    def write_frames(self, frames: Sequence[Any]) -> int:
+        """Store frames ``(time, source, layout, values)`` — a source's samples at one time,
+        each variable's ``(name, quality, origin)`` and value (None: missing); the count of
+        samples. As :meth:`write` of their samples: when a frame meets a stored row or
+        another frame at its time, or names a variable twice, its samples are merged so."""
+        keys = {(frame[1], frame[0]) for frame in frames}
+        if len(keys) < len(frames) or self._stored_at(keys):
+            return self.write([row for frame in frames for row in _rows(frame)])
+        records = []
+        count = 0
+        nan = math.nan
+        for time, source, layout, values in frames:
+            identifier = self._ids.get(layout)
+            if identifier is None:
+                if len({name for name, _, _ in layout}) < len(layout):
+                    return self.write([row for frame in frames for row in _rows(frame)])
+                identifier = self._store_layout(layout)
+            try:
+                data = array("d", [nan if value is None else value for value in values])
+            except TypeError as error:
+                raise StoreError(f"a signal value of {source} at {time} is not a number: "
+                                 f"{error}") from None
+            if len(data) != len(layout):
+                raise _mismatch(source, time)
+            if _SWAP:
+                data.byteswap()
+            records.append((source, time, identifier, data.tobytes()))
+            count += len(data)
+        self._connection.executemany(
+            'INSERT OR REPLACE INTO signal_rows (source, time, layout, "values") '
+            "VALUES (?, ?, ?, ?)", records)
+        return count
+
+    def _stored_at(self, keys: set[tuple[str, float]]) -> bool:
+        """Whether a row is stored within the times of these keys, by source."""
+        spans: dict[str, tuple[float, float]] = {}
+        try:
+            for source, time in keys:
+                low, high = spans.get(source, (time, time))
+                spans[source] = (min(low, time), max(high, time))
+        except TypeError:
+            return True  # a time that is not a number: the samples' way refuses it
+        sql = "SELECT 1 FROM signal_rows WHERE source = ? AND time >= ? AND time <= ? LIMIT 1"
+        return any(self._connection.execute(sql, (source, low, high)).fetchone() is not None
+                   for source, (low, high) in spans.items())
+
     def any(self) -> bool:
         """Whether the historian holds any sample."""
         sql = "SELECT 1 FROM signal_rows LIMIT 1"
@@ -235,6 +281,19 @@ class Historian:
             position = {name: index for index, (name, _, _) in enumerate(layout)}
             decoded = self._layouts[identifier] = _Decoded(layout, position)
         return decoded
+
+
+def _rows(frame: Sequence[Any]) -> list[tuple[Any, ...]]:
+    """A frame's samples."""
+    time, source, layout, values = frame
+    if len(layout) != len(values):
+        raise _mismatch(source, time)
+    return [(time, source, name, value, quality, origin)
+            for (name, quality, origin), value in zip(layout, values, strict=True)]
+
+
+def _mismatch(source: Any, time: Any) -> StoreError:
+    return StoreError(f"a historian frame of {source} at {time} has not one value per variable")
 
 
 def _in_order(series: dict[str, list[SignalSample]]) -> list[SignalSample]:

@@ -296,6 +296,13 @@ class Store:
         with self.transaction():
             return self._historian.write(rows)
 
+    def record_frames(self, frames: Sequence[Any]) -> int:
+        """Store historian frames ``(time, source, layout, values)``, each a source's samples
+        at one time (:class:`~dpfdi.supervisor.historian.HistorianFrame`), as
+        :meth:`record_signals` stores their samples; returns the count of samples."""
+        with self.transaction():
+            return self._historian.write_frames(frames)
+
     def has_signals(self) -> bool:
         """Whether the historian holds any sample."""
         return self._historian.any()

@@ -11,9 +11,9 @@ quality ``alarm`` once the residual has alarmed), with the thruster as the sourc
 from __future__ import annotations
 
 import math
-from typing import Any
+from typing import Any, NamedTuple
 
-__all__ = ["SENSOR_PREFIX", "TEST_PREFIX", "historian_rows"]
+__all__ = ["SENSOR_PREFIX", "TEST_PREFIX", "HistorianFrame", "historian_frames", "historian_rows"]
 
 #: Variable prefix of an instrument's raw reading in the historian.
 SENSOR_PREFIX = "sensor:"
@@ -22,39 +22,86 @@ SENSOR_PREFIX = "sensor:"
 TEST_PREFIX = "test:"
 
 
-def historian_rows(supervisor: Any) -> list[tuple[Any, ...]]:
-    """Rows ``(time, source, variable, value, quality, origin)`` of the last sample.
+class HistorianFrame(NamedTuple):
+    """A source's historian samples at one time, as the store keeps them: each variable's
+    ``(name, quality, origin)`` and its value (None: missing)."""
+
+    time: float
+    source: str
+    layout: tuple[tuple[str, str, str], ...]
+    values: list[float | None]
+
+    def rows(self) -> list[tuple[Any, ...]]:
+        """The samples ``(time, source, variable, value, quality, origin)``."""
+        return [(self.time, self.source, name, value, quality, origin)
+                for (name, quality, origin), value in zip(self.layout, self.values,
+                                                          strict=True)]
+
+
+def historian_frames(supervisor: Any, validated: bool = True) -> list[HistorianFrame]:
+    """The historian's samples of the last sample, by source: the validated signals
+    (unless not ``validated``), every instrument's reading and every test's level.
 
     ``supervisor`` is a :class:`~dpfdi.supervisor.scheduler.Supervisor` or a
-    :class:`~dpfdi.supervisor.fleet.Fleet` (each thruster under its own name).
+    :class:`~dpfdi.supervisor.fleet.Fleet` (its validated signals under its own source,
+    each thruster's readings and levels under the thruster's name).
     """
+    source = supervisor.options.source
+    parts: dict[float, tuple[list[tuple[str, str, str]], list[float | None]]] = {}
+    for signal in supervisor.latest if validated else ():
+        layout, values = parts.setdefault(signal.time, ([], []))
+        layout.append((signal.variable, signal.quality, signal.origin))
+        values.append(signal.value)
     members = getattr(supervisor, "supervisors", None)
     if members is not None:
-        return [row for member in members.values() for row in historian_rows(member)]
-    if not supervisor.history:
-        return []
-    time, values = supervisor.history[-1]
-    if time != supervisor.last_time:
-        return []
-    source = supervisor.options.source
-    rows: list[tuple[Any, ...]] = [
-        (time, source, SENSOR_PREFIX + column, value if math.isfinite(value) else None,
-         "raw", "instrument")
-        for column, value in zip(supervisor.columns, values, strict=True)
-    ]
+        own = [HistorianFrame(time, source, tuple(layout), values)
+               for time, (layout, values) in parts.items()]
+        return own + [frame for member in members.values()
+                      for frame in historian_frames(member, validated=False)]
+    if supervisor.history:
+        time, readings = supervisor.history[-1]
+        if time == supervisor.last_time:
+            layout, values = parts.setdefault(time, ([], []))
+            _instruments(supervisor, layout, values, readings)
+    return [HistorianFrame(time, source, tuple(layout), values)
+            for time, (layout, values) in parts.items()]
+
+
+def historian_rows(supervisor: Any) -> list[tuple[Any, ...]]:
+    """Rows ``(time, source, variable, value, quality, origin)`` of the last sample: the
+    instruments' readings and the tests' levels (:func:`historian_frames` without the
+    validated signals)."""
+    return [row for frame in historian_frames(supervisor, validated=False)
+            for row in frame.rows()]
+
+
+def _instruments(supervisor: Any, layout: list[tuple[str, str, str]],
+                 values: list[float | None], readings: tuple[float, ...]) -> None:
+    """Each instrument's reading and each test's level, appended."""
+    isfinite = math.isfinite
+    layout.extend(_sensor_layout(supervisor.columns))
+    values.extend([value if isfinite(value) else None for value in readings])
     monitor = supervisor.monitor
     if monitor is None:
-        return rows
+        return
     for name, alarmed, ratios in monitor.levels():
         quality = "alarm" if alarmed else "good"
         for test, ratio in ratios.items():
             variable = _VARIABLES.get((name, test))
             if variable is None:
                 variable = _VARIABLES[name, test] = f"{TEST_PREFIX}{name}:{test}"
-            value = float(ratio) if math.isfinite(ratio) else None
-            rows.append((time, source, variable, value, quality, "test"))
-    return rows
+            layout.append((variable, quality, "test"))
+            values.append(float(ratio) if isfinite(ratio) else None)
+
+
+def _sensor_layout(columns: tuple[str, ...]) -> list[tuple[str, str, str]]:
+    found = _SENSORS.get(columns)
+    if found is None:
+        found = _SENSORS[columns] = [(SENSOR_PREFIX + c, "raw", "instrument") for c in columns]
+    return found
 
 
 #: Each test level's variable name, made once.
 _VARIABLES: dict[tuple[str, str], str] = {}
+#: The instruments' part of a layout, by the supervisor's columns.
+_SENSORS: dict[tuple[str, ...], list[tuple[str, str, str]]] = {}

@@ -32,6 +32,7 @@ from dpfdi.identify.model import IdentifiedModel
 from dpfdi.redundancy.groups import evaluate_groups
 from dpfdi.redundancy.system import System
 from dpfdi.rules.residuals import normalised_pair
+from dpfdi.sources.blocks import ReadingTable
 from dpfdi.supervisor.prepared import Piece
 
 __all__ = ["FrameInputs", "FramePieces", "Lookahead", "frame_inputs"]
@@ -157,7 +158,8 @@ class Lookahead:
         self.model = model
         self._before = list(before)
         self._times = list(times)
-        self._readings = list(readings)
+        #: A recording's table stays one (its mappings made only for samples stepped alone).
+        self._readings = readings if isinstance(readings, ReadingTable) else list(readings)
         self._processed = processed
         self._size = size
         #: The evaluated centres of every frame (None: not yet evaluated), each frame's
@@ -176,6 +178,8 @@ class Lookahead:
 
     def array(self, devices: Sequence[str]) -> FloatArray:
         """The announced readings, samples × ``devices`` (NaN: no reading), computed once."""
+        if self._array is None and isinstance(self._readings, ReadingTable):
+            self._array = self._readings.array(devices)
         if self._array is None:
             try:  # every reading names every instrument (a recording's rows)
                 pick = itemgetter(*devices)
@@ -204,8 +208,12 @@ class Lookahead:
         """Whether the samples pushed from global ``index`` on are the ones announced."""
         k = index - self.anchor
         stop = k + len(times)
-        return 0 <= k and stop <= len(self._times) and self._times[k:stop] == list(times) and (
-            all(map(is_, self._readings[k:stop], readings)))
+        if not (0 <= k and stop <= len(self._times) and self._times[k:stop] == list(times)):
+            return False
+        announced = self._readings[k:stop]
+        if isinstance(announced, ReadingTable) and announced.same(readings):
+            return True  # the very samples of the recording's table
+        return all(map(is_, announced, readings))
 
     def frame(
         self, first: int, delay: int, model: IdentifiedModel, system: System,

@@ -19,6 +19,7 @@ from __future__ import annotations
 import math
 import os
 import time as clock
+from bisect import bisect_left
 from collections.abc import Callable, Iterator, Mapping
 from dataclasses import dataclass
 from typing import Any
@@ -28,10 +29,10 @@ from dpfdi.application.provenance import check_continuation
 from dpfdi.errors import DpfdiError
 from dpfdi.sources.blocks import Block, Sample, in_blocks
 from dpfdi.store.sqlite import Store, StoreError
-from dpfdi.supervisor.bulk import take_quiet
+from dpfdi.supervisor.bulk import quiet_room, take_quiet
 from dpfdi.supervisor.events import Event
 from dpfdi.supervisor.fleet import Fleet
-from dpfdi.supervisor.historian import HistorianFrame, historian_frames
+from dpfdi.supervisor.historian import HistorianFrame, historian_frames, taken_frames
 from dpfdi.supervisor.scheduler import Supervisor
 
 __all__ = ["RunSummary", "run"]
@@ -124,19 +125,22 @@ def run(
         count += 1
         if count <= position:
             continue
-        taken = 0
+        taken: list[float] = []
         if quiet and reader is not None and notice is None:
             # The samples from this one on that only need keeping, taken at once, up to
-            # the next the historian records or a checkpoint follows.
+            # the next a checkpoint follows.
             room = (READ_AHEAD if checkpoint_every is None
                     else checkpoint_every - (count - 1) % checkpoint_every)
-            taken, sample = reader.take_quiet(sample, last_record + historian_period - 1e-9,
-                                              room)
+            taken, sample = reader.take_quiet(sample, room)
         if taken:
-            count += taken - 1
-            if sample.time - last_record >= historian_period - 1e-9:
-                last_record = sample.time
-                signals.extend(historian_frames(supervisor))
+            count += len(taken) - 1
+            recorded = []  # those the historian records
+            for k, time in enumerate(taken):
+                if time - last_record >= historian_period - 1e-9:
+                    last_record = time
+                    recorded.append(k)
+            if recorded:
+                signals.extend(taken_frames(supervisor, len(taken), recorded))
         else:
             if notice is not None:
                 supervisor.emit(sample.time, "warning", notice)
@@ -189,6 +193,7 @@ class _ReadAhead:
         self._supervisor = supervisor
         self._skip = skip
         self._chunk = Block.of([])
+        self._alone = [0]
         self._next = 0  # index in the chunk of the next sample
         self._last: Sample | None = None  # the one given last
         self._failure: Exception | None = None
@@ -240,37 +245,33 @@ class _ReadAhead:
             self._fill()
             return
         self._chunk, self._next = Block.joined(blocks), 0
+        times = self._chunk.times
+        #: The samples stepped alone (a problem, a time not finite), and the chunk's end.
+        self._alone = sorted({*self._chunk.problems, *(
+            k for k, time in enumerate(times) if not math.isfinite(time)), len(times)})
         if isinstance(self._supervisor, Fleet):  # split by thruster, each one's announced
             self._supervisor.expect(self._chunk.times, self._chunk.readings)
         self._informed = None
 
-    def take_quiet(self, sample: Sample, record_at: float, room: int) -> tuple[int, Sample]:
+    def take_quiet(self, sample: Sample, room: int) -> tuple[list[float], Sample]:
         """Give the supervisor ``sample``, the one just read, and those after it in the
-        chunk, at most ``room``, none with a problem or a time not finite, up to the first
-        from ``record_at`` on (the historian records it); how many it took (0: step the
-        sample as usual) and the last one."""
+        chunk, at most ``room``, none with a problem or a time not finite; the times of
+        those it took (none: step the sample as usual) and the last one."""
         first = self._next - 1
         if first < 0 or self._last is not sample:
-            return 0, sample
+            return [], sample
         chunk = self._chunk
-        times, problems = chunk.times, chunk.problems
-        stop = first
-        limit = min(len(chunk), first + room)
-        while stop < limit:
-            time = times[stop]
-            if (problems and stop in problems) or not math.isfinite(time):
-                break
-            stop += 1
-            if time >= record_at:
-                break  # the historian records it: the last one taken
-        if stop == first:
-            return 0, sample
+        stop = min(len(chunk), first + room, first + quiet_room(self._supervisor),
+                   self._alone[bisect_left(self._alone, first)])
+        if stop <= first:
+            return [], sample
+        times = chunk.times
         taken = take_quiet(self._supervisor, times[first:stop], chunk.readings[first:stop])
         if not taken:
-            return 0, sample
+            return [], sample
         self._next = first + taken
         self._last = chunk.sample(first + taken - 1)
-        return taken, self._last
+        return times[first : first + taken], self._last
 
 
 def _carry_alarms(store: Store, supervisor: Supervisor | Fleet) -> None:

@@ -135,9 +135,10 @@ class Ahead:
             low, high = at - 1, at - 1 + count
         return high > low and bool(span.peak[low:high].max() > level)
 
-    def levels(self, streams: list[Any]) -> list[dict[str, float]]:
-        """Each test's statistic over its threshold of each stream after the last sample."""
-        span, at = self.span, self.pushed - 1
+    def levels(self, streams: list[Any], back: int = 0) -> list[dict[str, float]]:
+        """Each test's statistic over its threshold of each stream after the last sample
+        (``back`` samples of the span before it)."""
+        span, at = self.span, self.pushed - 1 - back
         if span is None or at < 0:
             return [dict(stream.ratios) for stream in streams]
         column = span.table[:, at].tolist()

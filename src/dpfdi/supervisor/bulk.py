@@ -17,7 +17,7 @@ from typing import Any
 
 from dpfdi.supervisor.options import Phase
 
-__all__ = ["keep_for_validation", "take_quiet"]
+__all__ = ["keep_for_validation", "quiet_room", "take_quiet", "validation_context"]
 
 #: Phases in which a quiet sample changes nothing but the memory.
 _QUIET_PHASES = (Phase.SUPERVISING, Phase.SAFE_CHECK, Phase.AWAITING_REPAIR)
@@ -27,18 +27,10 @@ def take_quiet(supervisor: Any, times: Sequence[float],
                readings: Sequence[Any]) -> int:
     """Take the first of these samples (announced to the monitor, their times finite) that
     need nothing but keeping, all of them at most; return how many were taken."""
-    monitor = supervisor.monitor
-    if (monitor is None or supervisor.phase not in _QUIET_PHASES
-            or supervisor.communication_lost
-            or supervisor.options.offsets or supervisor.last_time is None
-            or supervisor.model is None or tuple(monitor.devices) != supervisor.columns):
+    count = min(len(times), quiet_room(supervisor))
+    if count == 0:
         return 0
-    count = min(len(times), monitor.ahead.quiet_ahead())
-    tracker = supervisor.tracker
-    if tracker is not None:
-        if tracker.started is None or tracker.source != supervisor.columns:
-            return 0
-        count = min(count, tracker.room())  # the sample that completes a chunk: alone
+    monitor, tracker = supervisor.monitor, supervisor.tracker
     period = 1.0 / supervisor.model.sample_rate
     last = supervisor.last_time
     ends = float("inf") if supervisor.refine_at is None else supervisor.refine_at
@@ -71,13 +63,37 @@ def take_quiet(supervisor: Any, times: Sequence[float],
     return taken
 
 
+def quiet_room(supervisor: Any) -> int:
+    """How many of the next samples :func:`take_quiet` could take at most."""
+    monitor = supervisor.monitor
+    if (monitor is None or supervisor.phase not in _QUIET_PHASES
+            or supervisor.communication_lost
+            or supervisor.options.offsets or supervisor.last_time is None
+            or supervisor.model is None or tuple(monitor.devices) != supervisor.columns):
+        return 0
+    count = monitor.ahead.quiet_ahead()
+    tracker = supervisor.tracker
+    if tracker is not None:
+        if tracker.started is None or tracker.source != supervisor.columns:
+            return 0
+        count = min(count, tracker.room())  # the sample that completes a chunk: alone
+    return count
+
+
 def keep_for_validation(supervisor: Any, time: float, reading: Mapping[str, float],
                         monitor: Any) -> None:
     """Keep what the validated signals of the sample need, as it is now (the reading
     copied: a caller may reuse its mapping); they are computed when
-    :attr:`Supervisor.latest <dpfdi.supervisor.scheduler.Supervisor.latest>` is read. The
-    devices isolated (discarded or awaiting repair) and unhealthy (also out of range)
-    are kept while none of them changes."""
+    :attr:`Supervisor.latest <dpfdi.supervisor.scheduler.Supervisor.latest>` is read."""
+    supervisor._to_validate = (time, supervisor.system.variables, dict(reading),
+                               *validation_context(supervisor, monitor))
+
+
+def validation_context(supervisor: Any, monitor: Any) -> tuple[Any, ...]:
+    """What :func:`~dpfdi.supervisor.validated.validate` needs besides a sample's time,
+    variables and reading: the devices unhealthy (isolated, or also out of range),
+    whether a fault is pending, the virtual sensors and the devices isolated (discarded or
+    awaiting repair). The sets are kept while none of them changes."""
     key = (len(supervisor.substitutions), supervisor.fault_device, id(monitor.out_of_range),
            len(monitor.out_of_range))
     if supervisor._health_key != key:
@@ -88,6 +104,5 @@ def keep_for_validation(supervisor: Any, time: float, reading: Mapping[str, floa
         supervisor._health_sets = (isolated, isolated | set(monitor.out_of_range))
     isolated, unhealthy = supervisor._health_sets
     model = supervisor.model
-    supervisor._to_validate = (time, supervisor.system.variables, dict(reading), unhealthy,
-                               supervisor.phase is Phase.FAULT_DETECTED,
-                               model.virtual if model else {}, isolated)
+    return (unhealthy, supervisor.phase is Phase.FAULT_DETECTED,
+            model.virtual if model else {}, isolated)

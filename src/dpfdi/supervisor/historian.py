@@ -11,9 +11,14 @@ quality ``alarm`` once the residual has alarmed), with the thruster as the sourc
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 from typing import Any, NamedTuple
 
-__all__ = ["SENSOR_PREFIX", "TEST_PREFIX", "HistorianFrame", "historian_frames", "historian_rows"]
+from dpfdi.supervisor.bulk import validation_context
+from dpfdi.supervisor.validated import validate
+
+__all__ = ["SENSOR_PREFIX", "TEST_PREFIX", "HistorianFrame", "historian_frames", "historian_rows",
+           "taken_frames"]
 
 #: Variable prefix of an instrument's raw reading in the historian.
 SENSOR_PREFIX = "sensor:"
@@ -46,23 +51,47 @@ def historian_frames(supervisor: Any, validated: bool = True) -> list[HistorianF
     :class:`~dpfdi.supervisor.fleet.Fleet` (its validated signals under its own source,
     each thruster's readings and levels under the thruster's name).
     """
-    source = supervisor.options.source
+    members = getattr(supervisor, "supervisors", None)
+    signals = supervisor.latest if validated else []
+    if members is not None:
+        return _frames(supervisor.options.source, signals) + [
+            frame for member in members.values()
+            for frame in historian_frames(member, validated=False)]
+    last = supervisor.history[-1] if supervisor.history else None
+    if last is None or last[0] != supervisor.last_time:
+        return _frames(supervisor.options.source, signals)
+    return _frames(supervisor.options.source, signals, supervisor, *last)
+
+
+def taken_frames(supervisor: Any, count: int, offsets: Sequence[int]) -> list[HistorianFrame]:
+    """The historian frames of some of the last ``count`` samples, all taken at once
+    (:func:`~dpfdi.supervisor.bulk.take_quiet`): of each at ``offsets`` among them, what
+    :func:`historian_frames` gave after it had they been stepped one by one."""
+    history, monitor = supervisor.history, supervisor.monitor
+    variables, columns = supervisor.system.variables, supervisor.columns
+    context = validation_context(supervisor, monitor)
+    frames = []
+    for offset in offsets:
+        time, readings = history[len(history) - count + offset]
+        signals = validate(time, variables, dict(zip(columns, readings, strict=True)),
+                           *context)
+        frames += _frames(supervisor.options.source, signals, supervisor, time, readings,
+                          count - 1 - offset)
+    return frames
+
+
+def _frames(source: str, signals: Sequence[Any], supervisor: Any = None, time: float = 0.0,
+            readings: Sequence[float] = (), back: int = 0) -> list[HistorianFrame]:
+    """The frames of these validated signals and, with a ``supervisor``, of its readings
+    and levels at ``time`` (``back`` samples before its last)."""
     parts: dict[float, tuple[list[tuple[str, str, str]], list[float | None]]] = {}
-    for signal in supervisor.latest if validated else ():
+    for signal in signals:
         layout, values = parts.setdefault(signal.time, ([], []))
         layout.append((signal.variable, signal.quality, signal.origin))
         values.append(signal.value)
-    members = getattr(supervisor, "supervisors", None)
-    if members is not None:
-        own = [HistorianFrame(time, source, tuple(layout), values)
-               for time, (layout, values) in parts.items()]
-        return own + [frame for member in members.values()
-                      for frame in historian_frames(member, validated=False)]
-    if supervisor.history:
-        time, readings = supervisor.history[-1]
-        if time == supervisor.last_time:
-            layout, values = parts.setdefault(time, ([], []))
-            _instruments(supervisor, layout, values, readings)
+    if supervisor is not None:
+        layout, values = parts.setdefault(time, ([], []))
+        _instruments(supervisor, layout, values, readings, back)
     return [HistorianFrame(time, source, tuple(layout), values)
             for time, (layout, values) in parts.items()]
 
@@ -76,7 +105,7 @@ def historian_rows(supervisor: Any) -> list[tuple[Any, ...]]:
 
 
 def _instruments(supervisor: Any, layout: list[tuple[str, str, str]],
-                 values: list[float | None], readings: tuple[float, ...]) -> None:
+                 values: list[float | None], readings: Sequence[float], back: int) -> None:
     """Each instrument's reading and each test's level, appended."""
     isfinite = math.isfinite
     layout.extend(_sensor_layout(supervisor.columns))
@@ -84,7 +113,7 @@ def _instruments(supervisor: Any, layout: list[tuple[str, str, str]],
     monitor = supervisor.monitor
     if monitor is None:
         return
-    for name, alarmed, ratios in monitor.levels():
+    for name, alarmed, ratios in monitor.levels(back):
         quality = "alarm" if alarmed else "good"
         for test, ratio in ratios.items():
             variable = _VARIABLES.get((name, test))

@@ -119,9 +119,9 @@ class Monitor:
         self.ahead.settle()  # the samples planned so far were tested with the model they met
         self._model = model
 
-    def levels(self) -> list[tuple[str, bool, dict[str, float]]]:
+    def levels(self, back: int = 0) -> list[tuple[str, bool, dict[str, float]]]:
         """Each residual's name (``pair:G|H``, ``twins:A|B``), whether it alarmed, and each
-        test's statistic over its threshold now."""
+        test's statistic over its threshold now (``back``: that many samples taken before)."""
         if self._labels is None:
             names = [g.name for g in self.system.groups]
             self._labels = ([(f"pair:{names[i]}|{names[j]}", (i, j)) for i, j in self.pairs],
@@ -131,7 +131,7 @@ class Monitor:
         named += [(name, self.twins[key]) for name, key in twins]
         streams = [stream for _, stream in named]
         return [(name, stream.alarm is not None, levels) for (name, stream), levels
-                in zip(named, self.ahead.levels(streams), strict=True)]
+                in zip(named, self.ahead.levels(streams, back), strict=True)]
 
     def _twin_whitener(self, a: str, b: str) -> Any:
         try:

@@ -151,19 +151,20 @@ class DriftGlr(SequentialTest):
         out = np.zeros(len(x))
         c0 = np.concatenate([[0.0], np.cumsum(history)])
         c1 = np.concatenate([[0.0], np.cumsum(np.arange(count) * history)])
-        for length in self._lengths.tolist():
-            # The ends e = offset + first ... count - 1 with a start s = e + 1 - length >= 0:
-            # contiguous, so slices of the sums rather than their gathering.
+        # The numerator of the end e with the start s = e + 1 - L, the sum over t in
+        # [s, e] of (t - s + 1)·x_t, is F(e) + L·c0[e+1] - G(s), with
+        # F(e) = c1[e+1] - e·c0[e+1] and G(j) = c1[j] - (j - 1)·c0[j]: per length, a slice
+        # of each (the ends contiguous) rather than their sums gathered.
+        after = c0[offset + 1 :]
+        f = c1[offset + 1 :] - np.arange(offset, count) * after
+        g = c1 - np.arange(-1, count) * c0
+        for length, twice in zip(self._lengths.tolist(), self._twice.tolist(), strict=True):
             first = max(0, length - 1 - offset)
             if first >= len(x):
                 break
-            low, high = offset + first + 1, count + 1
-            s_minus_one = np.arange(low - length, high - length) - 1
-            # sum over t in [s, e] of (t - s + 1)·x_t
-            numerator = (c1[low:high] - c1[low - length : high - length]) - s_minus_one * (
-                c0[low:high] - c0[low - length : high - length])
-            denominator = length * (length + 1) * (2 * length + 1) / 6.0
-            out[first:] = np.maximum(out[first:], numerator**2 / (2.0 * denominator))
+            start = offset + first + 1 - length
+            numerator = f[first:] + length * after[first:] - g[start : start + len(x) - first]
+            np.maximum(out[first:], numerator * numerator / twice, out=out[first:])
         for value in x[-self.window :]:
             self._history.append(float(value))
         self._recount()

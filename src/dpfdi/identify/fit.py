@@ -100,33 +100,54 @@ def _stacked_equations(
     table: pd.DataFrame | Mapping[str, Any], system: System, groups: list[Group],
     smoother: GaussianSmoother,
 ) -> tuple[FloatArray, FloatArray, FloatArray | None]:
-    """``X·theta = y`` with one block of rows per function compared with the first."""
+    """``X·theta = y`` with one block of rows per function compared with the first, and
+    the same rows from the twin groups as instruments (None unless every group has a
+    twin)."""
+    twins = [t for t in (system.twin_group(g) for g in groups) if t is not None]
+    use_twins = len(twins) == len(groups)
+    blocks = _blocks(table, system, groups + twins if use_twins else groups, smoother)
+    regressors, target = _equations(blocks[: len(groups)])
+    return regressors, target, _equations(blocks[len(groups) :])[0] if use_twins else None
+
+
+def _equations(blocks: list[tuple[FloatArray, FloatArray]]) -> tuple[FloatArray, FloatArray]:
+    """The rows and targets of each group's function equated with the first group's."""
+    reference_constant, reference = blocks[0]
+    return (np.vstack([reference - regressors for _, regressors in blocks[1:]]),
+            np.concatenate([constant - reference_constant for constant, _ in blocks[1:]]))
+
+
+def _blocks(
+    table: pd.DataFrame | Mapping[str, Any], system: System, groups: list[Group],
+    smoother: GaussianSmoother,
+) -> list[tuple[FloatArray, FloatArray]]:
+    """Each group's constant and regressors (a column per parameter of the system) at the
+    centres a margin from the ends; a function that stacks takes its groups in one call."""
     from dpfdi.redundancy.groups import group_inputs
 
     samples = len(table["time"])  # a table, or its columns by name
     inside = slice(smoother.margin, samples - smoother.margin)
     count = len(system.parameter_names)
-
-    def block(group: Group) -> tuple[FloatArray, FloatArray]:
-        function = system.functions[group.function]
-        constant, regressors = function.terms(group_inputs(table, dict(group.sensors)), smoother)
-        full = np.zeros((samples, count))
-        full[:, system.parameter_slice(group.function)] = regressors
-        return constant[inside], full[inside]
-
-    twins = [t for t in (system.twin_group(g) for g in groups) if t is not None]
-    use_twins = len(twins) == len(groups)
-    reference_constant, reference = block(groups[0])
-    twin_reference = block(twins[0])[1] if use_twins else reference
-    rows, targets, instrument_rows = [], [], []
-    for k, group in enumerate(groups[1:], start=1):
-        constant, regressors = block(group)
-        rows.append(reference - regressors)
-        targets.append(constant - reference_constant)
-        if use_twins:
-            instrument_rows.append(twin_reference - block(twins[k])[1])
-    instruments = np.vstack(instrument_rows) if use_twins else None
-    return np.vstack(rows), np.concatenate(targets), instruments
+    members: dict[str, list[int]] = {}
+    for k, group in enumerate(groups):
+        members.setdefault(group.function, []).append(k)
+    out: list[tuple[FloatArray, FloatArray]] = [(np.zeros(0), np.zeros(0))] * len(groups)
+    for name, ks in members.items():
+        function = system.functions[name]
+        if function.stacks and len(ks) > 1:
+            sensors = [dict(groups[k].sensors) for k in ks]
+            constant, regressors = function.terms(
+                {role: np.stack([np.asarray(table[s[role]], dtype=float) for s in sensors])
+                 for role in function.roles}, smoother)
+            parts = list(zip(constant, regressors, strict=True))
+        else:
+            parts = [function.terms(group_inputs(table, dict(groups[k].sensors)), smoother)
+                     for k in ks]
+        for k, (constant, regressors) in zip(ks, parts, strict=True):
+            full = np.zeros((samples, count))
+            full[:, system.parameter_slice(name)] = regressors
+            out[k] = (constant[inside], full[inside])
+    return out
 
 
 def _calibrated(

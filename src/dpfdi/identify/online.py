@@ -15,7 +15,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from dpfdi.errors import ConfigError, InputDataError
-from dpfdi.identify.fit import _first_group_of_each_function, _stacked_equations
+from dpfdi.identify.fit import _blocks, _equations, _first_group_of_each_function
 from dpfdi.identify.model import IdentifiedModel
 from dpfdi.identify.recursive import RecursiveLeastSquares
 from dpfdi.redundancy.system import System
@@ -121,8 +121,10 @@ class OnlineIdentifier:
         window = {c: values[: used + 2 * margin] for c, values in buffer.items()}
         blocks, count = len(self._groups) - 1, len(self.system.parameter_names)
         sets = []
-        for groups in [self._groups, self._twins] if self._twins else [self._groups]:
-            x, y, _ = _stacked_equations(window, self.system, groups, self._smoother)
+        evaluated = _blocks(window, self.system, self._groups + self._twins, self._smoother)
+        first = len(self._groups)
+        for part in [evaluated[:first], evaluated[first:]] if self._twins else [evaluated]:
+            x, y = _equations(part)
             sets.append((x.reshape(blocks, used, count), y.reshape(blocks, used)))
         for start in range(0, used, self.frame_samples):
             rows = slice(start, start + self.frame_samples)

@@ -15,6 +15,8 @@ from __future__ import annotations
 from collections.abc import Mapping, Sequence
 from typing import Any
 
+import numpy as np
+
 from dpfdi.supervisor.lookahead import Lookahead
 from dpfdi.supervisor.quiet import QuietSpan, apply_span, plan_span
 
@@ -135,10 +137,25 @@ class Ahead:
             low, high = at - 1, at - 1 + count
         return high > low and bool(span.peak[low:high].max() > level)
 
-    def levels(self, streams: list[Any], back: int = 0) -> list[dict[str, float]]:
-        """Each test's statistic over its threshold of each stream after the last sample
-        (``back`` samples of the span before it)."""
-        span, at = self.span, self.pushed - 1 - back
+    def level_table(self, streams: list[Any], backs: Sequence[int]) -> list[Any]:
+        """Each stream's statistics over their thresholds (a row per test, a column per
+        sample) after the samples ``backs`` before the last pushed, all of the span."""
+        span = self.span
+        assert span is not None
+        table = span.table[:, [self.pushed - 1 - back for back in backs]]
+        out = []
+        for stream in streams:
+            first = span.rows.get(id(stream))
+            if first is None:  # not planned: as it was before the span, throughout
+                now = np.array(list(stream.ratios.values()), dtype=float)
+                out.append(np.tile(now[:, None], (1, len(backs))))
+            else:
+                out.append(table[first : first + len(stream.tests)])
+        return out
+
+    def levels(self, streams: list[Any]) -> list[dict[str, float]]:
+        """Each test's statistic over its threshold of each stream after the last sample."""
+        span, at = self.span, self.pushed - 1
         if span is None or at < 0:
             return [dict(stream.ratios) for stream in streams]
         column = span.table[:, at].tolist()

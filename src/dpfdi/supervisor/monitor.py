@@ -27,11 +27,7 @@ from dpfdi.redundancy.system import System
 from dpfdi.rules.decision import Decision
 from dpfdi.rules.isolate import groups_disagree
 from dpfdi.rules.sequential import RESIDUAL_TESTS
-from dpfdi.rules.twin_sets import (
-    attributed_matrix,
-    sets_with_disagreeing_twins,
-    twin_sets,
-)
+from dpfdi.rules.twin_sets import attributed_matrix, sets_with_disagreeing_twins, twin_sets
 from dpfdi.supervisor.ahead import Ahead
 from dpfdi.supervisor.events import Evidence
 from dpfdi.supervisor.lookahead import FrameInputs, FramePieces, frame_inputs
@@ -42,7 +38,6 @@ __all__ = ["Evidence", "Monitor"]
 
 #: Samples evaluated together by the group functions.
 FRAME = 10
-
 
 
 class Monitor:
@@ -119,19 +114,22 @@ class Monitor:
         self.ahead.settle()  # the samples planned so far were tested with the model they met
         self._model = model
 
-    def levels(self, back: int = 0) -> list[tuple[str, bool, dict[str, float]]]:
+    def levels(self) -> list[tuple[str, bool, dict[str, float]]]:
         """Each residual's name (``pair:G|H``, ``twins:A|B``), whether it alarmed, and each
-        test's statistic over its threshold now (``back``: that many samples taken before)."""
+        test's statistic over its threshold now."""
+        named = self.named_streams()
+        return [(name, stream.alarm is not None, levels) for (name, stream), levels
+                in zip(named, self.ahead.levels([s for _, s in named]), strict=True)]
+
+    def named_streams(self) -> list[tuple[str, ResidualStream]]:
+        """Each residual's stream by its name, the pairs' then the twins'."""
         if self._labels is None:
             names = [g.name for g in self.system.groups]
             self._labels = ([(f"pair:{names[i]}|{names[j]}", (i, j)) for i, j in self.pairs],
                             [(f"twins:{key}", key) for key in self.twins])
         pairs, twins = self._labels
-        named = [(name, self.pairs[key]) for name, key in pairs]
-        named += [(name, self.twins[key]) for name, key in twins]
-        streams = [stream for _, stream in named]
-        return [(name, stream.alarm is not None, levels) for (name, stream), levels
-                in zip(named, self.ahead.levels(streams, back), strict=True)]
+        return ([(name, self.pairs[key]) for name, key in pairs]
+                + [(name, self.twins[key]) for name, key in twins])
 
     def _twin_whitener(self, a: str, b: str) -> Any:
         try:

@@ -28,7 +28,8 @@ from dpfdi.detect.block_noise import (
 from dpfdi.detect.decorrelate import NOISE_ORDER
 from dpfdi.filters import GaussianSmoother
 
-__all__ = ["PreparedBlock", "StreamMemory", "block_means", "filter_states", "prepare_blocks"]
+__all__ = ["PreparedBlock", "PreparedBlocks", "StreamMemory", "block_means", "filter_states",
+           "prepare_blocks"]
 
 FloatArray = NDArray[np.float64]
 
@@ -46,6 +47,60 @@ class PreparedBlock:
     stage: float
     information: FloatArray
     vector: FloatArray
+
+
+class PreparedBlocks:
+    """Stage 1 of consecutive blocks, by the stream index at each one's end: arrays, a
+    :class:`PreparedBlock` made only for a block asked for alone."""
+
+    def __init__(self, ends: list[int], means: list[float], rows: FloatArray,
+                 gradients: FloatArray, stages: list[float], informations: FloatArray,
+                 vectors: FloatArray) -> None:
+        self._at = {end: k for k, end in enumerate(ends)}
+        self._means, self._stages = means, stages
+        self._rows, self._gradients = rows, gradients
+        self._informations, self._vectors = informations, vectors
+
+    @staticmethod
+    def none() -> PreparedBlocks:
+        """No block prepared."""
+        nothing = np.zeros((0, 0))
+        return PreparedBlocks([], [], nothing, nothing, [], nothing, nothing)
+
+    def __len__(self) -> int:
+        return len(self._at)
+
+    def get(self, end: int) -> PreparedBlock | None:
+        """The block ending at stream index ``end`` (None: not prepared)."""
+        k = self._at.get(end)
+        return None if k is None else self._block(k)
+
+    def pop(self, end: int) -> PreparedBlock | None:
+        """:meth:`get`, the block no longer prepared."""
+        k = self._at.pop(end, None)
+        return None if k is None else self._block(k)
+
+    def stages(self, ends: list[int], means: list[float]) -> list[float] | None:
+        """Stage 1 of the blocks ending at ``ends``, if each is prepared from that mean."""
+        at, prepared, out = self._at, self._means, []
+        for end, mean in zip(ends, means, strict=True):
+            k = at.get(end)
+            if k is None or not (prepared[k] == mean or (math.isnan(prepared[k])
+                                                         and math.isnan(mean))):
+                return None
+            out.append(self._stages[k])
+        return out
+
+    def consume(self, ends: list[int]) -> tuple[list[PreparedBlock], PreparedBlock | None]:
+        """Take the blocks ending at ``ends`` (all prepared, in order): the last ``keep``
+        of them made whole (a stream keeps that many rows), and the last one."""
+        positions = [self._at.pop(end) for end in ends]
+        kept = [self._block(k) for k in positions[-(NOISE_ORDER + 1) :]]
+        return kept, kept[-1] if kept else None
+
+    def _block(self, k: int) -> PreparedBlock:
+        return PreparedBlock(self._means[k], self._rows[k], self._gradients[k],
+                             self._stages[k], self._informations[k], self._vectors[k])
 
 
 @dataclass(frozen=True)
@@ -69,12 +124,12 @@ class StreamMemory:
     vector: FloatArray | None
 
 
-def prepare_blocks(memory: StreamMemory, pieces: Sequence[Piece]) -> dict[int, PreparedBlock]:
+def prepare_blocks(memory: StreamMemory, pieces: Sequence[Piece]) -> PreparedBlocks:
     """Stage 1 of every block the ``pieces`` complete, by the stream index at its end;
-    empty when a block needs what a batch cannot give (no weights yet, a window not yet
+    none when a block needs what a batch cannot give (no weights yet, a window not yet
     full, another model's covariance)."""
     if not _steady(memory, pieces):
-        return {}
+        return PreparedBlocks.none()
     assert memory.covariance is not None and memory.smoother is not None
     block = memory.block
     values = np.concatenate([np.asarray(z, dtype=float) for z, _, _ in pieces])
@@ -82,7 +137,7 @@ def prepare_blocks(memory: StreamMemory, pieces: Sequence[Piece]) -> dict[int, P
     ends, means, _, _ = block_means(values, valid, block, memory.index, memory.total,
                                     memory.valid)
     if not ends:
-        return {}
+        return PreparedBlocks.none()
     weights = [w for _, _, w in pieces if w is not None]
     new = np.concatenate([np.array([w.normaliser, w.smooth, w.cross, w.derivative], dtype=float)
                           for w in weights], axis=1)
@@ -109,11 +164,8 @@ def prepare_blocks(memory: StreamMemory, pieces: Sequence[Piece]) -> dict[int, P
     root = memory.root if memory.root is not None else covariance_root(memory.covariance)
     out, informations, vectors = filter_states(stage[history:], regressors[history:], root,
                                                memory.information, memory.vector)
-    return {
-        end: PreparedBlock(means[k], new_rows[k], new_gradients[k], float(out[k]),
-                           informations[k], vectors[k])
-        for k, end in enumerate(ends)
-    }
+    return PreparedBlocks(ends, means, new_rows, new_gradients, out.tolist(), informations,
+                          vectors)
 
 
 def block_means(

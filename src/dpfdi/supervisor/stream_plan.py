@@ -181,28 +181,26 @@ def _stage_two(stream: Any, stage: FloatArray) -> tuple[FloatArray, list[float]]
 def _prepared_stage(stream: Any, means: FloatArray, ends: NDArray[np.int64],
                     used: list[int]) -> FloatArray | None:
     """Kernel stage 1 of each block from the announced blocks' prepared values."""
-    prepared = stream._prepared or {}
-    stage = np.empty(len(means))
-    for k, (mean, end) in enumerate(zip(means.tolist(), ends.tolist(), strict=True)):
-        index = stream.index + end
-        block = prepared.get(index)
-        if block is None or not (block.mean == mean or (
-                math.isnan(block.mean) and math.isnan(mean))):
-            return None
-        stage[k] = block.stage
-        used.append(index)
-    return stage
+    if not stream._prepared:
+        return None
+    indices = (stream.index + ends).tolist()
+    stages = stream._prepared.stages(indices, means.tolist())
+    if stages is None:
+        return None
+    used.extend(indices)
+    return np.array(stages, dtype=float)
 
 
 def _apply_kernels(done: StreamPlan, stream: Any) -> None:
     """Kernel stage 1's memory after the planned blocks, as block by block."""
     if done.weights is not None and done.count:
         stream._remember(done.weights, done.count)
-    for index in done.used:
-        block = stream._prepared.pop(index)
+    kept, last = stream._prepared.consume(done.used) if done.used else ([], None)
+    for block in kept:  # the stream keeps the last rows, means and gradients
         stream._rows.append(block.row)
         stream._means.append(block.mean)
         stream._gradients.append(block.gradient)
-        stream._information, stream._vector = block.information, block.vector
+    if last is not None:
+        stream._information, stream._vector = last.information, last.vector
     if done.used and stream._root is None and stream._covariance is not None:
         stream._root = covariance_root(stream._covariance)

@@ -22,7 +22,7 @@ from dpfdi.detect.last_block import filter_step, last_gradient_mean, last_row, p
 from dpfdi.filters import GaussianSmoother
 from dpfdi.rules.sequential import residual_tests
 from dpfdi.supervisor.packed import pack, unpack
-from dpfdi.supervisor.prepared import Piece, PreparedBlock, StreamMemory, prepare_blocks
+from dpfdi.supervisor.prepared import Piece, PreparedBlocks, StreamMemory, prepare_blocks
 
 __all__ = ["ResidualAlarm", "ResidualStream"]
 
@@ -81,7 +81,7 @@ class ResidualStream:
         #: Announced pushes (:meth:`announce`) and the stage 1 prepared for their blocks.
         self._announced: Sequence[Piece] = ()
         self._announced_at = 0  # the next announced push
-        self._prepared: dict[int, PreparedBlock] | None = None
+        self._prepared: PreparedBlocks | None = None
 
     def announce(self, pieces: Sequence[Piece]) -> None:
         """The next pushes, the very arrays (a replay read ahead): stage 1 of the blocks
@@ -115,7 +115,7 @@ class ResidualStream:
         self._announced_at = at + 1
         if values is not expected[0] or valid is not expected[1] or weights is not expected[2]:
             self._announced, self._announced_at = (), 0
-            self._prepared = {}
+            self._prepared = PreparedBlocks.none()
             return
         if self._prepared is None:
             self._prepared = prepare_blocks(self._memory(), self._remaining(at))
@@ -135,7 +135,7 @@ class ResidualStream:
         if self._announced_at < len(self._announced):
             self._take_announced(values, valid, weights)
         elif self._prepared:
-            self._prepared = {}
+            self._prepared = PreparedBlocks.none()
         values = np.asarray(values, dtype=float)
         valid = np.asarray(valid, dtype=bool)
         kernels = self.whitener.noise == "kernels"
@@ -212,7 +212,7 @@ class ResidualStream:
             return mean * math.sqrt(self.whitener.block)
         if noise != "kernels":
             return mean
-        prepared = self._prepared.pop(self.index, None) if self._prepared else None
+        prepared = self._prepared.pop(self.index) if self._prepared else None
         if prepared is not None and (prepared.mean == mean or (
                 math.isnan(prepared.mean) and math.isnan(mean))):
             self._rows.append(prepared.row)
@@ -223,7 +223,7 @@ class ResidualStream:
             self._information, self._vector = prepared.information, prepared.vector
             return prepared.stage
         if prepared is not None:
-            self._prepared = {}  # not the block announced: block by block again
+            self._prepared = PreparedBlocks.none()  # not the block announced: block by block again
         if self._smoother is None:
             if math.isfinite(mean):
                 raise ValueError("this residual's whitener needs its noise weights")

@@ -12,14 +12,16 @@ on ``ia_r`` at 300 s) is processed in this one process by:
 - a bare numpy pass: the four group functions (Gaussian smoothing and derivative by
   ``np.convolve``) and the six pair residuals, nothing else.
 
-CPU time (``time.process_time``, best of a few runs) per sample is printed for each,
-and its ratio to the bare pass, measured side by side so that the machine's load
-cancels. Goals: on line ≤ 150× the bare pass, batch ≤ 25×; a goal missed prints FAIL
-and the script exits with status 1.
+CPU time (``time.process_time``, the least of several rounds, each round measuring
+every figure once after the other) per sample is printed for each, and its ratio to
+the bare pass, measured side by side so that the machine's load cancels. Goals: on
+line ≤ 150× the bare pass, batch ≤ 25×; a goal missed prints FAIL and the script exits
+with status 1.
 """
 
 from __future__ import annotations
 
+import math
 import sys
 import tempfile
 import time
@@ -49,8 +51,8 @@ ONLINE_GOAL = 150.0
 BATCH_GOAL = 25.0
 #: Adaptation of the tracked model before the tests start [s].
 ADAPTATION = 120.0
-#: Runs of each measurement (the least CPU time counts: a busy machine only adds).
-REPEATS = 4
+#: Rounds of the measurements (the least CPU time counts: a busy machine only adds).
+REPEATS = 5
 
 
 def cpu_seconds(function: Callable[[], object], repeats: int) -> float:
@@ -122,11 +124,19 @@ def main() -> int:
                     raise SystemExit(f"dpfdi run failed: {result.output}")
             return once
 
-        figures["bare numpy pass"] = cpu_seconds(lambda: bare_pass(table, model), 200)
-        figures["diagnose"] = cpu_seconds(lambda: diagnose(table, model, THRUSTER), 2 * REPEATS)
-        figures["dpfdi run --no-tracking"] = cpu_seconds(online("--no-tracking"), REPEATS)
-        figures["dpfdi run --tracking"] = cpu_seconds(
-            online("--config", str(config), "--tracking"), REPEATS)
+        measured: dict[str, tuple[Callable[[], object], int]] = {
+            "bare numpy pass": (lambda: bare_pass(table, model), 40),
+            "diagnose": (lambda: diagnose(table, model, THRUSTER), 2),
+            "dpfdi run --no-tracking": (online("--no-tracking"), 1),
+            "dpfdi run --tracking": (online("--config", str(config), "--tracking"), 1),
+        }
+        for function, _ in measured.values():  # caches and imports warm
+            function()
+        # Round after round, each figure measured again beside the others: a machine
+        # busy for a while slows them all, and each keeps its least CPU time.
+        for _ in range(REPEATS):
+            for name, (function, calls) in measured.items():
+                figures[name] = min(figures.get(name, math.inf), cpu_seconds(function, calls))
     bare = figures["bare numpy pass"]
     goals = {"diagnose": BATCH_GOAL, "dpfdi run --no-tracking": ONLINE_GOAL,
              "dpfdi run --tracking": ONLINE_GOAL}

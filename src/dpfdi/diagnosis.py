@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from dataclasses import dataclass, field
 from itertools import combinations
 from typing import Any
@@ -211,11 +212,11 @@ def _diagnose_under_load(
         )
     block = attribution_block(model.sample_rate)
     delay = model.smoother.margin
-    tracks = _Attributions(system, evidence, sets, block, delay)
     first = events[0]
     detected_at = float(time[first])
     horizon = int(np.searchsorted(time, detected_at + settings.horizon, side="right")) - 1
     horizon = min(horizon, len(time) - 1)
+    tracks = _Attributions(system, evidence, sets, block, delay, horizon)
     # A block's group values are known once the filter's half-length after it has arrived.
     ends = range(first + (delay - first - 1) % block, horizon + 1, block)
     checkpoints = sorted({e for e in events if e <= horizon} | set(ends))
@@ -267,18 +268,20 @@ def _diagnose_under_load(
 
 
 class _Attributions:
-    """Each twin set's attribution at any raw index, from its first twin alarm on."""
+    """Each twin set's attribution at any raw index up to ``until``, from its first twin
+    alarm on (an attribution reads no later block: the blocks known at ``until`` give
+    the same ones)."""
 
     def __init__(
         self, system: System, evidence: _Evidence, sets: list[tuple[int, int]], block: int,
-        delay: int,
+        delay: int, until: int,
     ) -> None:
         assert evidence.values is not None and evidence.valid is not None
         self.sets = sets
         self.block = block
         self.delay = delay
         self.since: dict[int, tuple[int, int]] = {}
-        self.paths: dict[int, list[Attribution]] = {}
+        self.paths: dict[int, Sequence[Attribution]] = {}
         other = references(system, sets)
         for first, second in sets:
             alarms = []
@@ -299,8 +302,9 @@ class _Attributions:
             self.since[first] = (alarm, change)
             a, b = other[first]
             reference = (evidence.values[a] + evidence.values[b]) / 2.0
-            u = block_means(evidence.values[first] - reference, evidence.valid, block)
-            v = block_means(evidence.values[second] - reference, evidence.valid, block)
+            known = max((until + 1 - delay) // block, 0)  # the blocks known at until
+            u = block_means(evidence.values[first] - reference, evidence.valid, block)[:known]
+            v = block_means(evidence.values[second] - reference, evidence.valid, block)[:known]
             self.paths[first] = attribute(u, v, change // block, AttributionSettings())
 
     def at(self, index: int) -> tuple[set[int], dict[int, Attribution]]:

@@ -51,7 +51,9 @@ predict; a disturbance never parts twins, so it never reaches this test.
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
@@ -168,6 +170,10 @@ class Attribution:
         )
 
 
+#: The attribution by jumps after its window: undecided.
+_LATE = Attribution("undecided")
+
+
 def block_means(values: FloatArray, valid: NDArray[np.bool_], block: int) -> FloatArray:
     """Means over consecutive blocks of ``block`` samples from index 0; NaN where a
     block holds an invalid sample, or is incomplete.
@@ -186,7 +192,7 @@ def attribute(
     second: FloatArray,
     onset: int,
     settings: AttributionSettings | None = None,
-) -> list[Attribution]:
+) -> Sequence[Attribution]:
     """The attribution at every block from the onset to the last one given.
 
     ``first`` and ``second`` are the block means of each twin group's function
@@ -211,9 +217,25 @@ def attribute(
     jumps = _path(np.diff(first, prepend=np.nan), np.diff(second, prepend=np.nan), onset,
                   settings, intercept=False)
     levels = _path(first, second, onset, settings, intercept=True)
-    late = Attribution("undecided")
-    return [_combine(j if k <= settings.jump_window else late, lv)
-            for k, (j, lv) in enumerate(zip(jumps, levels, strict=True))]
+    return _Combined(jumps, levels, settings.jump_window)
+
+
+class _Combined(Sequence[Attribution]):
+    """The attributions of both models at each block, combined when asked for."""
+
+    def __init__(self, jumps: Sequence[Attribution], levels: Sequence[Attribution],
+                 window: int) -> None:
+        self._jumps, self._levels, self._window = jumps, levels, window
+
+    def __len__(self) -> int:
+        return len(self._levels)
+
+    def __getitem__(self, k: Any) -> Any:
+        if isinstance(k, slice):
+            return [self[i] for i in range(len(self))[k]]
+        k = range(len(self))[k]  # negative indices, and IndexError past the end
+        jumps = self._jumps[k] if k <= self._window else _LATE
+        return _combine(jumps, self._levels[k])
 
 
 def _combine(jumps: Attribution, levels: Attribution) -> Attribution:
@@ -233,7 +255,7 @@ def _combine(jumps: Attribution, levels: Attribution) -> Attribution:
 def _path(
     first: FloatArray, second: FloatArray, onset: int, settings: AttributionSettings,
     *, intercept: bool,
-) -> list[Attribution]:
+) -> Sequence[Attribution]:
     end_fit = max(onset - settings.guard, 0)
     start_fit = max(end_fit - settings.history, 0)
     s = (first + second) / 2.0
@@ -258,21 +280,41 @@ def _path(
     energy = np.cumsum(e_f * e_f)
     signal = energy - counted * noise
     cross = np.cumsum(e_f * e_s)
-    out = []
-    # Python floats: this loop runs once a block after the onset.
     first_step = onset - end_fit
-    signals, crosses = signal[first_step:].tolist(), cross[first_step:].tolist()
-    energies, counts = energy[first_step:].tolist(), counted[first_step:].tolist()
-    for signal_k, cross_k, energy_k, count_k in zip(signals, crosses, energies, counts,
-                                                    strict=True):
-        if signal_k <= 0.0:
-            out.append(Attribution("undecided", history=len(usable)))
-            continue
-        gamma = cross_k / signal_k
-        se = math.sqrt(kappa * variance * energy_k) / signal_k
+    return _Steps(signal[first_step:].tolist(), cross[first_step:].tolist(),
+                  energy[first_step:].tolist(), counted[first_step:].tolist(),
+                  noise, kappa * variance, len(usable), settings)
+
+
+class _Steps(Sequence[Attribution]):
+    """One model's attribution at each block after the onset, from its running sums
+    (Python floats), each made when asked for: a stream reads the last one, a diagnosis
+    the blocks up to its verdict."""
+
+    def __init__(self, signals: list[float], crosses: list[float], energies: list[float],
+                 counts: list[int], noise: float, spread: float, history: int,
+                 settings: AttributionSettings) -> None:
+        self._signals, self._crosses, self._energies = signals, crosses, energies
+        self._counts, self._noise, self._spread = counts, noise, spread
+        self._history, self._settings = history, settings
+
+    def __len__(self) -> int:
+        return len(self._signals)
+
+    def __getitem__(self, k: Any) -> Any:
+        if isinstance(k, slice):
+            return [self[i] for i in range(len(self))[k]]
+        k = range(len(self))[k]
+        signal = self._signals[k]
+        if signal <= 0.0:
+            return Attribution("undecided", history=self._history)
+        settings, noise = self._settings, self._noise
+        gamma = self._crosses[k] / signal
+        se = math.sqrt(self._spread * self._energies[k]) / signal
         separation = 1.0 / se
         verdict = "undecided"
-        significant = signal_k >= settings.signal * noise * math.sqrt(2.0 * max(count_k, 1))
+        significant = signal >= settings.signal * noise * math.sqrt(2.0 * max(self._counts[k],
+                                                                                 1))
         if separation >= settings.separation and significant:
             margin = max(settings.fit * se, settings.tolerance)
             to_first, to_second = abs(gamma - 0.5), abs(gamma + 0.5)
@@ -282,8 +324,7 @@ def _path(
                 verdict = "second"
             elif to_first > margin and to_second > margin:
                 verdict = "neither"
-        out.append(Attribution(verdict, float(gamma), float(separation), len(usable)))
-    return out
+        return Attribution(verdict, float(gamma), float(separation), self._history)
 
 
 def _longest_finite_tail(series: FloatArray) -> FloatArray:

@@ -149,10 +149,11 @@ def covariance_rows(
         else:  # u after block m's end: held at its last sample
             a, c, d = a_end[blocks], c_end[blocks], d_end[blocks]
         pk, qk = p[keep, k], q[keep, k]
+        # A·P_k·P_l + C·(P_k·Q_l + Q_k·P_l) + D·Q_k·Q_l = x·P_l + y·Q_l
+        x, y = a * pk + c * qk, c * pk + d * qk
         for lag in range(0, min(k, lags) + 1):
             other = k - lag
-            pl, ql = p[keep, other], q[keep, other]
-            term = a * pk * pl + c * (pk * ql + qk * pl) + d * qk * ql
+            term = x * p[keep, other] + y * q[keep, other]
             rows[:, lag] += np.bincount(blocks, weights=term, minlength=count)
     return rows
 
@@ -224,23 +225,33 @@ def _spread(
     extended = np.zeros(inside + 4 * margin)
     extended[2 * margin : 2 * margin + inside] = normaliser
     windows = np.lib.stride_tricks.sliding_window_view(extended, 2 * margin + 1)
-    rows = windows[u + margin]  # rows[., i] = w(u - margin + i), i.e. j = margin - i
+    # u is a run of consecutive samples: their windows are a slice, not a copy.
+    rows = windows[int(u[0]) + margin : int(u[0]) + margin + len(u)]
+    # rows[., i] = w(u - margin + i), i.e. j = margin - i
     smooth, derivative = residue_kernels(smoother, block)
     if len(u) <= 4 * block + 4 * margin:  # a stream's few samples: one product
         residues = u % block
         return (np.einsum("ui,uic->uc", rows, smooth[residues]),
                 np.einsum("ui,uic->uc", rows, derivative[residues]))
-    p = np.zeros((len(u), smooth.shape[2]))
+    columns = smooth.shape[2]
+    both = _joined_kernels(smoother, block)
+    p = np.zeros((len(u), columns))
     q = np.zeros_like(p)
-    # u is a run of consecutive samples: those of one residue are every block-th of them.
+    # Those of one residue are every block-th of them: one product gives P and Q.
     first_residue = int(u[0]) % block
     for rho in range(block):
         start = (rho - first_residue) % block
         if start < len(u):
-            same = np.ascontiguousarray(rows[start::block])
-            p[start::block] = same @ smooth[rho]
-            q[start::block] = same @ derivative[rho]
+            product = rows[start::block] @ both[rho]
+            p[start::block], q[start::block] = product[:, :columns], product[:, columns:]
     return p, q
+
+
+@lru_cache(maxsize=64)
+def _joined_kernels(smoother: GaussianSmoother, block: int) -> FloatArray:
+    """:func:`residue_kernels` side by side: each residue's (window × 2·columns) matrix."""
+    smooth, derivative = residue_kernels(smoother, block)
+    return np.concatenate([smooth, derivative], axis=2)
 
 
 @lru_cache(maxsize=64)

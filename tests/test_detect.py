@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 
 import numpy as np
 import pytest
@@ -18,6 +19,7 @@ from dpfdi.detect import (
     cusum_run_length,
     first_alarm,
 )
+from dpfdi.detect.base import SequentialTest
 from dpfdi.detect.calibration import TESTS, measure_run_length, threshold_for
 from dpfdi.detect.cusum import one_sided_cusum
 from dpfdi.detect.freeze import repeat_probability
@@ -144,3 +146,23 @@ def test_default_target_keeps_a_thruster_below_one_false_alarm_per_30_days() -> 
     system_rate = tests / per_test * 10.0  # false alarms per second
     assert 1.0 / system_rate >= 30 * 86_400
     assert math.isclose(1.0 / system_rate, settings.false_alarm_interval)
+
+
+@pytest.mark.parametrize("factory", [lambda: MeanCusum.for_run_length(1e4),
+                                     lambda: VarianceCusum.for_run_length(1e4),
+                                     lambda: DriftGlr.for_run_length(1e4),
+                                     lambda: FreezeTest(repeats=5)])
+def test_a_copy_runs_as_the_test_restored_from_its_state_and_leaves_it_alone(
+    factory: Callable[[], SequentialTest],
+) -> None:
+    rng = np.random.default_rng(4)
+    test = factory()
+    for value in rng.normal(0.3, 1.0, 150).round(1):  # repeated values for the freeze test
+        test.update(float(value))
+    before = test.get_state()
+    restored = factory()
+    restored.set_state(before)
+    later = rng.normal(0.5, 1.0, 200)
+    np.testing.assert_allclose(test.copy().run(later), restored.run(later), rtol=1e-12,
+                               atol=1e-12)
+    assert test.get_state() == before

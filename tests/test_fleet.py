@@ -14,10 +14,10 @@ from dpfdi.identify import IdentifiedModel
 from dpfdi.plant import Response, StepTest, simulate
 from dpfdi.sensors import measure, parse_fault
 from dpfdi.sources.stream import table_samples
+from dpfdi.state import unpack
 from dpfdi.store.sqlite import Store
 from dpfdi.supervisor.fleet import Fleet
 from dpfdi.supervisor.lookahead import Lookahead
-from dpfdi.supervisor.packed import unpack
 from dpfdi.supervisor.scheduler import Supervisor, SupervisorOptions
 from dpfdi.supervisor.tracking import TrackingOptions
 

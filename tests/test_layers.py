@@ -17,7 +17,7 @@ SOURCE = Path(__file__).resolve().parents[1] / "src"
 #: From the bottom up; a module may import its own layer and those below. A first-level
 #: name not listed is application code (the top layer): the CLI, the HMI, OPC UA, reports.
 LAYERS: tuple[tuple[str, ...], ...] = (
-    ("errors", "enums", "checks", "expressions", "filters", "configs"),
+    ("errors", "enums", "checks", "expressions", "filters", "configs", "state"),
     ("plant",),
     ("sensors",),
     ("sources",),

@@ -110,7 +110,7 @@ def test_a_replay_read_ahead_fails_after_the_samples_before_the_failure(
 
 def _numbers(state: object) -> list[float]:
     """Every number of a checkpoint, in order (packed arrays unpacked)."""
-    from dpfdi.supervisor.packed import unpack
+    from dpfdi.state import unpack
 
     if isinstance(state, dict):
         if set(state) == {"shape", "float64"}:

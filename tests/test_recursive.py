@@ -25,6 +25,7 @@ from dpfdi.plant.profiles import Profile
 from dpfdi.plant.propeller import propeller_loads
 from dpfdi.plant.thruster import state_derivative
 from dpfdi.sensors import measure, parse_fault
+from dpfdi.state import unpack
 
 RHO_D5 = ThrusterParameters().water_density * ThrusterParameters().diameter ** 5
 
@@ -119,6 +120,28 @@ def test_chunking_does_not_change_the_estimate(
     assert pieces.estimator.rows == whole.estimator.rows == 2970
     assert pieces.time == whole.time
     np.testing.assert_allclose(pieces.estimator.theta, whole.estimator.theta, rtol=1e-12)
+
+
+def test_a_restored_identifier_goes_on_as_the_one_that_never_stopped(
+    model: IdentifiedModel, station_table: pd.DataFrame
+) -> None:
+    """Also from a checkpoint that saved the waiting samples as lists by column."""
+    first, rest = station_table.iloc[:1013], station_table.iloc[1013:]
+    running = OnlineIdentifier(THRUSTER, model)
+    running.update(first)
+    state = running.get_state()
+    listed = dict(state, tail={c: [None if np.isnan(v) else v for v in values]
+                               for c, values in zip(running.columns,
+                                                    unpack(state["tail"]).tolist(),
+                                                    strict=True)})
+    resumed = [OnlineIdentifier(THRUSTER, model) for _ in range(2)]
+    for identifier, saved in zip(resumed, (state, listed), strict=True):
+        identifier.set_state(json.loads(json.dumps(saved)))
+    for identifier in (running, *resumed):
+        identifier.update(rest)
+    for identifier in resumed:
+        assert identifier.time == running.time
+        np.testing.assert_array_equal(identifier.estimator.theta, running.estimator.theta)
 
 
 def test_a_missing_reading_skips_only_the_equations_its_filters_reach(

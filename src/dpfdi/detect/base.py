@@ -8,6 +8,7 @@ run length under no fault (ARL0, in samples of the series the test sees).
 
 from __future__ import annotations
 
+import copy
 from abc import ABC, abstractmethod
 
 import numpy as np
@@ -49,6 +50,12 @@ class SequentialTest(ABC):
     @abstractmethod
     def set_state(self, state: dict[str, object]) -> None:
         """Restore the memory written by :meth:`get_state`."""
+
+    def copy(self) -> SequentialTest:
+        """A test with its own copy of this one's memory (a planned span runs on it)."""
+        twin = copy.copy(self)
+        twin.set_state(self.get_state())
+        return twin
 
     def run(self, values: FloatArray) -> FloatArray:
         """Statistic after each sample of ``values``, from the current state, without reset.

@@ -8,6 +8,7 @@ the start ``s`` within the last ``window`` samples (Willsky & Jones; Lai).
 
 from __future__ import annotations
 
+import copy
 from collections import deque
 from functools import lru_cache
 
@@ -127,6 +128,12 @@ class DriftGlr(SequentialTest):
             numerators[len(recent) :] = numerators[len(recent) - 1] + prefix[-1] * (
                 np.arange(len(recent) + 1, self.window + 1) - len(recent))
         self._numerators = numerators
+
+    def copy(self) -> DriftGlr:
+        twin = copy.copy(self)
+        twin._history = deque(self._history, maxlen=self.window)
+        twin._numerators = self._numerators.copy()
+        return twin
 
     def get_state(self) -> dict[str, object]:
         return {"history": list(self._history), "statistic": self._statistic}

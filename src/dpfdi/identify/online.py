@@ -19,6 +19,7 @@ from dpfdi.identify.fit import _blocks, _equations, _first_group_of_each_functio
 from dpfdi.identify.model import IdentifiedModel
 from dpfdi.identify.recursive import RecursiveLeastSquares
 from dpfdi.redundancy.system import System
+from dpfdi.state import pack, unpack
 
 if TYPE_CHECKING:
     import pandas as pd
@@ -139,18 +140,24 @@ class OnlineIdentifier:
         self._tail = {c: values[used:] for c, values in buffer.items()}
 
     def get_state(self) -> dict[str, Any]:
-        """The estimator's memory and the samples kept for the next chunk, JSON-ready."""
-        tail = {c: [None if math.isnan(v) else v for v in self._tail[c]] for c in self._columns}
+        """The estimator's memory and the samples kept for the next chunk (packed: a row
+        per column), JSON-ready."""
+        tail = pack(np.array([self._tail[c] for c in self._columns], dtype=float))
         time = None if math.isnan(self._time) else self._time
         return {"estimator": self.estimator.get_state(), "tail": tail, "time": time}
 
     def set_state(self, state: dict[str, Any]) -> None:
-        """Resume from :meth:`get_state`."""
+        """Resume from :meth:`get_state` (a tail saved as lists by column is read too)."""
         self.estimator.set_state(state["estimator"])
-        self._tail = {
-            c: np.array([math.nan if v is None else v for v in state["tail"][c]], dtype=float)
-            for c in self._columns
-        }
+        saved = state["tail"]
+        if "float64" in saved:
+            rows = unpack(saved)
+            self._tail = {c: rows[k].copy() for k, c in enumerate(self._columns)}
+        else:
+            self._tail = {
+                c: np.array([math.nan if v is None else v for v in saved[c]], dtype=float)
+                for c in self._columns
+            }
         self._time = math.nan if state["time"] is None else float(state["time"])
 
     def _correlation_time(self) -> float:

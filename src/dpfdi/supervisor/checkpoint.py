@@ -13,10 +13,10 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 from dpfdi.identify.model import IdentifiedModel
+from dpfdi.state import pack, unpack
 from dpfdi.supervisor.alarms import AlarmManager
 from dpfdi.supervisor.monitor import Monitor
 from dpfdi.supervisor.options import Phase
-from dpfdi.supervisor.packed import pack, unpack
 
 if TYPE_CHECKING:  # the scheduler imports this module
     from typing import Any as Supervisor
@@ -53,7 +53,7 @@ def supervisor_state(supervisor: Supervisor) -> dict[str, Any]:
 
 
 def _packed_history(history: deque[tuple[float, tuple[float, ...]]]) -> dict[str, Any]:
-    """The recent samples, times in the first column, as :func:`~dpfdi.supervisor.packed.pack`."""
+    """The recent samples, times in the first column, as :func:`~dpfdi.state.pack`."""
     if not history:
         return pack(np.zeros((0, 0)))
     return pack(np.column_stack([np.fromiter((t for t, _ in history), float, len(history)),

@@ -16,7 +16,7 @@ import numpy as np
 from dpfdi.redundancy.system import System
 from dpfdi.rules.attribution import Attribution, AttributionSettings, attribute
 from dpfdi.rules.twin_sets import attribution_block, references
-from dpfdi.supervisor.packed import pack, unpack
+from dpfdi.state import pack, unpack
 
 __all__ = ["TwinSetBlocks"]
 

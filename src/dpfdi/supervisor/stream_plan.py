@@ -148,9 +148,7 @@ def plan(stream: Any, values: FloatArray, valid: NDArray[np.bool_],
 
 def clone(test: Any) -> Any:
     """A sequential test with its own copy of ``test``'s memory."""
-    twin = copy.copy(test)
-    twin.set_state(test.get_state())
-    return twin
+    return test.copy()
 
 
 def _stage_two(stream: Any, stage: FloatArray) -> tuple[FloatArray, list[float]]:

@@ -21,7 +21,7 @@ from dpfdi.detect.decorrelate import NOISE_ORDER, Whitener
 from dpfdi.detect.last_block import filter_step, last_gradient_mean, last_row, predict_last
 from dpfdi.filters import GaussianSmoother
 from dpfdi.rules.sequential import residual_tests
-from dpfdi.supervisor.packed import pack, unpack
+from dpfdi.state import pack, unpack
 from dpfdi.supervisor.prepared import Piece, PreparedBlocks, StreamMemory, prepare_blocks
 
 __all__ = ["ResidualAlarm", "ResidualStream"]

@@ -1,14 +1,15 @@
 """Run a supervisor on a stream and keep its permanent record in the store.
 
-Events, alarm changes, verdicts and the validated-signal historian are written
-together with a checkpoint of the whole supervisor in one transaction, every
-``checkpoint_every`` samples (None: by the clock alone) and at least every ``commit_period``
-seconds of wall clock (so a live stream reaches the store's readers, the operator station,
-within that). A
-run killed between two checkpoints loses only uncommitted work; restarted, it resumes
-from the last checkpoint, replays the same samples deterministically and writes the
-same events — each event's key makes a second write of it a no-op — so the store ends
-as an uninterrupted run's.
+Events, alarm changes, verdicts and the validated-signal historian are written in one
+transaction at least every ``commit_period`` seconds of wall clock (so a live stream
+reaches the store's readers, the operator station, within that), with a checkpoint of
+the whole supervisor every ``checkpoint_every`` samples (None: with every commit), at
+the end, and whenever an operator's command was applied. A live thruster thus writes
+its checkpoint once a minute rather than every second. A run killed between two
+checkpoints loses only uncommitted work; restarted, it resumes from the last
+checkpoint, replays the same samples deterministically and writes the same events —
+each event's key makes a second write of it a no-op, a historian sample replaces
+itself — so the store ends as an uninterrupted run's.
 
 Operator commands (acknowledgments) reach a running supervisor through the
 store's ``commands`` queue, read in the same transaction.
@@ -112,6 +113,7 @@ def run(
     pending: list[Event] = []
     last_record = -math.inf if saved is None else float(saved.get("last_record", -math.inf))
     signals: list[HistorianFrame] = []
+    saved_alarms: dict[int, Any] = {}  # the alarm records written, by id
     problems = 0
     written = 0
     started = clock.monotonic()
@@ -166,15 +168,18 @@ def run(
                     signals.extend(historian_frames(supervisor))
         pending.extend(supervisor.drain())
         due_by_clock = commit_period is not None and clock.monotonic() - committed >= commit_period
-        if due_by_clock or (checkpoint_every is not None and count % checkpoint_every == 0):
+        by_count = checkpoint_every is not None and count % checkpoint_every == 0
+        if due_by_clock or by_count:
             committed = clock.monotonic()
             written += _commit(store, supervisor, pending, signals, count, last_record, on_event,
-                               prefix)
+                               prefix, checkpoint=by_count or checkpoint_every is None,
+                               saved=saved_alarms)
             pending, signals = [], []
             if on_progress is not None:
                 on_progress(count, sample.time)
     pending.extend(supervisor.drain())
-    written += _commit(store, supervisor, pending, signals, count, last_record, on_event, prefix)
+    written += _commit(store, supervisor, pending, signals, count, last_record, on_event, prefix,
+                       saved=saved_alarms)
     return RunSummary(count, resumed_from, written, supervisor.rejected, problems, number)
 
 
@@ -292,8 +297,14 @@ def _commit(
     store: Store, supervisor: Supervisor | Fleet, events: list[Event],
     signals: list[HistorianFrame],
     position: int, last_record: float, on_event: Callable[[Event], None] | None,
-    prefix: str = "",
+    prefix: str = "", checkpoint: bool = True, saved: dict[int, Any] | None = None,
 ) -> int:
+    """Write the events, the alarms and the historian's frames, with the supervisor's
+    checkpoint at ``position`` when asked for or when an operator's command was applied
+    (a command is in no earlier checkpoint: a replay from one would undo it).
+
+    ``saved`` holds the alarm records this run wrote (an alarm's record is immutable: a
+    change is a new one), so that only those that changed are written again."""
     written = 0
     with store.transaction():
         commands = store.load_state(COMMANDS_KEY, []) or []
@@ -313,7 +324,10 @@ def _commit(
                 on_event(event)
             written += 1
         for alarm in supervisor.alarms.alarms():
-            store.save_alarm(alarm)
+            if saved is None or saved.get(alarm.id) is not alarm:
+                store.save_alarm(alarm)
+        if saved is not None:
+            saved.update({alarm.id: alarm for alarm in supervisor.alarms.alarms()})
         for event in events:
             transition = event.data.get("transition")
             if event.kind == "alarm" and transition is not None:
@@ -322,6 +336,8 @@ def _commit(
                 store.record_transition(AlarmTransition.from_dict(transition),
                                         dedupe_key=prefix + event.key)
         store.record_frames(signals)
+        if not (checkpoint or commands):
+            return written
         store.save_state(CHECKPOINT_KEY, {
             "position": position,
             "last_record": last_record if math.isfinite(last_record) else None,

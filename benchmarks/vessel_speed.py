@@ -26,8 +26,8 @@ from dpfdi.plant import StationKeeping, StepTest, simulate
 from dpfdi.plant.vessel import simulate_vessel
 from dpfdi.sensors import measure, measure_vessel
 from dpfdi.supervisor.fleet import Fleet
+from dpfdi.supervisor.options import TrackingOptions
 from dpfdi.supervisor.scheduler import Supervisor, SupervisorOptions
-from dpfdi.supervisor.tracking import TrackingOptions
 
 DURATION = 3600.0
 SUPERVISED = 900.0

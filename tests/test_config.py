@@ -32,7 +32,7 @@ from dpfdi.redundancy import ThrusterActive, ThrusterReactive
 from dpfdi.redundancy.expression_function import ExpressionFunction
 from dpfdi.sensors import COLUMNS, DEFAULT_INSTRUMENTS
 from dpfdi.supervisor.alarms import Priority
-from dpfdi.supervisor.tracking import TrackingOptions
+from dpfdi.supervisor.options import TrackingOptions
 
 #: A valid configuration the malformed cases below are made from, one edit each.
 BASE = """\

@@ -18,8 +18,8 @@ from dpfdi.state import unpack
 from dpfdi.store.sqlite import Store
 from dpfdi.supervisor.fleet import Fleet
 from dpfdi.supervisor.lookahead import Lookahead
+from dpfdi.supervisor.options import TrackingOptions
 from dpfdi.supervisor.scheduler import Supervisor, SupervisorOptions
-from dpfdi.supervisor.tracking import TrackingOptions
 
 
 def vessel_table(first: Response, second: Response, faults: dict[str, list[str]]) -> pd.DataFrame:

@@ -28,8 +28,8 @@ from dpfdi.sensors import measure, parse_fault
 from dpfdi.sources.stream import Sample
 from dpfdi.store.sqlite import Store
 from dpfdi.supervisor.monitor import FRAME, Monitor
+from dpfdi.supervisor.options import TrackingOptions
 from dpfdi.supervisor.scheduler import Supervisor
-from dpfdi.supervisor.tracking import TrackingOptions
 
 
 @pytest.fixture(scope="module")

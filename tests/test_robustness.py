@@ -18,7 +18,7 @@ from dpfdi.plant import Response, StationKeeping, simulate
 from dpfdi.plant.inflow import Inflow
 from dpfdi.rules.attribution import AttributionSettings, attribute
 from dpfdi.sensors import measure, parse_fault
-from dpfdi.supervisor.tracking import TrackingOptions
+from dpfdi.supervisor.options import TrackingOptions
 
 #: The fault sizes of the acceptance: 6 % of the reading (bias, gain), 6 % per minute
 #: (drift), 12 noise standard deviations (precision), stuck.

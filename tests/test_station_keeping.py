@@ -24,8 +24,9 @@ from dpfdi.plant.vessel import Fouling, simulate_vessel
 from dpfdi.sensors import measure, measure_vessel, parse_fault
 from dpfdi.supervisor.events import Event
 from dpfdi.supervisor.fleet import Fleet
+from dpfdi.supervisor.options import TrackingOptions
 from dpfdi.supervisor.scheduler import Supervisor
-from dpfdi.supervisor.tracking import Tracker, TrackingOptions
+from dpfdi.supervisor.tracking import Tracker
 
 #: The thruster as `dpfdi run` ships it: every supervisor here is built as the command builds it.
 CONFIG = load_config()

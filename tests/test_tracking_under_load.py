@@ -22,7 +22,8 @@ from dpfdi.identify.recursive import RecursiveLeastSquares
 from dpfdi.plant import StationKeeping, simulate
 from dpfdi.plant.inflow import Inflow
 from dpfdi.sensors import measure
-from dpfdi.supervisor.tracking import LOAD_BLOCK, Tracker, TrackingOptions
+from dpfdi.supervisor.options import LOAD_BLOCK, TrackingOptions
+from dpfdi.supervisor.tracking import Tracker
 
 
 @pytest.fixture(scope="module")

@@ -39,8 +39,7 @@ from dpfdi.detect.settings import DAY, DetectionSettings
 from dpfdi.errors import ConfigError
 from dpfdi.redundancy.system import Group, System
 from dpfdi.supervisor.alarms import Priority
-from dpfdi.supervisor.scheduler import SupervisorOptions
-from dpfdi.supervisor.tracking import TrackingOptions
+from dpfdi.supervisor.options import SupervisorOptions, TrackingOptions
 
 __all__ = ["PlantConfig"]
 

@@ -19,7 +19,7 @@ from dpfdi.redundancy.expression_function import ExpressionFunction
 from dpfdi.redundancy.functions import ThrusterActive, ThrusterReactive
 from dpfdi.redundancy.model_function import ModelFunction
 from dpfdi.supervisor.alarms import Priority
-from dpfdi.supervisor.tracking import TrackingOptions
+from dpfdi.supervisor.options import TrackingOptions
 
 _TRACKING = TrackingOptions()
 

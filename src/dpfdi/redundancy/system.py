@@ -56,7 +56,7 @@ class System:
     (adaptation, drift)`` relative to its value: the standard deviation of its change
     from the identified value to the operating condition (the on-line adaptation's
     prior), and of its drift over one tracking memory (see
-    :class:`~dpfdi.supervisor.tracking.TrackingOptions`); ``quanta`` is each
+    :class:`~dpfdi.supervisor.options.TrackingOptions`); ``quanta`` is each
     quantised instrument's resolution (its readings repeat: the freeze test knows);
     ``excitation`` says, per function, in the plant's words, what data identify it.
 

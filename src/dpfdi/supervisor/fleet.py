@@ -17,8 +17,8 @@ from typing import Any
 from dpfdi.identify.model import IdentifiedModel
 from dpfdi.supervisor.alarms import AlarmManager
 from dpfdi.supervisor.events import Event
+from dpfdi.supervisor.options import TrackingOptions
 from dpfdi.supervisor.scheduler import PlantDescription, Supervisor, SupervisorOptions
-from dpfdi.supervisor.tracking import TrackingOptions
 from dpfdi.supervisor.validated import ValidatedSignal
 
 __all__ = ["Fleet", "split_reading"]

@@ -36,8 +36,9 @@ from dpfdi.supervisor.options import (
     Phase,
     PlantDescription,
     SupervisorOptions,
+    TrackingOptions,
 )
-from dpfdi.supervisor.tracking import Tracker, TrackingOptions
+from dpfdi.supervisor.tracking import Tracker
 from dpfdi.supervisor.validated import ValidatedSignal, validate
 
 __all__ = ["DEFAULT_PRIORITIES", "Phase", "PlantDescription", "Supervisor", "SupervisorOptions"]

@@ -105,7 +105,8 @@ def frame_inputs(
     devices = system.instruments
     missing = ~np.isfinite(data)
     absent = bool(missing.any())
-    columns = np.moveaxis(np.nan_to_num(data) if absent else data, -1, 0)  # by instrument
+    cleaned = np.nan_to_num(data) if absent else data
+    columns = cleaned.transpose(cleaned.ndim - 1, *range(cleaned.ndim - 1))  # by instrument
     table = {"time": times, **{d: columns[k] for k, d in enumerate(devices)}}
     outputs = evaluate_groups(table, model, system)
     samples = times.shape[-1]
@@ -119,13 +120,18 @@ def frame_inputs(
             near = np.lib.stride_tricks.sliding_window_view(bad, 2 * delay + 1, axis=-1)
             group_ok.append(~near.any(axis=-1).reshape(-1))
     else:  # every reading present: every group valid at every centre
-        everywhere = np.ones(int(np.prod(flat)), dtype=bool)
+        everywhere = np.ones(math.prod(flat), dtype=bool)
         everywhere.setflags(write=False)
         group_ok = [everywhere] * len(system.groups)
 
     def inner(series: FloatArray) -> FloatArray:
         """The centres of every window, one after the other (time along the last axis)."""
         return series[..., delay : samples - delay].reshape(*series.shape[: -times.ndim], -1)
+
+    def inner_rows(series: FloatArray) -> FloatArray:
+        """:func:`inner` of a series whose time is the second-to-last axis (a row per
+        sample)."""
+        return series[..., delay : samples - delay, :].reshape(-1, series.shape[-1])
 
     names = outputs.names
     evaluated = {}
@@ -137,8 +143,7 @@ def frame_inputs(
             weights = NoiseWeights(
                 inner(weights.normaliser), inner(weights.smooth), inner(weights.cross),
                 inner(weights.derivative), weights.smoother,
-                None if gradient is None else np.moveaxis(
-                    inner(np.moveaxis(gradient, -1, 0)), 0, -1),
+                None if gradient is None else inner_rows(gradient),
                 weights.covariance)
         evaluated[(i, j)] = (inner(normalised), group_ok[i] & group_ok[j], weights)
     return FrameInputs(inner(times), inner(outputs.values), group_ok, evaluated)

@@ -268,9 +268,8 @@ def _diagnose_under_load(
 
 
 class _Attributions:
-    """Each twin set's attribution at any raw index up to ``until``, from its first twin
-    alarm on (an attribution reads no later block: the blocks known at ``until`` give
-    the same ones)."""
+    """Each twin set's attribution at any raw index up to ``until`` (from the blocks known
+    then: an attribution reads no later one), from its first twin alarm on."""
 
     def __init__(
         self, system: System, evidence: _Evidence, sets: list[tuple[int, int]], block: int,

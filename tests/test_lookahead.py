@@ -296,3 +296,22 @@ def test_any_replay_read_ahead_writes_the_store_of_the_replay_sample_by_sample(
     assert ahead[0] == alone[0] and ahead[1] == alone[1] and ahead[2] == alone[2]
     np.testing.assert_allclose(ahead[3], alone[3], rtol=1e-9, atol=1e-9)
     np.testing.assert_allclose(ahead[4], alone[4], rtol=1e-9, atol=1e-9)
+
+
+def test_a_run_resumes_from_a_checkpoint_written_before_any_historian_record(
+    replay: tuple[object, list[float], list[dict[str, float]]], tmp_path: Path
+) -> None:
+    """A stream whose first rows have no valid time checkpoints no historian record yet;
+    the next run resumes from it."""
+    model, times, readings = replay
+    config = default_config()
+    rows = [Sample(k, math.nan, readings[k]) for k in range(3)]
+    rows += [Sample(4 + k, times[k], readings[k]) for k in range(50)]
+    with Store(tmp_path / "store.db") as store:
+        first = run(lambda: iter(rows[:3]), Supervisor.from_config(config, model),  # type: ignore[arg-type]
+                    store)
+        assert first.samples == 3 and store.load_state("supervisor")["last_record"] is None
+        resumed = run(lambda: iter(rows), Supervisor.from_config(config, model),  # type: ignore[arg-type]
+                      store)
+        assert resumed.resumed_from == 3 and resumed.samples == len(rows)
+        assert store.load_state("supervisor")["last_record"] == times[40]  # once a second

@@ -111,7 +111,8 @@ def run(
     store.save_state(RUNNER_KEY, {"pid": os.getpid()})
     resumed_from = position
     pending: list[Event] = []
-    last_record = -math.inf if saved is None else float(saved.get("last_record", -math.inf))
+    recorded_at = None if saved is None else saved.get("last_record")
+    last_record = -math.inf if recorded_at is None else float(recorded_at)  # None: none yet
     signals: list[HistorianFrame] = []
     saved_alarms: dict[int, Any] = {}  # the alarm records written, by id
     problems = 0

@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import math
 from functools import lru_cache
+from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
@@ -109,7 +110,7 @@ def predict_last(
     past, cross = sigma[1:, 1:], sigma[1:, 0]
     ridged = past.copy()
     ridged.flat[:: order + 1] += 1e-12 * past.trace()
-    phi = np.linalg.solve(ridged, cross)
+    phi = _solve(ridged, cross)
     variance = sigma[0, 0] - phi @ cross
     if not variance > 1e-12 * sigma[0, 0]:
         return math.nan, None if extra is None else np.full(extra.shape[1], np.nan)
@@ -141,9 +142,27 @@ def filter_step(
     sides = np.empty((size, 2))
     sides[:, 0] = known
     sides[:, 1] = h
-    solved = np.linalg.solve(before, sides)
+    solved = _solve(before, sides)
     innovation = float((value - h @ solved[:, 0]) / math.sqrt(1.0 + h @ solved[:, 1]))
     return innovation, before + h[:, None] * h[None, :], known + h * value
+
+
+def _solve(matrix: FloatArray, sides: FloatArray) -> FloatArray:
+    """``np.linalg.solve`` of one small system, by the same LAPACK routine (LU with
+    partial pivoting) called directly: a block's step solves two, and numpy's wrapper
+    costs four times the arithmetic. A singular matrix raises as numpy does."""
+    _, _, solution, info = _dgesv()(matrix, sides)
+    if info != 0:
+        return np.asarray(np.linalg.solve(matrix, sides), dtype=np.float64)
+    return np.asarray(solution, dtype=np.float64)
+
+
+@lru_cache(maxsize=1)
+def _dgesv() -> Any:
+    """LAPACK's dgesv (scipy.linalg imported when a stream first needs it)."""
+    from scipy.linalg.lapack import dgesv
+
+    return dgesv
 
 
 @lru_cache(maxsize=16)

@@ -176,3 +176,16 @@ def test_the_monitor_gives_the_batch_numbers_of_its_frames_for_every_pair(
             for name in RESIDUAL_TESTS:
                 if index:
                     assert ratios[name] == pytest.approx(batch.ratios[name][index - 1], abs=1e-9)
+
+
+def test_a_block_step_solves_as_numpy_does_and_a_singular_system_raises() -> None:
+    from dpfdi.detect.last_block import _solve
+
+    rng = np.random.default_rng(5)
+    matrix = rng.normal(size=(8, 8))
+    matrix = matrix @ matrix.T + np.eye(8)
+    sides = rng.normal(size=(8, 2))
+    np.testing.assert_allclose(_solve(matrix, sides), np.linalg.solve(matrix, sides),
+                               rtol=1e-12, atol=1e-14)
+    with pytest.raises(np.linalg.LinAlgError):
+        _solve(np.zeros((3, 3)), np.ones(3))

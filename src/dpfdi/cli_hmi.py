@@ -19,7 +19,8 @@ from rich.console import Console
 
 from dpfdi.errors import ConfigError
 
-__all__ = ["live_checkpoint", "open_station", "register", "station_beside"]
+__all__ = ["LIVE_COMMIT_PERIOD", "REPLAY_COMMIT_SAMPLES", "open_station", "register",
+           "station_beside"]
 
 console = Console()
 
@@ -98,23 +99,12 @@ def register(app: typer.Typer, user_errors: Callable[[Any], Any]) -> None:
         console.print(f"{users}: {user.name} ({user.role.value})", soft_wrap=True)
 
 
-#: Wall-clock time between two commits of a run that serves the station [s].
+#: Wall-clock time between two commits of a run that serves the station [s] (its
+#: checkpoints stay those of any run: every 600 samples, or every commit of a replay).
 LIVE_COMMIT_PERIOD = 0.5
 
-#: Samples per second assumed to space the commits (the simulation's rate).
-SAMPLE_RATE = 10.0
-
-
-def live_checkpoint(speed: float | None) -> int:
-    """Samples between two commits of a run that serves the station: about
-    :data:`LIVE_COMMIT_PERIOD` of wall clock at ``speed`` (``None``: as fast as possible).
-
-    >>> live_checkpoint(1.0), live_checkpoint(6.0), live_checkpoint(None)
-    (5, 30, 100)
-    """
-    if speed is None:
-        return 100
-    return max(1, round(LIVE_COMMIT_PERIOD * SAMPLE_RATE * speed))
+#: Samples between two commits of a replay as fast as possible that serves the station.
+REPLAY_COMMIT_SAMPLES = 100
 
 
 @contextmanager

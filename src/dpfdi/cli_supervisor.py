@@ -183,13 +183,14 @@ def register(app: typer.Typer, user_errors: Callable[[Any], Any]) -> None:
             next(iter(raw()), None)  # a bad header is refused before the store is touched
         writer = _SignalWriter(signals) if signals is not None else None
         progress = None if json_events else _run_progress(source, chosen["duration"])
-        from dpfdi.cli_hmi import live_checkpoint, station_beside
+        from dpfdi.cli_hmi import LIVE_COMMIT_PERIOD, REPLAY_COMMIT_SAMPLES, station_beside
 
         with Store(db) as store, station_beside(db, config, users, hmi):
             try:
                 summary = run(renamed, supervisor, store, speed=factor, on_event=show,
-                              checkpoint_every=(live_checkpoint(factor) if hmi else
-                                                None if factor is None else CHECKPOINT_EVERY),
+                              checkpoint_every=(CHECKPOINT_EVERY if factor is not None else
+                                                REPLAY_COMMIT_SAMPLES if hmi else None),
+                              commit_period=LIVE_COMMIT_PERIOD if hmi else 1.0,
                               on_progress=progress.update if progress else None,
                               on_sample=writer.write if writer is not None else None,
                               identity=identity, continuation=chosen["continuation"])

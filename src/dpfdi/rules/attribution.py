@@ -51,6 +51,7 @@ predict; a disturbance never parts twins, so it never reaches this test.
 from __future__ import annotations
 
 import math
+from abc import abstractmethod
 from collections.abc import Sequence
 from dataclasses import dataclass
 from typing import Any
@@ -220,7 +221,20 @@ def attribute(
     return _Combined(jumps, levels, settings.jump_window)
 
 
-class _Combined(Sequence[Attribution]):
+class _Made(Sequence[Attribution]):
+    """Attributions, each made when asked for (:meth:`_make` of its index)."""
+
+    def __getitem__(self, k: Any) -> Any:
+        if isinstance(k, slice):
+            return [self[i] for i in range(len(self))[k]]
+        return self._make(range(len(self))[k])  # negative indices; IndexError past the end
+
+    @abstractmethod
+    def _make(self, k: int) -> Attribution:
+        """The attribution at index ``k`` (in range)."""
+
+
+class _Combined(_Made):
     """The attributions of both models at each block, combined when asked for."""
 
     def __init__(self, jumps: Sequence[Attribution], levels: Sequence[Attribution],
@@ -230,10 +244,7 @@ class _Combined(Sequence[Attribution]):
     def __len__(self) -> int:
         return len(self._levels)
 
-    def __getitem__(self, k: Any) -> Any:
-        if isinstance(k, slice):
-            return [self[i] for i in range(len(self))[k]]
-        k = range(len(self))[k]  # negative indices, and IndexError past the end
+    def _make(self, k: int) -> Attribution:
         jumps = self._jumps[k] if k <= self._window else _LATE
         return _combine(jumps, self._levels[k])
 
@@ -286,7 +297,7 @@ def _path(
                   noise, kappa * variance, len(usable), settings)
 
 
-class _Steps(Sequence[Attribution]):
+class _Steps(_Made):
     """One model's attribution at each block after the onset, from its running sums
     (Python floats), each made when asked for: a stream reads the last one, a diagnosis
     the blocks up to its verdict."""
@@ -301,10 +312,7 @@ class _Steps(Sequence[Attribution]):
     def __len__(self) -> int:
         return len(self._signals)
 
-    def __getitem__(self, k: Any) -> Any:
-        if isinstance(k, slice):
-            return [self[i] for i in range(len(self))[k]]
-        k = range(len(self))[k]
+    def _make(self, k: int) -> Attribution:
         signal = self._signals[k]
         if signal <= 0.0:
             return Attribution("undecided", history=self._history)

@@ -11,7 +11,7 @@ of :class:`Sample` as before, and :meth:`Samples.block` for the next samples as 
 
 from __future__ import annotations
 
-from collections.abc import Iterator, Mapping, Sequence
+from collections.abc import Callable, Iterator, Mapping, Sequence
 from dataclasses import dataclass, replace
 from itertools import chain, islice
 from typing import Any, NamedTuple, overload
@@ -19,7 +19,7 @@ from typing import Any, NamedTuple, overload
 import numpy as np
 from numpy.typing import NDArray
 
-__all__ = ["Block", "ReadingTable", "Sample", "Samples", "in_blocks"]
+__all__ = ["Block", "ReadingTable", "Sample", "Samples", "gathered", "in_blocks"]
 
 FloatArray = NDArray[np.float64]
 
@@ -203,19 +203,22 @@ def in_blocks(samples: Iterator[Sample]) -> Samples:
     """``samples`` as a stream of blocks (itself when it is one already)."""
     if isinstance(samples, Samples):
         return samples
+    return Samples(gathered(samples, BLOCK, Block.of))
 
-    def blocks() -> Iterator[Block]:
-        while True:
-            chunk: list[Sample] = []
-            try:
-                for sample in islice(samples, BLOCK):
-                    chunk.append(sample)
-            except Exception:
-                if chunk:
-                    yield Block.of(chunk)
-                raise
-            if not chunk:
-                return
-            yield Block.of(chunk)
 
-    return Samples(blocks())
+def gathered(samples: Iterator[Sample], size: int,
+             make: Callable[[list[Sample]], Block]) -> Iterator[Block]:
+    """``samples`` in blocks of at most ``size``, each made by ``make``; a failure comes
+    after a block of the samples read before it."""
+    while True:
+        chunk: list[Sample] = []
+        try:
+            for sample in islice(samples, size):
+                chunk.append(sample)
+        except Exception:
+            if chunk:
+                yield make(chunk)
+            raise
+        if not chunk:
+            return
+        yield make(chunk)

@@ -20,7 +20,7 @@ from typing import Any, NamedTuple, Protocol
 import numpy as np
 
 from dpfdi.errors import ConfigError, InputDataError
-from dpfdi.sources.blocks import Block, ReadingTable, Sample, Samples
+from dpfdi.sources.blocks import Block, ReadingTable, Sample, Samples, gathered
 
 __all__ = ["Sample", "Samples", "csv_samples", "open_source", "parquet_samples",
            "table_samples"]
@@ -176,18 +176,7 @@ def _parsed(text: str, layout: _Layout, separator: str) -> Any:
 def _gathered(samples: Iterator[Sample], layout: _Layout) -> Iterator[Block]:
     """Samples read cell by cell, as blocks (those before a failure, then the failure)."""
     columns = layout.readings
-    while True:
-        chunk: list[Sample] = []
-        try:
-            for sample in islice(samples, BLOCK_LINES):
-                chunk.append(sample)
-        except Exception:
-            if chunk:
-                yield _block(chunk, columns)
-            raise
-        if not chunk:
-            return
-        yield _block(chunk, columns)
+    return gathered(samples, BLOCK_LINES, lambda chunk: _block(chunk, columns))
 
 
 def _block(samples: list[Sample], columns: list[str]) -> Block:

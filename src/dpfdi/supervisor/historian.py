@@ -20,8 +20,7 @@ from numpy.typing import NDArray
 from dpfdi.supervisor.bulk import validation_context
 from dpfdi.supervisor.validated import validate
 
-__all__ = ["SENSOR_PREFIX", "TEST_PREFIX", "HistorianFrame", "historian_frames", "historian_rows",
-           "taken_frames"]
+__all__ = ["SENSOR_PREFIX", "TEST_PREFIX", "HistorianFrame", "historian_frames", "taken_frames"]
 
 FloatArray = NDArray[np.float64]
 
@@ -40,13 +39,6 @@ class HistorianFrame(NamedTuple):
     source: str
     layout: tuple[tuple[str, str, str], ...]
     values: list[float]
-
-    def rows(self) -> list[tuple[Any, ...]]:
-        """The samples ``(time, source, variable, value, quality, origin)`` (None: missing)."""
-        return [(self.time, self.source, name, None if math.isnan(value) else value, quality,
-                 origin)
-                for (name, quality, origin), value in zip(self.layout, self.values,
-                                                          strict=True)]
 
 
 def historian_frames(supervisor: Any, validated: bool = True) -> list[HistorianFrame]:
@@ -103,14 +95,6 @@ def taken_frames(supervisor: Any, count: int, offsets: Sequence[int]) -> list[Hi
             layout = layouts[head] = head + tail
         frames.append(HistorianFrame(time, source, layout, values + others))
     return frames
-
-
-def historian_rows(supervisor: Any) -> list[tuple[Any, ...]]:
-    """Rows ``(time, source, variable, value, quality, origin)`` of the last sample: the
-    instruments' readings and the tests' levels (:func:`historian_frames` without the
-    validated signals)."""
-    return [row for frame in historian_frames(supervisor, validated=False)
-            for row in frame.rows()]
 
 
 def _validated(

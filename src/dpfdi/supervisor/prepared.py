@@ -70,13 +70,9 @@ class PreparedBlocks:
     def __len__(self) -> int:
         return len(self._at)
 
-    def get(self, end: int) -> PreparedBlock | None:
-        """The block ending at stream index ``end`` (None: not prepared)."""
-        k = self._at.get(end)
-        return None if k is None else self._block(k)
-
     def pop(self, end: int) -> PreparedBlock | None:
-        """:meth:`get`, the block no longer prepared."""
+        """The block ending at stream index ``end``, no longer prepared (None: not
+        prepared)."""
         k = self._at.pop(end, None)
         return None if k is None else self._block(k)
 

@@ -8,6 +8,11 @@ on ``ia_r`` at 300 s) is processed in this one process by:
   command tree is built once, as a process builds it once, not at every invocation); with
   tracking the configuration adapts the model over 120 s, so that every test of the
   thruster runs over the remaining 480 s;
+- ``dpfdi run --tracking --speed 1``: the same recording as a live feed, in real time —
+  each sample stepped alone when the clock reaches its time, a commit every second, a
+  checkpoint every minute (the command's cadence at a given speed). The clock is one
+  that advances when the run sleeps, so real time costs no waiting: the CPU is that of a
+  real-time run;
 - :func:`dpfdi.diagnosis.diagnose` on the table in memory;
 - a bare numpy pass: the four group functions (Gaussian smoothing and derivative by
   ``np.convolve``) and the six pair residuals, nothing else.
@@ -15,8 +20,9 @@ on ``ia_r`` at 300 s) is processed in this one process by:
 CPU time (``time.process_time``, the least of several rounds, each round measuring
 every figure once after the other) per sample is printed for each, and its ratio to
 the bare pass, measured side by side so that the machine's load cancels. Goals: on
-line ≤ 150× the bare pass, batch ≤ 25×; a goal missed prints FAIL and the script exits
-with status 1.
+line ≤ 150× the bare pass, batch ≤ 25×, and a live feed ≤ 100 µs of CPU a sample (so that
+one core supervises a hundred thrusters at 10 Hz with room to spare); a goal missed
+prints FAIL and the script exits with status 1.
 """
 
 from __future__ import annotations
@@ -32,6 +38,8 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 import typer.testing
+
+import dpfdi.application.runner
 from typer.main import get_command
 from typer.testing import CliRunner
 
@@ -49,6 +57,8 @@ from dpfdi.sources import write_recording
 DURATION = 600.0
 ONLINE_GOAL = 150.0
 BATCH_GOAL = 25.0
+#: CPU a sample of a live feed [µs].
+LIVE_GOAL = 100.0
 #: Adaptation of the tracked model before the tests start [s].
 ADAPTATION = 120.0
 #: Rounds of the measurements (the least CPU time counts: a busy machine only adds).
@@ -63,6 +73,20 @@ def cpu_seconds(function: Callable[[], object], repeats: int) -> float:
         function()
         best = min(best, time.process_time() - start)
     return best
+
+
+class DataClock:
+    """A monotonic clock that advances when the run sleeps: a run in real time, with every
+    wait already over."""
+
+    def __init__(self) -> None:
+        self.now = 0.0
+
+    def monotonic(self) -> float:
+        return self.now
+
+    def sleep(self, seconds: float) -> None:
+        self.now += max(seconds, 0.0)
 
 
 def bare_pass(table: pd.DataFrame, model: IdentifiedModel) -> np.ndarray:
@@ -124,11 +148,19 @@ def main() -> int:
                     raise SystemExit(f"dpfdi run failed: {result.output}")
             return once
 
+        def live() -> None:
+            clock, dpfdi.application.runner.clock = dpfdi.application.runner.clock, DataClock()
+            try:
+                online("--config", str(config), "--tracking", "--speed", "1")()
+            finally:
+                dpfdi.application.runner.clock = clock
+
         measured: dict[str, tuple[Callable[[], object], int]] = {
             "bare numpy pass": (lambda: bare_pass(table, model), 40),
             "diagnose": (lambda: diagnose(table, model, THRUSTER), 2),
             "dpfdi run --no-tracking": (online("--no-tracking"), 1),
             "dpfdi run --tracking": (online("--config", str(config), "--tracking"), 1),
+            "live, --speed 1": (live, 1),
         }
         for function, _ in measured.values():  # caches and imports warm
             function()
@@ -141,15 +173,19 @@ def main() -> int:
     goals = {"diagnose": BATCH_GOAL, "dpfdi run --no-tracking": ONLINE_GOAL,
              "dpfdi run --tracking": ONLINE_GOAL}
     print(f"{samples} samples ({DURATION:g} s at 10 Hz), CPU time, best of several runs")
-    print(f"{'':<28}{'µs/sample':>12}{'× bare':>10}{'goal':>8}  verdict")
+    print(f"{'':<28}{'µs/sample':>12}{'× bare':>10}{'goal':>9}  verdict")
     failed = False
     for name, seconds in figures.items():
         ratio = seconds / bare
+        micros = 1e6 * seconds / samples
         goal = goals.get(name)
-        verdict = "" if goal is None else ("ok" if ratio <= goal else "FAIL")
+        if name == "live, --speed 1":
+            met, goal_text = micros <= LIVE_GOAL, f"{LIVE_GOAL:.0f} µs"
+        else:
+            met, goal_text = goal is None or ratio <= goal, "" if goal is None else f"{goal:.0f}×"
+        verdict = "" if not goal_text else ("ok" if met else "FAIL")
         failed |= verdict == "FAIL"
-        goal_text = "" if goal is None else f"{goal:.0f}×"
-        print(f"{name:<28}{1e6 * seconds / samples:>12.2f}{ratio:>10.1f}{goal_text:>8}  {verdict}")
+        print(f"{name:<28}{micros:>12.2f}{ratio:>10.1f}{goal_text:>9}  {verdict}")
     return 1 if failed else 0
 
 

@@ -37,6 +37,8 @@ SIGNAL_TABLES = (
 CONVERSION_BATCH = 50_000
 
 _SWAP = sys.byteorder != "little"
+_INSERT_ROW = ('INSERT OR REPLACE INTO signal_rows (source, time, layout, "values") '
+               "VALUES (?, ?, ?, ?)")
 _VALUE = struct.Struct("<d").unpack_from
 #: The samples of one source at one time, by variable.
 _Frame = dict[str, Sequence[Any]]
@@ -116,9 +118,7 @@ class Historian:
             if _SWAP:
                 values.byteswap()
             records.append((source, time, identifier, values.tobytes()))
-        self._connection.executemany(
-            'INSERT OR REPLACE INTO signal_rows (source, time, layout, "values") '
-            "VALUES (?, ?, ?, ?)", records)
+        self._insert_rows(records)
         return count
 
     def write_frames(self, frames: Sequence[Any]) -> int:
@@ -149,10 +149,15 @@ class Historian:
                 data.byteswap()
             records.append((source, time, identifier, data.tobytes()))
             count += len(data)
-        self._connection.executemany(
-            'INSERT OR REPLACE INTO signal_rows (source, time, layout, "values") '
-            "VALUES (?, ?, ?, ?)", records)
+        self._insert_rows(records)
         return count
+
+    def _insert_rows(self, records: list[tuple[str, float, int, bytes]]) -> None:
+        """Write the rows (a single one without executemany's setup, which costs more)."""
+        if len(records) == 1:
+            self._connection.execute(_INSERT_ROW, records[0])
+        else:
+            self._connection.executemany(_INSERT_ROW, records)
 
     def _stored_at(self, keys: set[tuple[str, float]]) -> bool:
         """Whether a row is stored within the times of these keys, by source."""

@@ -299,7 +299,11 @@ class Store:
     def record_frames(self, frames: Sequence[Any]) -> int:
         """Store historian frames ``(time, source, layout, values)``, each a source's samples
         at one time (:class:`~dpfdi.supervisor.historian.HistorianFrame`), as
-        :meth:`record_signals` stores their samples; returns the count of samples."""
+        :meth:`record_signals` stores their samples; returns the count of samples. Inside a
+        :meth:`transaction` they are written in it, with no savepoint of their own (a frame
+        is refused before any row is written)."""
+        if self._depth:
+            return self._historian.write_frames(frames)
         with self.transaction():
             return self._historian.write_frames(frames)
 
@@ -322,8 +326,9 @@ class Store:
 
     def load_state(self, key: str, default: Any = None) -> Any:
         """The value checkpointed under ``key``, or ``default``."""
-        rows = self._select("state", [("key = ?", key)], "key", None)
-        return json.loads(rows[0]["value"]) if rows else default
+        found = self._connection.execute("SELECT value FROM state WHERE key = ?",
+                                         (key,)).fetchone()
+        return json.loads(found[0]) if found is not None else default
 
     def state_time(self, key: str) -> float | None:
         """The time the value under ``key`` was checkpointed at, or ``None``."""

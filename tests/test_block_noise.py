@@ -178,14 +178,18 @@ def test_the_monitor_gives_the_batch_numbers_of_its_frames_for_every_pair(
                     assert ratios[name] == pytest.approx(batch.ratios[name][index - 1], abs=1e-9)
 
 
-def test_a_block_step_solves_as_numpy_does_and_a_singular_system_raises() -> None:
-    from dpfdi.detect.last_block import _solve
+def test_a_block_step_filters_as_numpy_solves_and_a_singular_system_raises() -> None:
+    from dpfdi.detect.last_block import filter_step
 
     rng = np.random.default_rng(5)
     matrix = rng.normal(size=(8, 8))
     matrix = matrix @ matrix.T + np.eye(8)
-    sides = rng.normal(size=(8, 2))
-    np.testing.assert_allclose(_solve(matrix, sides), np.linalg.solve(matrix, sides),
-                               rtol=1e-12, atol=1e-14)
+    known, h = rng.normal(size=8), rng.normal(size=8)
+    innovation, after, learnt = filter_step(0.7, h, matrix, known)
+    solved = np.linalg.solve(matrix, np.column_stack([known, h]))
+    expected = (0.7 - h @ solved[:, 0]) / np.sqrt(1.0 + h @ solved[:, 1])
+    assert innovation == pytest.approx(expected, rel=1e-12)
+    np.testing.assert_allclose(after, matrix + np.outer(h, h), rtol=1e-15)
+    np.testing.assert_allclose(learnt, known + 0.7 * h, rtol=1e-15)
     with pytest.raises(np.linalg.LinAlgError):
-        _solve(np.zeros((3, 3)), np.ones(3))
+        filter_step(0.7, np.ones(3), np.zeros((3, 3)), np.zeros(3))

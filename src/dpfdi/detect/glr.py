@@ -9,8 +9,10 @@ the start ``s`` within the last ``window`` samples (Willsky & Jones; Lai).
 from __future__ import annotations
 
 import copy
+from bisect import bisect_right
 from collections import deque
 from functools import lru_cache
+from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
@@ -47,6 +49,14 @@ def drift_lengths(window: int) -> NDArray[np.int64]:
     return lengths
 
 
+@lru_cache(maxsize=1)
+def _drift_update() -> Any:
+    """The compiled update (numba imported when a test first takes a value alone)."""
+    from dpfdi.detect.compiled import drift_update
+
+    return drift_update
+
+
 class DriftGlr(SequentialTest):
     """GLR statistic for a linear drift of unknown rate and start.
 
@@ -65,7 +75,9 @@ class DriftGlr(SequentialTest):
         self._history: deque[float] = deque(maxlen=self.window)
         self._lengths = drift_lengths(self.window)
         self._denominators = self._lengths * (self._lengths + 1) * (2 * self._lengths + 1) / 6.0
-        self._positions = self._lengths - 1
+        self._positions = (self._lengths - 1).astype(np.int64)
+        self._grid = self._lengths.tolist()
+        self._usable = len(self._grid)
         self._twice = 2.0 * self._denominators
         #: ``N_l = Σ_(p<l) (l - p)·e_(T-p)`` for every length l = 1..window: a new value
         #: ``x`` gives ``N'_l = l·x + N_(l-1)``, so an update costs no sum over the window.
@@ -94,25 +106,16 @@ class DriftGlr(SequentialTest):
     def update(self, value: float) -> bool:
         value = float(value)
         self._history.append(value)
-        numerators = self._numerators
-        numerators[1:] = numerators[:-1] + value * self._steps[1:]
-        numerators[0] = value
         count = len(self._history)
-        if count < MINIMUM_DRIFT_LENGTH:
-            self._statistic = 0.0
-            return False
         # For a start m samples back, the weights of e_T, e_(T-1), ... are m, m-1, ..., 1.
-        if count >= self._longest:
-            numerator = numerators[self._positions]
-            ratio = numerator * numerator / self._twice
-        else:
-            usable = int(np.searchsorted(self._lengths, count, side="right"))
-            numerator = numerators[self._positions[:usable]]
-            ratio = numerator * numerator / self._twice[:usable]
-        best = int(ratio.argmax())  # the methods: np.argmax's wrapper costs as much
-        self._statistic = ratio.item(best)
-        self.rate = numerator.item(best) / self._denominators.item(best)
-        self.length = self._lengths.item(best)
+        usable = self._usable if count >= self._longest else bisect_right(self._grid, count)
+        self._statistic, best, self.rate = _drift_update()(
+            self._numerators, self._steps, self._positions, self._twice, self._denominators,
+            usable, value)
+        if count < MINIMUM_DRIFT_LENGTH:
+            self._statistic, self.rate, self.length = 0.0, 0.0, 0
+            return False
+        self.length = self._grid[best]
         return self._statistic >= self._threshold
 
     def _recount(self) -> None:

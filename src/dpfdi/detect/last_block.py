@@ -2,10 +2,10 @@
 
 :mod:`~dpfdi.detect.block_noise` computes the covariance rows, the noise predictor and
 the parameter filter of every block of a record at once. A stream needs them for one
-block at its last sample, from the few samples near it: with arrays that small the calls
-cost more than the arithmetic, so these functions give the same numbers (to rounding)
-with as few array operations as they can. The matrices they reuse at every block are
-computed once per kernel, block size and order.
+block at its last sample, from the few samples near it: with arrays that small numpy's
+calls cost more than the arithmetic, so these functions give the same numbers (to
+rounding) by the compiled steps of :mod:`~dpfdi.detect.compiled`, a call each. The
+matrices they reuse at every block are computed once per kernel, block size and order.
 """
 
 from __future__ import annotations
@@ -17,7 +17,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from dpfdi.detect.block_noise import finite, residue_kernels
+from dpfdi.detect.block_noise import residue_kernels
 from dpfdi.filters import GaussianSmoother
 
 __all__ = ["filter_step", "last_gradient_mean", "last_row", "predict_last"]
@@ -43,16 +43,23 @@ def last_row(recent: FloatArray, smoother: GaussianSmoother, block: int, lags: i
     """
     margin = smoother.margin
     size = block + 2 * margin
+    normaliser = np.ascontiguousarray(recent[0, -size:], dtype=float)
+    sensitivities = np.ascontiguousarray(recent[1:, -(size - margin):], dtype=float)
+    return np.asarray(_compiled().block_row(normaliser, sensitivities,
+                                            *_sparse_plan(smoother, block, lags), block, lags,
+                                            margin))
+
+
+@lru_cache(maxsize=64)
+def _sparse_plan(
+    smoother: GaussianSmoother, block: int, lags: int
+) -> tuple[NDArray[np.int64], NDArray[np.int64], FloatArray]:
+    """:func:`_row_plan` by its rows' nonzero entries: where each row's start, their
+    columns and values."""
     plan = _row_plan(smoother, block, lags)
-    # Every P and Q the row needs, as one product with the normaliser near the block.
-    spread = plan @ (finite(recent[0, -size:]) / block)
-    # A, C, D from margin before the block's start on, held past its end.
-    held = np.empty((3, size))
-    held[:, : size - margin] = finite(recent[1:, -(size - margin):])
-    held[:, size - margin :] = held[:, size - margin - 1 : size - margin]
-    # (A·P + C·Q) against every P of the blocks before, then (C·P + D·Q) against every Q.
-    mixed = held[:2].ravel() * spread[: 2 * size] + held[1:].ravel() * spread[2 * size : 4 * size]
-    return np.asarray(mixed @ spread[4 * size :].reshape(2 * size, lags + 1))
+    rows, columns = np.nonzero(plan)
+    starts = np.searchsorted(rows, np.arange(len(plan) + 1)).astype(np.int64)
+    return starts, columns.astype(np.int64), np.ascontiguousarray(plan[rows, columns])
 
 
 @lru_cache(maxsize=64)
@@ -94,7 +101,9 @@ def _row_plan(smoother: GaussianSmoother, block: int, lags: int) -> FloatArray:
 def last_gradient_mean(normaliser: FloatArray, gradient: FloatArray, block: int) -> FloatArray:
     """``d̄`` of the last block: the mean of ``w·d`` over its ``block`` samples, the last
     of ``normaliser`` (samples,) and ``gradient`` (samples, parameters)."""
-    return np.asarray((finite(normaliser[-block:]) / block) @ finite(gradient[-block:]))
+    return np.asarray(_compiled().gradient_mean(
+        np.ascontiguousarray(normaliser[-block:], dtype=float),
+        np.ascontiguousarray(gradient[-block:], dtype=float)))
 
 
 def predict_last(
@@ -103,29 +112,12 @@ def predict_last(
     """:func:`~dpfdi.detect.block_noise.predict` of the last of exactly ``order + 1``
     blocks: its stage-1 innovation (NaN where a mean is missing or the covariance is
     degenerate) and ``extra``'s last row through the same predictor."""
-    source, lag = _symmetric_plan(order)
-    sigma = rows[source, lag]
-    if not (sigma[0, 0] > 0.0 and np.isfinite(means).all() and np.isfinite(sigma).all()):
-        return math.nan, None if extra is None else np.full(extra.shape[1], np.nan)
-    past, cross = sigma[1:, 1:], sigma[1:, 0]
-    ridged = past.copy()
-    ridged.flat[:: order + 1] += 1e-12 * past.trace()
-    phi = _solve(ridged, cross)
-    variance = sigma[0, 0] - phi @ cross
-    if not variance > 1e-12 * sigma[0, 0]:
-        return math.nan, None if extra is None else np.full(extra.shape[1], np.nan)
-    spread = math.sqrt(variance)
-    stage = (means[-1] - phi @ means[-2::-1]) / spread
-    if extra is None:
-        return float(stage), None
-    return float(stage), (extra[-1] - phi @ extra[-2::-1]) / spread
-
-
-@lru_cache(maxsize=16)
-def _symmetric_plan(order: int) -> tuple[NDArray[np.int64], NDArray[np.int64]]:
-    """Entry (i, j) of the last block's matrix is row ``order - min(i, j)`` at lag ``|i - j|``."""
-    i, j = np.indices((order + 1, order + 1))
-    return order - np.minimum(i, j), np.abs(i - j)
+    if len(rows) != order + 1:
+        raise ValueError(f"predict_last needs the rows of exactly {order + 1} blocks")
+    stage, regressor = _compiled().predict(
+        np.ascontiguousarray(rows, dtype=float), np.ascontiguousarray(means, dtype=float),
+        np.zeros((order + 1, 0)) if extra is None else np.ascontiguousarray(extra, dtype=float))
+    return float(stage), None if extra is None else regressor
 
 
 def filter_step(
@@ -137,32 +129,18 @@ def filter_step(
     size = len(h)
     before = _identity(size) if information is None else information
     known = np.zeros(size) if vector is None else vector
-    if not (math.isfinite(value) and np.isfinite(h).all()):
-        return math.nan, np.array(before, dtype=float), np.array(known, dtype=float)
-    sides = np.empty((size, 2))
-    sides[:, 0] = known
-    sides[:, 1] = h
-    solved = _solve(before, sides)
-    innovation = float((value - h @ solved[:, 0]) / math.sqrt(1.0 + h @ solved[:, 1]))
-    return innovation, before + h[:, None] * h[None, :], known + h * value
-
-
-def _solve(matrix: FloatArray, sides: FloatArray) -> FloatArray:
-    """``np.linalg.solve`` of one small system, by the same LAPACK routine (LU with
-    partial pivoting) called directly: a block's step solves two, and numpy's wrapper
-    costs four times the arithmetic. A singular matrix raises as numpy does."""
-    _, _, solution, info = _dgesv()(matrix, sides)
-    if info != 0:
-        return np.asarray(np.linalg.solve(matrix, sides), dtype=np.float64)
-    return np.asarray(solution, dtype=np.float64)
+    innovation, after, learnt = _compiled().filter_update(
+        float(value), np.ascontiguousarray(h, dtype=float),
+        np.ascontiguousarray(before, dtype=float), np.ascontiguousarray(known, dtype=float))
+    return float(innovation), after, learnt
 
 
 @lru_cache(maxsize=1)
-def _dgesv() -> Any:
-    """LAPACK's dgesv (scipy.linalg imported when a stream first needs it)."""
-    from scipy.linalg.lapack import dgesv
+def _compiled() -> Any:
+    """The compiled steps (numba imported when a stream first steps a block alone)."""
+    from dpfdi.detect import compiled
 
-    return dgesv
+    return compiled
 
 
 @lru_cache(maxsize=16)

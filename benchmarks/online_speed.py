@@ -38,11 +38,10 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 import typer.testing
-
-import dpfdi.application.runner
 from typer.main import get_command
 from typer.testing import CliRunner
 
+import dpfdi.application.runner
 from dpfdi.cli import app
 from dpfdi.configuration import THRUSTER
 from dpfdi.diagnosis import diagnose

@@ -9,6 +9,7 @@ would multiply its noise by ``1/dt``; the kernel derivative keeps it small.
 
 from __future__ import annotations
 
+import math
 from collections.abc import Iterable
 from dataclasses import dataclass
 from functools import cached_property, lru_cache
@@ -112,10 +113,10 @@ class GaussianSmoother:
                 derivative = b * b if derivative is None else derivative + b * b
         if smooth is None:
             raise ValueError("noise_variance needs at least one source")
-        total = self._filter(smooth, "g²")
-        if cross is not None and derivative is not None:
-            total += 2.0 * self._filter(cross, "g·g'") + self._filter(derivative, "g'²")
-        return np.maximum(total, 0.0)
+        if cross is None or derivative is None:
+            return np.maximum(self._filter(smooth, "g²"), 0.0)
+        filtered = self._filter_all(np.array([smooth, cross, derivative]), _NOISE_KERNELS)
+        return np.maximum(filtered[0] + (2.0 * filtered[1] + filtered[2]), 0.0)
 
     def smooth(self, signal: FloatArray) -> FloatArray:
         """Smoothed signal, same length; the ``margin`` end samples are edge-affected.
@@ -141,9 +142,34 @@ class GaussianSmoother:
                 "mean": np.ones(len(g)) / len(g)}
 
     @cached_property
-    def _matrices(self) -> dict[tuple[str, int], FloatArray]:
+    def _matrices(self) -> dict[tuple[str | tuple[str, ...], int], FloatArray]:
         """The filters of short signals as matrices, by kernel and length (made as needed)."""
         return {}
+
+    def _filter_all(self, signals: FloatArray, kernel_names: tuple[str, ...]) -> FloatArray:
+        """Each of ``signals`` (its first axis) through its kernel: a frame's window in one
+        product, as :meth:`_filter` filters one signal."""
+        size = signals.shape[-1]
+        if not (self._kernels["g"].size <= size <= _MATRIX_SAMPLES
+                and math.isfinite(signals.sum())):
+            return np.stack([self._filter(signal, name)
+                             for signal, name in zip(signals, kernel_names, strict=True)])
+        matrices = self._matrices.get((kernel_names, size))
+        if matrices is None:
+            matrices = np.stack([self._matrix(name, size) for name in kernel_names])
+            matrices.setflags(write=False)
+            self._matrices[(kernel_names, size)] = matrices
+        shape = signals.shape
+        flat = signals.reshape(len(kernel_names), -1, size)
+        return np.asarray(np.matmul(flat, matrices).reshape(shape))
+
+    def _matrix(self, kernel_name: str, size: int) -> FloatArray:
+        """The filter of ``size`` samples through the kernel, as a matrix (made once)."""
+        matrix = self._matrices.get((kernel_name, size))
+        if matrix is None:
+            matrix = self._matrices[(kernel_name, size)] = _filter_matrix(
+                self._kernels[kernel_name], size, self.margin)
+        return matrix
 
     def _filter(self, signal: FloatArray, kernel_name: str) -> FloatArray:
         """``signal`` (its last axis: time) through the kernel, its ends padded by copies."""
@@ -152,13 +178,11 @@ class GaussianSmoother:
         size = values.shape[-1] if values.ndim else 0
         if size < kernel.size:
             raise ValueError(f"need at least {kernel.size} samples to filter, got {size}")
-        if size <= _MATRIX_SAMPLES and np.isfinite(values).all():
+        # A finite sum: every value is finite (a NaN or an infinity makes it not); an
+        # overflowing sum only sends the signal to the convolution, which is exact too.
+        if size <= _MATRIX_SAMPLES and math.isfinite(values.sum()):
             # A frame's window: one product filters every signal of it.
-            matrix = self._matrices.get((kernel_name, size))
-            if matrix is None:
-                matrix = self._matrices[(kernel_name, size)] = _filter_matrix(
-                    kernel, size, self.margin)
-            return np.asarray(values @ matrix)
+            return np.asarray(values @ self._matrix(kernel_name, size))
         # Edge padding by a cached index: np.pad costs more than the convolution of a frame.
         padded = values[..., _edge_index(size, self.margin)]
         if padded.ndim == 1:
@@ -172,6 +196,9 @@ class GaussianSmoother:
 #: filters many short signals in one call, a convolution costs a call per signal.
 #: Non-finite values are convolved, so that they reach only the kernel's neighbours.
 _MATRIX_SAMPLES = 96
+
+#: The kernels of a noise variance's three terms (a·a, a·b, b·b).
+_NOISE_KERNELS = ("g²", "g·g'", "g'²")
 
 
 def _filter_matrix(kernel: FloatArray, size: int, margin: int) -> FloatArray:

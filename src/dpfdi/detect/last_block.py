@@ -127,7 +127,7 @@ def filter_step(
     (NaN when its value or regressors are not finite, which then teach nothing) and the
     filter's memory after it."""
     size = len(h)
-    before = _identity(size) if information is None else information
+    before = np.eye(size) if information is None else information
     known = np.zeros(size) if vector is None else vector
     innovation, after, learnt = _compiled().filter_update(
         float(value), np.ascontiguousarray(h, dtype=float),
@@ -141,10 +141,3 @@ def _compiled() -> Any:
     from dpfdi.detect import compiled
 
     return compiled
-
-
-@lru_cache(maxsize=16)
-def _identity(size: int) -> FloatArray:
-    identity = np.eye(size)
-    identity.setflags(write=False)
-    return identity

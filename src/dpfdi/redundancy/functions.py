@@ -59,7 +59,7 @@ def active_terms(
     """Filtered electrical power ``g*(V_a·I_a)`` and filtered ``g*(I_a²)``."""
     current = np.asarray(current, dtype=float)
     voltage = np.asarray(voltage, dtype=float)
-    power, copper = smoother.smooth(np.stack([voltage * current, current**2]))
+    power, copper = smoother.smooth(np.array([voltage * current, current**2]))
     return power, copper
 
 
@@ -83,8 +83,10 @@ def reactive_regressors(speed: FloatArray, smoother: GaussianSmoother) -> FloatA
     square = n**2
     cubic = square * np.abs(n)
     ahead, astern = np.where(n >= 0, cubic, 0.0), np.where(n < 0, cubic, 0.0)
-    return np.stack([smoother.derivative(square / 2.0), *smoother.smooth(
-        np.stack([square, ahead, astern]))], axis=-1)
+    # Stacked by np.array (equal shapes): np.stack costs three times the call.
+    smoothed = smoother.smooth(np.array([square, ahead, astern]))
+    terms = np.array([smoother.derivative(square / 2.0), *smoothed])
+    return terms.transpose(*range(1, terms.ndim), 0)  # the parameters along the last axis
 
 
 def reactive_power(speed: FloatArray, theta: FloatArray, smoother: GaussianSmoother) -> FloatArray:
@@ -144,7 +146,7 @@ def reactive_sensitivities(
     n = smoother.smooth(np.asarray(speed, dtype=float))
     load = np.where(n >= 0, theta[3], theta[4])
     static = 2.0 * theta[2] * n + 3.0 * load * n * np.abs(n)
-    square = np.zeros_like(n) + speed_noise**2
+    square = np.full(n.shape, speed_noise**2)
     return {
         "speed": (static * speed_noise, theta[1] * n * speed_noise),
         "speed²": (np.sqrt(2.0) * theta[2] * square, theta[1] / np.sqrt(2.0) * square),
@@ -207,7 +209,7 @@ class ThrusterActive(_ClosedForm):
     ) -> tuple[FloatArray, dict[str, tuple[FloatArray, FloatArray]]]:
         sources = active_sensitivities(inputs["current"], inputs["voltage"], theta,
                                        noise["current"], noise["voltage"])
-        zero = np.zeros_like(sources["current"][0])
+        zero = np.zeros(np.shape(sources["current"][0]))
         return (smoother.noise_variance(sources.values()),
                 {source: (a, zero) for source, (a, _) in sources.items()})
 

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 from collections.abc import Mapping
 from dataclasses import dataclass, field
+from functools import lru_cache
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
@@ -108,7 +109,6 @@ def evaluate_groups(
     smoother = model.smoother
     time = np.asarray(table["time"], dtype=float)
     shape = time.shape
-    samples = shape[-1]
     count = len(system.groups)
     values = np.empty((count, *shape))
     variances = np.empty((count, *shape))
@@ -123,8 +123,9 @@ def evaluate_groups(
         groups = [system.groups[k] for k in members]
         stacked = len(members) > 1
         if stacked:  # every group of the function in one call
-            inputs = {role: np.stack([np.asarray(table[g.sensors[role]], dtype=float)
-                                      for g in groups]) for role in function.roles}
+            # np.array stacks the equal-shaped columns in one call (np.stack costs more).
+            inputs = {role: np.array([table[g.sensors[role]] for g in groups], dtype=float)
+                      for role in function.roles}
             noise: Mapping[str, Any] = {
                 role: np.array([model.noise[g.sensors[role]] for g in groups]).reshape(level)
                 for role in function.roles}
@@ -141,9 +142,7 @@ def evaluate_groups(
                 sensitivities[k] = {
                     _device_source(group.sensors, source): (a[i], b[i]) if stacked else (a, b)
                     for source, (a, b) in response.items()}
-    valid = np.ones(shape, dtype=bool)
-    valid[..., : smoother.margin] = False
-    valid[..., samples - smoother.margin :] = False
+    valid = _supported(shape, smoother.margin)
     shared = {(i, j): _joint_variance(table, model, system, i, j)
               for i, j in system.sharing_pairs}
     return GroupOutputs(
@@ -152,6 +151,17 @@ def evaluate_groups(
         gradients=gradients, valid=valid, shared_variances=shared,
         sensitivities=tuple(sensitivities),
     )
+
+
+@lru_cache(maxsize=32)
+def _supported(shape: tuple[int, ...], margin: int) -> NDArray[np.bool_]:
+    """The samples away from the ends by more than ``margin`` (time along the last axis;
+    read-only: every evaluation of that shape shares it)."""
+    valid = np.ones(shape, dtype=bool)
+    valid[..., :margin] = False
+    valid[..., shape[-1] - margin :] = False
+    valid.setflags(write=False)
+    return valid
 
 
 def _device_source(sensors: Mapping[str, str], source: str) -> str:

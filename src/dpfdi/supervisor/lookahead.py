@@ -20,6 +20,7 @@ from __future__ import annotations
 import math
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
+from functools import lru_cache
 from operator import is_, itemgetter
 from typing import Any
 
@@ -91,6 +92,14 @@ class FramePieces(Sequence[Piece]):
         return self._lookahead.joined(self._firsts[start:]).pairs[self._pair]
 
 
+@lru_cache(maxsize=16)
+def _everywhere(count: int) -> NDArray[np.bool_]:
+    """``count`` valid centres (read-only: every frame of that size shares it)."""
+    valid = np.ones(count, dtype=bool)
+    valid.setflags(write=False)
+    return valid
+
+
 def frame_inputs(
     times: FloatArray, data: FloatArray, model: IdentifiedModel, system: System,
     pairs: Sequence[tuple[int, int]], delay: int,
@@ -103,8 +112,9 @@ def frame_inputs(
     other in window order.
     """
     devices = system.instruments
-    missing = ~np.isfinite(data)
-    absent = bool(missing.any())
+    # A finite sum: every reading is there (an overflowing one only takes the long way).
+    absent = not math.isfinite(data.sum())
+    missing = ~np.isfinite(data) if absent else None
     cleaned = np.nan_to_num(data) if absent else data
     columns = cleaned.transpose(cleaned.ndim - 1, *range(cleaned.ndim - 1))  # by instrument
     table = {"time": times, **{d: columns[k] for k, d in enumerate(devices)}}
@@ -112,7 +122,7 @@ def frame_inputs(
     samples = times.shape[-1]
     centres = samples - 2 * delay
     flat = (*times.shape[:-1], centres)
-    if absent:
+    if missing is not None:
         group_ok = []
         for group in system.groups:
             read = [devices.index(d) for d in group.devices]
@@ -120,9 +130,7 @@ def frame_inputs(
             near = np.lib.stride_tricks.sliding_window_view(bad, 2 * delay + 1, axis=-1)
             group_ok.append(~near.any(axis=-1).reshape(-1))
     else:  # every reading present: every group valid at every centre
-        everywhere = np.ones(math.prod(flat), dtype=bool)
-        everywhere.setflags(write=False)
-        group_ok = [everywhere] * len(system.groups)
+        group_ok = [_everywhere(math.prod(flat))] * len(system.groups)
 
     def inner(series: FloatArray) -> FloatArray:
         """The centres of every window, one after the other (time along the last axis)."""

@@ -54,6 +54,14 @@ class GaussianSmoother:
         for name in ("width", "sample_rate", "reach"):
             object.__setattr__(self, name, positive("GaussianSmoother", name, getattr(self, name)))
 
+    def __hash__(self) -> int:
+        # Made once: a smoother keys the caches of the kernels' matrices, call after call.
+        return self._hash
+
+    @cached_property
+    def _hash(self) -> int:
+        return hash((self.width, self.sample_rate, self.reach))
+
     @cached_property
     def _offsets(self) -> FloatArray:
         half = int(np.ceil(self.reach * self.width * self.sample_rate))

@@ -172,7 +172,7 @@ class Monitor:
             for stream in streams:
                 if stream.alarm is not None:
                     return True
-        return any(max(s.ratios.values()) > level for s in self._sensor_only)
+        return any(s.peak > level for s in self._sensor_only)
 
     def model_mismatch(self) -> bool:
         """Some pair alarmed, but only pairs of different functions: no twin comparison,

@@ -79,10 +79,12 @@ class TwinSetBlocks:
             good = ok[s] & ok[second] & ok[a] & ok[b]
             running = self._running[s]
             firsts, seconds = self._blocks[s]
-            for k in range(len(u)):
-                if good[k]:
-                    running[0] += u[k]
-                    running[1] += v[k]
+            # As floats: the same sums, without an array element's cost at every sample.
+            for k, (x, y, kept) in enumerate(zip(u.tolist(), v.tolist(), good.tolist(),
+                                                 strict=True)):
+                if kept:
+                    running[0] += x
+                    running[1] += y
                     running[2] += 1.0
                 if (start + k + 1) % self.block == 0:
                     complete = running[2] == self.block

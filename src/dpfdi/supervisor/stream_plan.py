@@ -58,6 +58,7 @@ class StreamPlan:
         stream._plan = [(name, test, stream._thresholds[name], name in ("mean", "variance"))
                         for name, test in self.tests.items()]
         stream.ratios = dict(self.ratios)
+        stream.peak = max(self.ratios.values(), default=0.0)
         stream._since_zero = dict(self.since_zero)
         stream._history.clear()
         stream._history.extend(self.history)

@@ -78,6 +78,8 @@ class ResidualStream:
         self._since_zero = {"mean": 0, "variance": 0}
         self.alarm: ResidualAlarm | None = None
         self.ratios = {name: 0.0 for name in self.tests}
+        #: The largest of ``ratios`` (asked for at every sample, changed at a block's end).
+        self.peak = 0.0
         #: Announced pushes (:meth:`announce`) and the stage 1 prepared for their blocks.
         self._announced: Sequence[Piece] = ()
         self._announced_at = 0  # the next announced push
@@ -285,6 +287,7 @@ class ResidualStream:
             for name, test in self.tests.items():
                 test.update(0.0)
                 self.ratios[name] = 0.0
+            self.peak = 0.0
             self._since_zero = {name: 0 for name in self._since_zero}
             return None
         end = self.index - 1
@@ -298,6 +301,7 @@ class ResidualStream:
                 since_zero[name] = 0 if statistic <= 0 else since_zero[name] + 1
             if alarmed and self.alarm is None and raised is None:
                 raised = ResidualAlarm(end, name, self._change_index(name, end))
+        self.peak = max(ratios.values())
         if raised is not None:
             self.alarm = raised
         return raised

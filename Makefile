@@ -14,12 +14,17 @@ $(BIN)/python:
 	$(PYTHON) -m venv $(VENV)
 	$(BIN)/python -m pip install --quiet --upgrade pip
 
+# After an install, the tests' compiled per-block steps are compiled once (numba's cache).
+WARM := $(BIN)/python -c "from dpfdi.detect.compiled import warm; warm()"
+
 $(STAMP): $(BIN)/python pyproject.toml
 	$(BIN)/python -m pip install --quiet -e .
+	$(WARM)
 	touch $@
 
 $(TEST_STAMP): $(BIN)/python pyproject.toml
 	$(BIN)/python -m pip install --quiet -e '.[test]'
+	$(WARM)
 	touch $@ $(STAMP)
 
 demo: $(STAMP)

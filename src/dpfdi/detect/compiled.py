@@ -178,3 +178,19 @@ def filter_update(
     innovation = (value - h @ np.ascontiguousarray(solved[:, 0])) / np.sqrt(
         1.0 + h @ np.ascontiguousarray(solved[:, 1]))
     return innovation, information + np.outer(h, h), vector + h * value
+
+
+def warm() -> None:
+    """Compile every step now (or load it from numba's cache): an install runs this, so
+    that no run waits for the compiler at its first block."""
+    numerators, steps = np.zeros(8), np.arange(1.0, 9.0)
+    positions = np.arange(4, 8, dtype=np.int64)
+    drift_update(numerators, steps, positions, np.ones(4), np.ones(4), 4, 0.5)
+    size, lags = 4, 1  # a block of 2 samples and a margin of 1: 4·4 + 2·4·2 plan rows
+    starts = np.zeros(4 * size + 2 * size * (lags + 1) + 1, dtype=np.int64)
+    block_row(np.ones(size), np.ones((3, 3)), starts, np.zeros(0, dtype=np.int64),
+              np.zeros(0), 2, lags, 1)
+    gradient_mean(np.ones(2), np.ones((2, 3)))
+    rows = np.eye(3) + 2.0
+    predict(rows, np.ones(3), np.ones((3, 2)))
+    filter_update(0.5, np.ones(2), np.eye(2), np.zeros(2))

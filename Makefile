@@ -14,8 +14,8 @@ $(BIN)/python:
 	$(PYTHON) -m venv $(VENV)
 	$(BIN)/python -m pip install --quiet --upgrade pip
 
-# After an install, the tests' compiled per-block steps are compiled once (numba's cache).
-WARM := $(BIN)/python -c "from dpfdi.detect.compiled import warm; warm()"
+# After an install, the compiled steps of a live frame and block are compiled once (numba's cache).
+WARM := $(BIN)/python -c "from dpfdi.redundancy.compiled import warm; warm()"
 
 $(STAMP): $(BIN)/python pyproject.toml
 	$(BIN)/python -m pip install --quiet -e .

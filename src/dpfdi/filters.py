@@ -171,6 +171,15 @@ class GaussianSmoother:
         flat = signals.reshape(len(kernel_names), -1, size)
         return np.asarray(np.matmul(flat, matrices).reshape(shape))
 
+    def window_filters(self, size: int, *kernel_names: str) -> tuple[FloatArray, ...] | None:
+        """The filters of a window of ``size`` samples through each kernel (``g``, ``g'``,
+        ``g²``, ``g·g'``, ``g'²``) as the matrices ``M`` a finite window ``x`` is filtered
+        by, ``x @ M`` (its ends padded by copies), or None for a signal too short or too
+        long to be filtered so."""
+        if not self._kernels["g"].size <= size <= _MATRIX_SAMPLES:
+            return None
+        return tuple(self._matrix(name, size) for name in kernel_names)
+
     def _matrix(self, kernel_name: str, size: int) -> FloatArray:
         """The filter of ``size`` samples through the kernel, as a matrix (made once)."""
         matrix = self._matrices.get((kernel_name, size))

@@ -138,6 +138,6 @@ def filter_step(
 @lru_cache(maxsize=1)
 def _compiled() -> Any:
     """The compiled steps (numba imported when a stream first steps a block alone)."""
-    from dpfdi.detect import compiled
+    import dpfdi.detect.compiled
 
-    return compiled
+    return dpfdi.detect.compiled

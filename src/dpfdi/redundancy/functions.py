@@ -18,8 +18,11 @@ together by least squares from ``g*(V_a·I_a) = R_a·g*(I_a²) + MVr``.
 
 from __future__ import annotations
 
+import math
 from abc import abstractmethod
 from collections.abc import Mapping
+from functools import lru_cache
+from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
@@ -213,6 +216,25 @@ class ThrusterActive(_ClosedForm):
         return (smoother.noise_variance(sources.values()),
                 {source: (a, zero) for source, (a, _) in sources.items()})
 
+    def terms_and_noise(
+        self,
+        inputs: Mapping[str, FloatArray],
+        theta: FloatArray,
+        noise: Mapping[str, float],
+        smoother: GaussianSmoother,
+    ) -> tuple[FloatArray, FloatArray, FloatArray, dict[str, tuple[FloatArray, FloatArray]]]:
+        current, voltage = inputs["current"], inputs["voltage"]
+        filters = _window_filters(smoother, (current, voltage), ("g", "g²"))
+        if filters is None:
+            constant, regressors = self.terms(inputs, smoother)
+            return (constant, regressors, *self.noise_response(inputs, theta, noise, smoother))
+        constant, regressors, variance, by_current, by_voltage = _frames().active_frame(
+            current, voltage, float(theta[0]), _levels(noise["current"]),
+            _levels(noise["voltage"]), *filters)
+        zero = np.zeros(current.shape)
+        return constant, regressors, variance, {"current": (by_current, zero),
+                                                "voltage": (by_voltage, zero)}
+
 
 class ThrusterReactive(_ClosedForm):
     """MVr: power the shaft and propeller absorb at the measured speed n."""
@@ -236,3 +258,48 @@ class ThrusterReactive(_ClosedForm):
         full = np.concatenate([[0.0], theta])
         sources = reactive_sensitivities(inputs["speed"], full, noise["speed"], smoother)
         return smoother.noise_variance(sources.values()), sources
+
+    def terms_and_noise(
+        self,
+        inputs: Mapping[str, FloatArray],
+        theta: FloatArray,
+        noise: Mapping[str, float],
+        smoother: GaussianSmoother,
+    ) -> tuple[FloatArray, FloatArray, FloatArray, dict[str, tuple[FloatArray, FloatArray]]]:
+        speed = inputs["speed"]
+        filters = _window_filters(smoother, (speed,), ("g", "g'", "g²", "g·g'", "g'²"))
+        if filters is None:
+            constant, regressors = self.terms(inputs, smoother)
+            return (constant, regressors, *self.noise_response(inputs, theta, noise, smoother))
+        regressors, variance, a, b, a2, b2 = _frames().reactive_frame(
+            speed, np.ascontiguousarray(theta, dtype=float), _levels(noise["speed"]), *filters)
+        return (np.zeros(speed.shape), regressors, variance,
+                {"speed": (a, b), "speed²": (a2, b2)})
+
+
+def _window_filters(
+    smoother: GaussianSmoother, inputs: tuple[Any, ...], kernels: tuple[str, ...]
+) -> tuple[FloatArray, ...] | None:
+    """The window filters of the compiled frame, when the inputs are a frame's: the
+    stacked windows of the groups (groups, samples) of float64, all finite, short enough
+    to be filtered by matrices; None otherwise (numpy's way)."""
+    first = inputs[0]
+    if not all(isinstance(x, np.ndarray) and x.ndim == 2 and x.dtype == np.float64
+               and x.flags.c_contiguous and x.shape == first.shape for x in inputs):
+        return None
+    if not all(math.isfinite(x.sum()) for x in inputs):
+        return None
+    return smoother.window_filters(first.shape[1], *kernels)
+
+
+def _levels(noise: Any) -> FloatArray:
+    """The groups' noise levels, one a group (stacked as (groups, 1))."""
+    return np.ascontiguousarray(np.asarray(noise, dtype=float).reshape(-1))
+
+
+@lru_cache(maxsize=1)
+def _frames() -> Any:
+    """The compiled frames (numba imported when a frame's window is first evaluated)."""
+    import dpfdi.redundancy.compiled
+
+    return dpfdi.redundancy.compiled

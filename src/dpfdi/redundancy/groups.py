@@ -132,8 +132,8 @@ def evaluate_groups(
         else:
             inputs = group_inputs(table, dict(groups[0].sensors))
             noise = {role: model.noise[device] for role, device in groups[0].sensors.items()}
-        constant, regressors = function.terms(inputs, smoother)
-        variance, response = function.noise_response(inputs, theta, noise, smoother)
+        constant, regressors, variance, response = function.terms_and_noise(
+            inputs, theta, noise, smoother)
         values[members] = constant + regressors @ theta if theta.size else constant
         variances[members] = variance
         for i, (k, group) in enumerate(zip(members, groups, strict=True)):

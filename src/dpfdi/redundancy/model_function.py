@@ -113,3 +113,17 @@ class ModelFunction(ABC):
         one from the other computes it once)."""
         return (self.variance(inputs, theta, noise, smoother),
                 self.sensitivities(inputs, theta, noise, smoother))
+
+    def terms_and_noise(
+        self,
+        inputs: Mapping[str, FloatArray],
+        theta: FloatArray,
+        noise: Mapping[str, float],
+        smoother: GaussianSmoother,
+    ) -> tuple[FloatArray, FloatArray, FloatArray,
+               dict[str, tuple[FloatArray, FloatArray]] | None]:
+        """:meth:`terms` and :meth:`noise_response` together (a function may compute them
+        at once, as the thruster's do on a frame's window)."""
+        constant, regressors = self.terms(inputs, smoother)
+        variance, response = self.noise_response(inputs, theta, noise, smoother)
+        return constant, regressors, variance, response

@@ -175,8 +175,8 @@ def filter_update(
     sides[:, 0] = vector
     sides[:, 1] = h
     solved = np.linalg.solve(information, sides)
-    innovation = (value - h @ np.ascontiguousarray(solved[:, 0])) / np.sqrt(
-        1.0 + h @ np.ascontiguousarray(solved[:, 1]))
+    innovation = float((value - h @ np.ascontiguousarray(solved[:, 0])) / np.sqrt(
+        1.0 + h @ np.ascontiguousarray(solved[:, 1])))
     return innovation, information + np.outer(h, h), vector + h * value
 
 

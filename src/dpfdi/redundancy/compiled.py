@@ -48,19 +48,19 @@ def _nonnegative(value: float) -> float:  # pragma: no cover - compiled
 def active_frame(
     current: FloatArray, voltage: FloatArray, resistance: float, current_noise: FloatArray,
     voltage_noise: FloatArray, g: FloatArray, g2: FloatArray,
-) -> tuple[FloatArray, FloatArray, FloatArray, FloatArray, FloatArray]:  # pragma: no cover
+) -> tuple[FloatArray, ...]:  # pragma: no cover - compiled
     """MVa's terms and noise of each group's window (groups, samples): the constant
-    ``g*(V·I)``, the regressor ``-g*(I²)`` (groups, samples, 1), the variance, and the
-    sensitivities to the current's and the voltage's noise."""
+    ``g*(V·I)``, the regressor ``-g*(I²)`` (groups, samples, 1), the variance, the
+    sensitivities to the current's and the voltage's noise, and the sum of their squares."""
     groups, samples = current.shape
     constant = np.empty((groups, samples))
     regressors = np.empty((groups, samples, 1))
     variance = np.empty((groups, samples))
     by_current = np.empty((groups, samples))
     by_voltage = np.empty((groups, samples))
+    spreads = np.empty((groups, samples))
     power = np.empty(samples)
     square = np.empty(samples)
-    spread = np.empty(samples)
     for k in range(groups):
         for s in range(samples):
             i, v = current[k, s], voltage[k, s]
@@ -69,12 +69,13 @@ def active_frame(
             a = (v - 2.0 * resistance * i) * current_noise[k]
             b = i * voltage_noise[k]
             by_current[k, s], by_voltage[k, s] = a, b
-            spread[s] = a * a + b * b
+            spreads[k, s] = a * a + b * b
+        spread = spreads[k]
         for t in range(samples):
             constant[k, t] = _through(power, g, t)
             regressors[k, t, 0] = -_through(square, g, t)
             variance[k, t] = _nonnegative(_through(spread, g2, t))
-    return constant, regressors, variance, by_current, by_voltage
+    return constant, regressors, variance, by_current, by_voltage, spreads
 
 
 @njit(cache=True, nogil=True)
@@ -82,9 +83,10 @@ def reactive_frame(
     speed: FloatArray, theta: FloatArray, noise: FloatArray, g: FloatArray, dg: FloatArray,
     g2: FloatArray, gdg: FloatArray, dg2: FloatArray,
 ) -> tuple[FloatArray, ...]:  # pragma: no cover - compiled
-    """MVr's regressors (groups, samples, 4), its variance and its sensitivities (the
-    first order's ``a`` and ``b``, the second order's) of each group's window; ``theta``
-    the four parameters (inertia, friction, load ahead, astern)."""
+    """MVr's regressors (groups, samples, 4), its variance, its sensitivities (the first
+    order's ``a`` and ``b``, the second order's) and their sums ``Σa²``, ``Σa·b``, ``Σb²``
+    of each group's window; ``theta`` the four parameters (inertia, friction, load
+    ahead, astern)."""
     groups, samples = speed.shape
     regressors = np.empty((groups, samples, 4))
     variance = np.empty((groups, samples))
@@ -94,11 +96,13 @@ def reactive_frame(
     second_b = np.empty((groups, samples))
     half, square = np.empty(samples), np.empty(samples)
     ahead, astern = np.empty(samples), np.empty(samples)
-    smooth, cross, derivative = np.empty(samples), np.empty(samples), np.empty(samples)
+    smooths, crosses = np.empty((groups, samples)), np.empty((groups, samples))
+    derivatives = np.empty((groups, samples))
     friction, inertia = theta[1], theta[0]
     static_scale, load_scale = 2.0 * friction, 3.0
     for k in range(groups):
         n = speed[k]
+        smooth, cross, derivative = smooths[k], crosses[k], derivatives[k]
         level = noise[k] * noise[k]
         a2 = _ROOT_TWO * friction * level
         b2 = inertia / _ROOT_TWO * level
@@ -126,7 +130,8 @@ def reactive_frame(
         for t in range(samples):
             variance[k, t] = _nonnegative(_through(smooth, g2, t) + (
                 2.0 * _through(cross, gdg, t) + _through(derivative, dg2, t)))
-    return regressors, variance, first_a, first_b, second_a, second_b
+    return (regressors, variance, first_a, first_b, second_a, second_b, smooths, crosses,
+            derivatives)
 
 
 def warm() -> None:

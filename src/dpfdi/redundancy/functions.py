@@ -28,7 +28,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from dpfdi.filters import GaussianSmoother
-from dpfdi.redundancy.model_function import ModelFunction
+from dpfdi.redundancy.model_function import FrameTerms, ModelFunction
 
 __all__ = [
     "PARAMETER_NAMES",
@@ -222,18 +222,18 @@ class ThrusterActive(_ClosedForm):
         theta: FloatArray,
         noise: Mapping[str, float],
         smoother: GaussianSmoother,
-    ) -> tuple[FloatArray, FloatArray, FloatArray, dict[str, tuple[FloatArray, FloatArray]]]:
+    ) -> FrameTerms:
         current, voltage = inputs["current"], inputs["voltage"]
         filters = _window_filters(smoother, (current, voltage), ("g", "g²"))
         if filters is None:
-            constant, regressors = self.terms(inputs, smoother)
-            return (constant, regressors, *self.noise_response(inputs, theta, noise, smoother))
-        constant, regressors, variance, by_current, by_voltage = _frames().active_frame(
+            return super().terms_and_noise(inputs, theta, noise, smoother)
+        constant, regressors, variance, by_current, by_voltage, spread = _frames().active_frame(
             current, voltage, float(theta[0]), _levels(noise["current"]),
             _levels(noise["voltage"]), *filters)
         zero = np.zeros(current.shape)
-        return constant, regressors, variance, {"current": (by_current, zero),
-                                                "voltage": (by_voltage, zero)}
+        return FrameTerms(constant, regressors, variance,
+                          {"current": (by_current, zero), "voltage": (by_voltage, zero)},
+                          (spread, zero, zero))
 
 
 class ThrusterReactive(_ClosedForm):
@@ -265,16 +265,15 @@ class ThrusterReactive(_ClosedForm):
         theta: FloatArray,
         noise: Mapping[str, float],
         smoother: GaussianSmoother,
-    ) -> tuple[FloatArray, FloatArray, FloatArray, dict[str, tuple[FloatArray, FloatArray]]]:
+    ) -> FrameTerms:
         speed = inputs["speed"]
         filters = _window_filters(smoother, (speed,), ("g", "g'", "g²", "g·g'", "g'²"))
         if filters is None:
-            constant, regressors = self.terms(inputs, smoother)
-            return (constant, regressors, *self.noise_response(inputs, theta, noise, smoother))
-        regressors, variance, a, b, a2, b2 = _frames().reactive_frame(
+            return super().terms_and_noise(inputs, theta, noise, smoother)
+        regressors, variance, a, b, a2, b2, *sums = _frames().reactive_frame(
             speed, np.ascontiguousarray(theta, dtype=float), _levels(noise["speed"]), *filters)
-        return (np.zeros(speed.shape), regressors, variance,
-                {"speed": (a, b), "speed²": (a2, b2)})
+        return FrameTerms(np.zeros(speed.shape), regressors, variance,
+                          {"speed": (a, b), "speed²": (a2, b2)}, tuple(sums))
 
 
 def _window_filters(

@@ -47,6 +47,9 @@ class GroupOutputs:
     valid: NDArray[np.bool_]
     shared_variances: dict[tuple[int, int], FloatArray] = field(default_factory=dict)
     sensitivities: tuple[dict[str, tuple[FloatArray, FloatArray]] | None, ...] = ()
+    #: Each group's sums of its sensitivities over its sources, ``(Σa², Σa·b, Σb²)``, when
+    #: its function gave them (None otherwise).
+    noise_sums: tuple[tuple[FloatArray, FloatArray, FloatArray] | None, ...] = ()
 
     def noise_weights(
         self, first: int, second: int, normaliser: FloatArray, smoother: GaussianSmoother,
@@ -62,7 +65,13 @@ class GroupOutputs:
         if one is None or other is None:
             return None
         smooth = cross = derivative = None
-        for source in set(one) | set(other):
+        sums = self.noise_sums
+        if len(sums) > max(first, second) and sums[first] is not None and (
+                sums[second] is not None and not one.keys() & other.keys()):
+            # No source in common: the pair's sums are the groups' own.
+            (a1, c1, d1), (a2, c2, d2) = sums[first], sums[second]  # type: ignore[misc]
+            smooth, cross, derivative = a1 + a2, c1 + c2, d1 + d2
+        for source in () if smooth is not None else set(one) | set(other):
             if source not in other:
                 a, b = one[source]
             elif source not in one:
@@ -113,6 +122,7 @@ def evaluate_groups(
     values = np.empty((count, *shape))
     variances = np.empty((count, *shape))
     sensitivities: list[dict[str, tuple[FloatArray, FloatArray]] | None] = [None] * count
+    noise_sums: list[tuple[FloatArray, FloatArray, FloatArray] | None] = [None] * count
     gradients = np.zeros((count, *shape, len(model.theta)))
     level = (-1,) + (1,) * len(shape)  # a group's noise level against its samples
     for name, stack in system.stacks:
@@ -132,7 +142,7 @@ def evaluate_groups(
         else:
             inputs = group_inputs(table, dict(groups[0].sensors))
             noise = {role: model.noise[device] for role, device in groups[0].sensors.items()}
-        constant, regressors, variance, response = function.terms_and_noise(
+        constant, regressors, variance, response, sums = function.terms_and_noise(
             inputs, theta, noise, smoother)
         values[members] = constant + regressors @ theta if theta.size else constant
         variances[members] = variance
@@ -142,6 +152,8 @@ def evaluate_groups(
                 sensitivities[k] = {
                     _device_source(group.sensors, source): (a[i], b[i]) if stacked else (a, b)
                     for source, (a, b) in response.items()}
+            if sums is not None:
+                noise_sums[k] = (sums[0][i], sums[1][i], sums[2][i]) if stacked else sums
     valid = _supported(shape, smoother.margin)
     shared = {(i, j): _joint_variance(table, model, system, i, j)
               for i, j in system.sharing_pairs}
@@ -149,7 +161,7 @@ def evaluate_groups(
         names=tuple(g.name for g in system.groups), time=time,
         values=values, variances=variances,
         gradients=gradients, valid=valid, shared_variances=shared,
-        sensitivities=tuple(sensitivities),
+        sensitivities=tuple(sensitivities), noise_sums=tuple(noise_sums),
     )
 
 

@@ -12,18 +12,31 @@ from __future__ import annotations
 
 from abc import ABC, abstractmethod
 from collections.abc import Mapping
+from typing import NamedTuple
 
 import numpy as np
 from numpy.typing import NDArray
 
 from dpfdi.filters import GaussianSmoother
 
-__all__ = ["ModelFunction"]
+__all__ = ["FrameTerms", "ModelFunction"]
 
 FloatArray = NDArray[np.float64]
 
 #: Noise realisations used by the numerical variance propagation.
 _REALISATIONS = 4
+
+
+class FrameTerms(NamedTuple):
+    """:meth:`ModelFunction.terms` and :meth:`ModelFunction.noise_response` together;
+    ``sums``, when the function gives them, the sensitivities' sums ``Σa²``, ``Σa·b`` and
+    ``Σb²`` over its noise sources (the unfiltered terms of its variance)."""
+
+    constant: FloatArray
+    regressors: FloatArray
+    variance: FloatArray
+    response: dict[str, tuple[FloatArray, FloatArray]] | None
+    sums: tuple[FloatArray, FloatArray, FloatArray] | None = None
 
 
 class ModelFunction(ABC):
@@ -120,10 +133,9 @@ class ModelFunction(ABC):
         theta: FloatArray,
         noise: Mapping[str, float],
         smoother: GaussianSmoother,
-    ) -> tuple[FloatArray, FloatArray, FloatArray,
-               dict[str, tuple[FloatArray, FloatArray]] | None]:
+    ) -> FrameTerms:
         """:meth:`terms` and :meth:`noise_response` together (a function may compute them
         at once, as the thruster's do on a frame's window)."""
         constant, regressors = self.terms(inputs, smoother)
-        variance, response = self.noise_response(inputs, theta, noise, smoother)
-        return constant, regressors, variance, response
+        return FrameTerms(constant, regressors,
+                          *self.noise_response(inputs, theta, noise, smoother))

@@ -148,9 +148,9 @@ def _test_levels(
     layout: list[tuple[str, str, str]] = []
     named = monitor.named_streams()
     streams = [stream for _, stream in named]
-    if backs is None:
-        tables = [np.array([list(now.values())], dtype=float).T
-                  for now in monitor.ahead.levels(streams)]
+    if backs is None:  # one column: every stream's tests in order, as one array
+        tables = [np.array([[level] for now in monitor.ahead.levels(streams)
+                            for level in now.values()], dtype=float).reshape(-1, 1)]
     else:
         tables = monitor.ahead.level_table(streams, backs)
     for name, stream in named:

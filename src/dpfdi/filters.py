@@ -10,7 +10,7 @@ would multiply its noise by ``1/dt``; the kernel derivative keeps it small.
 from __future__ import annotations
 
 import math
-from collections.abc import Iterable
+from collections.abc import Iterable, Sequence
 from dataclasses import dataclass
 from functools import cached_property, lru_cache
 
@@ -123,7 +123,14 @@ class GaussianSmoother:
             raise ValueError("noise_variance needs at least one source")
         if cross is None or derivative is None:
             return np.maximum(self._filter(smooth, "g²"), 0.0)
-        filtered = self._filter_all(np.array([smooth, cross, derivative]), _NOISE_KERNELS)
+        filtered: Sequence[FloatArray]
+        if smooth.shape == cross.shape == derivative.shape:
+            filtered = list(self._filter_all(np.array([smooth, cross, derivative]),
+                                             _NOISE_KERNELS))
+        else:  # sensitivities of different shapes, broadcast: each filtered alone
+            filtered = [self._filter(x, name)
+                        for x, name in zip((smooth, cross, derivative), _NOISE_KERNELS,
+                                           strict=True)]
         return np.maximum(filtered[0] + (2.0 * filtered[1] + filtered[2]), 0.0)
 
     def smooth(self, signal: FloatArray) -> FloatArray:

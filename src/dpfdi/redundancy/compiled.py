@@ -139,5 +139,6 @@ def warm() -> None:
     detect_steps.warm()
     window = np.ones((2, 4))
     matrix = np.eye(4)
+    matrix.setflags(write=False)  # as the smoother's matrices are (a type of their own)
     active_frame(window, window, 0.1, np.ones(2), np.ones(2), matrix, matrix)
     reactive_frame(window, np.ones(4), np.ones(2), matrix, matrix, matrix, matrix, matrix)

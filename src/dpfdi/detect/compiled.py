@@ -24,7 +24,7 @@ __all__ = ["block_row", "drift_update", "filter_update", "gradient_mean", "predi
 FloatArray = NDArray[np.float64]
 
 
-@njit(cache=True, nogil=True)
+@njit(cache=True)
 def drift_update(
     numerators: FloatArray, steps: FloatArray, positions: NDArray[np.int64],
     twice: FloatArray, denominators: FloatArray, usable: int, value: float,
@@ -52,7 +52,7 @@ def drift_update(
 _LARGEST = np.finfo(np.float64).max
 
 
-@njit(cache=True, nogil=True, inline="always")
+@njit(cache=True, inline="always")
 def _clean(value: float) -> float:  # pragma: no cover - compiled
     """``np.nan_to_num`` of one value: NaN as 0, an infinity as the largest float."""
     if value != value:
@@ -64,7 +64,7 @@ def _clean(value: float) -> float:  # pragma: no cover - compiled
     return value
 
 
-@njit(cache=True, nogil=True)
+@njit(cache=True)
 def block_row(
     normaliser: FloatArray, sensitivities: FloatArray, starts: NDArray[np.int64],
     columns: NDArray[np.int64], entries: FloatArray, block: int, lags: int, margin: int,
@@ -105,7 +105,7 @@ def block_row(
     return row
 
 
-@njit(cache=True, nogil=True)
+@njit(cache=True)
 def gradient_mean(normaliser: FloatArray, gradient: FloatArray) -> FloatArray:  # pragma: no cover
     """``d̄`` of a block: the mean of ``w·d`` over its samples (``normaliser`` (block,),
     ``gradient`` (block, parameters))."""
@@ -120,7 +120,7 @@ def gradient_mean(normaliser: FloatArray, gradient: FloatArray) -> FloatArray:  
     return scaled @ clean
 
 
-@njit(cache=True, nogil=True)
+@njit(cache=True)
 def predict(
     rows: FloatArray, means: FloatArray, extra: FloatArray
 ) -> tuple[float, FloatArray]:  # pragma: no cover - compiled
@@ -158,7 +158,7 @@ def predict(
     return stage, regressor
 
 
-@njit(cache=True, nogil=True)
+@njit(cache=True)
 def filter_update(
     value: float, h: FloatArray, information: FloatArray, vector: FloatArray
 ) -> tuple[float, FloatArray, FloatArray]:  # pragma: no cover - compiled

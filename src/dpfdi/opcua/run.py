@@ -89,6 +89,9 @@ def run_live(
         from dpfdi.hmi.users import Users
 
         users = Users.load(section.publish_users)
+    from dpfdi.redundancy.compiled import warm
+
+    warm()  # the compiled steps loaded now, not at the first block amid the OPC UA sessions
     return asyncio.run(_live(url, supervisor, plant, nodes, db, where, publish, duration,
                              on_event, on_ready, checkpoint_period, users))
 

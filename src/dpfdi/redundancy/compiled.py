@@ -29,7 +29,7 @@ FloatArray = NDArray[np.float64]
 _ROOT_TWO = math.sqrt(2.0)
 
 
-@njit(cache=True, nogil=True, inline="always")
+@njit(cache=True, inline="always")
 def _through(signal: FloatArray, matrix: FloatArray, t: int) -> float:  # pragma: no cover
     """Sample ``t`` of ``signal @ matrix`` (the filter of a window as a matrix)."""
     total = 0.0
@@ -38,13 +38,13 @@ def _through(signal: FloatArray, matrix: FloatArray, t: int) -> float:  # pragma
     return total
 
 
-@njit(cache=True, nogil=True, inline="always")
+@njit(cache=True, inline="always")
 def _nonnegative(value: float) -> float:  # pragma: no cover - compiled
     """``np.maximum(value, 0.0)``: a NaN stays, as does -0."""
     return value if value >= 0.0 or value != value else 0.0
 
 
-@njit(cache=True, nogil=True)
+@njit(cache=True)
 def active_frame(
     current: FloatArray, voltage: FloatArray, resistance: float, current_noise: FloatArray,
     voltage_noise: FloatArray, g: FloatArray, g2: FloatArray,
@@ -78,7 +78,7 @@ def active_frame(
     return constant, regressors, variance, by_current, by_voltage, spreads
 
 
-@njit(cache=True, nogil=True)
+@njit(cache=True)
 def reactive_frame(
     speed: FloatArray, theta: FloatArray, noise: FloatArray, g: FloatArray, dg: FloatArray,
     g2: FloatArray, gdg: FloatArray, dg2: FloatArray,

@@ -58,17 +58,18 @@ def test_a_frames_functions_compiled_are_numpys(samples: int, seed: int, astern:
                  _numpy_way(active, inputs, theta_a, noise_a))
 
 
-@pytest.mark.parametrize("window", ["missing", "alone", "record"])
+@pytest.mark.parametrize("window", ["missing", "alone", "record", "one level"])
 def test_a_window_the_compiled_frame_cannot_take_goes_numpys_way(window: str) -> None:
     """A missing reading (NaN reaches only the kernel's neighbours by convolution), one
-    group's window unstacked, a record too long for the matrices: numpy's very numbers."""
+    group's window unstacked, a record too long for the matrices, one noise level for two
+    groups (broadcast): numpy's very numbers."""
     rng = np.random.default_rng(3)
-    shape = {"missing": (2, 40), "alone": (40,), "record": (2, 600)}[window]
-    speed = rng.normal(1.0, 0.5, shape)
+    shape = {"missing": (2, 40), "alone": (40,), "record": (2, 600), "one level": (2, 40)}
+    speed = rng.normal(1.0, 0.5, shape[window])
     if window == "missing":
         speed[0, 7] = np.nan
     theta = np.array([60.0, 2.0, 300.0, 250.0])
-    noise = {"speed": 5e-3 if window == "alone" else np.full((2, 1), 5e-3)}
+    noise = {"speed": 5e-3 if window in ("alone", "one level") else np.full((2, 1), 5e-3)}
     function = ThrusterReactive()
     got = function.terms_and_noise({"speed": speed}, theta, noise, SMOOTHER)
     want = _numpy_way(function, {"speed": speed}, theta, noise)

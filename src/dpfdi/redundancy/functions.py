@@ -225,11 +225,11 @@ class ThrusterActive(_ClosedForm):
     ) -> FrameTerms:
         current, voltage = inputs["current"], inputs["voltage"]
         filters = _window_filters(smoother, (current, voltage), ("g", "g²"))
-        if filters is None:
+        levels = [_levels(noise["current"]), _levels(noise["voltage"])]
+        if filters is None or not _one_a_group(current, *levels) or np.size(theta) != 1:
             return super().terms_and_noise(inputs, theta, noise, smoother)
         constant, regressors, variance, by_current, by_voltage, spread = _frames().active_frame(
-            current, voltage, float(theta[0]), _levels(noise["current"]),
-            _levels(noise["voltage"]), *filters)
+            current, voltage, float(theta[0]), *levels, *filters)
         zero = np.zeros(current.shape)
         return FrameTerms(constant, regressors, variance,
                           {"current": (by_current, zero), "voltage": (by_voltage, zero)},
@@ -268,10 +268,11 @@ class ThrusterReactive(_ClosedForm):
     ) -> FrameTerms:
         speed = inputs["speed"]
         filters = _window_filters(smoother, (speed,), ("g", "g'", "g²", "g·g'", "g'²"))
-        if filters is None:
+        levels = _levels(noise["speed"])
+        if filters is None or not _one_a_group(speed, levels) or np.size(theta) != 4:
             return super().terms_and_noise(inputs, theta, noise, smoother)
         regressors, variance, a, b, a2, b2, *sums = _frames().reactive_frame(
-            speed, np.ascontiguousarray(theta, dtype=float), _levels(noise["speed"]), *filters)
+            speed, np.ascontiguousarray(theta, dtype=float), levels, *filters)
         return FrameTerms(np.zeros(speed.shape), regressors, variance,
                           {"speed": (a, b), "speed²": (a2, b2)}, tuple(sums))
 
@@ -294,6 +295,12 @@ def _window_filters(
 def _levels(noise: Any) -> FloatArray:
     """The groups' noise levels, one a group (stacked as (groups, 1))."""
     return np.ascontiguousarray(np.asarray(noise, dtype=float).reshape(-1))
+
+
+def _one_a_group(window: FloatArray, *levels: FloatArray) -> bool:
+    """Whether every noise level is given once for each group of the window (the compiled
+    frame reads one a group, and checks no bounds)."""
+    return all(len(level) == len(window) for level in levels)
 
 
 @lru_cache(maxsize=1)

@@ -9,7 +9,6 @@ would multiply its noise by ``1/dt``; the kernel derivative keeps it small.
 
 from __future__ import annotations
 
-import math
 from collections.abc import Iterable, Sequence
 from dataclasses import dataclass
 from functools import cached_property, lru_cache
@@ -166,7 +165,7 @@ class GaussianSmoother:
         product, as :meth:`_filter` filters one signal."""
         size = signals.shape[-1]
         if not (self._kernels["g"].size <= size <= _MATRIX_SAMPLES
-                and math.isfinite(signals.sum())):
+                and np.isfinite(signals).all()):
             return np.stack([self._filter(signal, name)
                              for signal, name in zip(signals, kernel_names, strict=True)])
         matrices = self._matrices.get((kernel_names, size))
@@ -202,9 +201,7 @@ class GaussianSmoother:
         size = values.shape[-1] if values.ndim else 0
         if size < kernel.size:
             raise ValueError(f"need at least {kernel.size} samples to filter, got {size}")
-        # A finite sum: every value is finite (a NaN or an infinity makes it not); an
-        # overflowing sum only sends the signal to the convolution, which is exact too.
-        if size <= _MATRIX_SAMPLES and math.isfinite(values.sum()):
+        if size <= _MATRIX_SAMPLES and np.isfinite(values).all():
             # A frame's window: one product filters every signal of it.
             return np.asarray(values @ self._matrix(kernel_name, size))
         # Edge padding by a cached index: np.pad costs more than the convolution of a frame.

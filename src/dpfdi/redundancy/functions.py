@@ -18,7 +18,6 @@ together by least squares from ``g*(V_a·I_a) = R_a·g*(I_a²) + MVr``.
 
 from __future__ import annotations
 
-import math
 from abc import abstractmethod
 from collections.abc import Mapping
 from functools import lru_cache
@@ -287,7 +286,7 @@ def _window_filters(
     if not all(isinstance(x, np.ndarray) and x.ndim == 2 and x.dtype == np.float64
                and x.flags.c_contiguous and x.shape == first.shape for x in inputs):
         return None
-    if not all(math.isfinite(x.sum()) for x in inputs):
+    if not all(np.isfinite(x).all() for x in inputs):
         return None
     return smoother.window_filters(first.shape[1], *kernels)
 

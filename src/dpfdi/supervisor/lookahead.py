@@ -112,9 +112,8 @@ def frame_inputs(
     other in window order.
     """
     devices = system.instruments
-    # A finite sum: every reading is there (an overflowing one only takes the long way).
-    absent = not math.isfinite(data.sum())
-    missing = ~np.isfinite(data) if absent else None
+    missing = ~np.isfinite(data)
+    absent = bool(missing.any())
     cleaned = np.nan_to_num(data) if absent else data
     columns = cleaned.transpose(cleaned.ndim - 1, *range(cleaned.ndim - 1))  # by instrument
     table = {"time": times, **{d: columns[k] for k, d in enumerate(devices)}}
@@ -122,7 +121,7 @@ def frame_inputs(
     samples = times.shape[-1]
     centres = samples - 2 * delay
     flat = (*times.shape[:-1], centres)
-    if missing is not None:
+    if absent:
         group_ok = []
         for group in system.groups:
             read = [devices.index(d) for d in group.devices]

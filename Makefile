@@ -46,6 +46,7 @@ quick: $(TEST_STAMP)
 
 $(BENCH_STAMP): $(BIN)/python pyproject.toml
 	$(BIN)/python -m pip install --quiet -e '.[test,bench]'
+	$(WARM)
 	touch $@ $(TEST_STAMP) $(STAMP)
 
 bench: $(BENCH_STAMP) $(CHROMIUM)

@@ -77,7 +77,6 @@ class DriftGlr(SequentialTest):
         self._denominators = self._lengths * (self._lengths + 1) * (2 * self._lengths + 1) / 6.0
         self._positions = (self._lengths - 1).astype(np.int64)
         self._grid = self._lengths.tolist()
-        self._usable = len(self._grid)
         self._twice = 2.0 * self._denominators
         #: ``N_l = Σ_(p<l) (l - p)·e_(T-p)`` for every length l = 1..window: a new value
         #: ``x`` gives ``N'_l = l·x + N_(l-1)``, so an update costs no sum over the window.
@@ -108,7 +107,7 @@ class DriftGlr(SequentialTest):
         self._history.append(value)
         count = len(self._history)
         # For a start m samples back, the weights of e_T, e_(T-1), ... are m, m-1, ..., 1.
-        usable = self._usable if count >= self._longest else bisect_right(self._grid, count)
+        usable = len(self._grid) if count >= self._longest else bisect_right(self._grid, count)
         self._statistic, best, self.rate = _drift_update()(
             self._numerators, self._steps, self._positions, self._twice, self._denominators,
             usable, value)

@@ -64,31 +64,43 @@ class GroupOutputs:
         one, other = self.sensitivities[first], self.sensitivities[second]
         if one is None or other is None:
             return None
-        smooth = cross = derivative = None
         sums = self.noise_sums
         if len(sums) > max(first, second) and sums[first] is not None and (
                 sums[second] is not None and not one.keys() & other.keys()):
             # No source in common: the pair's sums are the groups' own.
             (a1, c1, d1), (a2, c2, d2) = sums[first], sums[second]  # type: ignore[misc]
             smooth, cross, derivative = a1 + a2, c1 + c2, d1 + d2
-        for source in () if smooth is not None else set(one) | set(other):
-            if source not in other:
-                a, b = one[source]
-            elif source not in one:
-                a, b = other[source]  # its sign does not change the noise
-            else:
-                a = one[source][0] - other[source][0]
-                b = one[source][1] - other[source][1]
-            smooth = a * a if smooth is None else smooth + a * a
-            cross = a * b if cross is None else cross + a * b
-            derivative = b * b if derivative is None else derivative + b * b
-        if smooth is None or cross is None or derivative is None:
-            smooth = cross = derivative = np.zeros(self.time.shape)
+        else:
+            smooth, cross, derivative = _pair_sums(one, other, self.time.shape)
         gradient = None
         if covariance is not None:
             gradient = self.gradients[first] - self.gradients[second]
         return NoiseWeights(np.asarray(normaliser, dtype=float), smooth, cross, derivative,
                             smoother, gradient, covariance)
+
+
+def _pair_sums(
+    one: Mapping[str, tuple[FloatArray, FloatArray]],
+    other: Mapping[str, tuple[FloatArray, FloatArray]], shape: tuple[int, ...],
+) -> tuple[FloatArray, FloatArray, FloatArray]:
+    """``Σa²``, ``Σa·b`` and ``Σb²`` of the difference of two groups over their noise
+    sources (a source they share enters once, as the difference of its sensitivities;
+    zeros without any source)."""
+    smooth = cross = derivative = None
+    for source in set(one) | set(other):
+        if source not in other:
+            a, b = one[source]
+        elif source not in one:
+            a, b = other[source]  # its sign does not change the noise
+        else:
+            a = one[source][0] - other[source][0]
+            b = one[source][1] - other[source][1]
+        smooth = a * a if smooth is None else smooth + a * a
+        cross = a * b if cross is None else cross + a * b
+        derivative = b * b if derivative is None else derivative + b * b
+    if smooth is None or cross is None or derivative is None:
+        return np.zeros(shape), np.zeros(shape), np.zeros(shape)
+    return smooth, cross, derivative
 
 
 def group_inputs(
